@@ -1,0 +1,30 @@
+"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study ...``."""
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "run": ("mbsrail.run", "run one scene and write its run folder"),
+    "crosscheck": ("mbsrail.crosscheck", "compare the Exudyn and reference engines on a scene"),
+    "replay": ("mbsrail.replay", "open a run's MCAP log in the rerun viewer"),
+    "study": ("mbsrail.study", "run a parameter study on Dask"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in {"-h", "--help"} or argv[0] not in COMMANDS:
+        print("usage: mbsrail COMMAND [ARGS]\n\ncommands:")
+        for name, (_, text) in COMMANDS.items():
+            print(f"  {name:<11} {text}")
+        if argv and argv[0] not in {"-h", "--help"}:
+            print(f"\nerror: unknown command '{argv[0]}'", file=sys.stderr)
+            return 2
+        return 0
+    module = importlib.import_module(COMMANDS[argv[0]][0])
+    return module.main(argv[1:], prog=f"mbsrail {argv[0]}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

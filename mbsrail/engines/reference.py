@@ -1,0 +1,263 @@
+"""The hand-coded reference engine: seed eqs (3.1)-(3.3) as one compiled right-hand side.
+
+State x = [q (17), q' (17), omega (4)], q as :data:`mbsrail.physics.suspension.DOF_NAMES`.
+M q'' + C q' + K q = contact loads (suspension matrices with E4; loads from
+:func:`mbsrail.physics.wheelrail.wheelset_loads`, which the Exudyn engine calls too), and
+J_yw omega' = M_spin (eq. 3.3c). Integrated by fixed-step RK4 inside numba, in chunks so that
+progress is shown and a failure keeps what was computed, or by a scipy ``solve_ivp`` method.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from .._jit import njit
+from ..model import N_STATE, Model
+from ..physics.track import alignment_at
+from ..physics.wheelrail import wheelset_loads
+from ..results import FLOOR_POINTS, RunResult, build_channels, floor_acceleration, floor_points
+
+NQ = 17
+N_LOAD = 13
+STATUS_OK, STATUS_NAN, STATUS_DERAIL = 0, 1, 2
+
+
+@njit
+def rhs(t, x, V, minv, K, C, cc, z0, z1, z2, dx, offsets, xdot, loads, zeta):
+    """dx/dt of the 38 states; fills ``loads`` (4, 13) and ``zeta`` (4,) as by-products."""
+    q = x[:NQ]
+    qd = x[NQ:2 * NQ]
+    F = -(K @ q) - (C @ qd)
+    for j in range(4):
+        iy = 9 + 2 * j
+        ia = iy + 1
+        ipb = 4 + 3 * (j // 2)
+        z, dz, ddz = alignment_at(V * t - offsets[j], z0, z1, z2, dx)
+        zeta[j] = z
+        res = wheelset_loads(q[iy], qd[iy], q[ia], qd[ia], x[2 * NQ + j], z, V * dz, V * V * ddz,
+                             q[ipb], qd[ipb], F[iy], V, cc)
+        for k in range(N_LOAD):
+            loads[j, k] = res[k]
+        F[iy] += res[0]
+        F[ia] += res[1]
+        xdot[2 * NQ + j] = res[2] / cc.J_yw
+    for i in range(NQ):
+        xdot[i] = qd[i]
+        xdot[NQ + i] = F[i] * minv[i]
+
+
+@njit
+def _check(x, loads, zeta, bound):
+    """0 if fine, 1 for a non-finite state, 2 + j if wheelset j is beyond the derailment bound."""
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
+            return STATUS_NAN
+    for j in range(4):
+        if abs(x[9 + 2 * j] - zeta[j]) > bound:
+            return STATUS_DERAIL + j
+    return STATUS_OK
+
+
+@njit
+def rk4_chunk(x, t0, h, n_steps, every, V, minv, K, C, cc, z0, z1, z2, dx, offsets, bound,
+              out_x, out_xd, out_loads, out_zeta, out_start):
+    """Advance ``n_steps`` RK4 steps from (t0, x) in place, writing an output sample every
+    ``every`` steps (the first at t0) from row ``out_start``. Returns (status, steps done, rows)."""
+    n = x.size
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    xs = np.empty(n)
+    loads = np.empty((4, N_LOAD))
+    zeta = np.empty(4)
+    row = out_start
+    for s in range(n_steps):
+        t = t0 + s * h
+        rhs(t, x, V, minv, K, C, cc, z0, z1, z2, dx, offsets, k1, loads, zeta)
+        if s % every == 0:
+            for i in range(n):
+                out_x[row, i] = x[i]
+                out_xd[row, i] = k1[i]
+            out_loads[row] = loads
+            out_zeta[row] = zeta
+            row += 1
+        st = _check(x, loads, zeta, bound)
+        if st != STATUS_OK:
+            return st, s, row
+        for i in range(n):
+            xs[i] = x[i] + 0.5 * h * k1[i]
+        rhs(t + 0.5 * h, xs, V, minv, K, C, cc, z0, z1, z2, dx, offsets, k2, loads, zeta)
+        for i in range(n):
+            xs[i] = x[i] + 0.5 * h * k2[i]
+        rhs(t + 0.5 * h, xs, V, minv, K, C, cc, z0, z1, z2, dx, offsets, k3, loads, zeta)
+        for i in range(n):
+            xs[i] = x[i] + h * k3[i]
+        rhs(t + h, xs, V, minv, K, C, cc, z0, z1, z2, dx, offsets, k4, loads, zeta)
+        for i in range(n):
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return STATUS_OK, n_steps, row
+
+
+def _args(model: Model) -> tuple:
+    g = model.track
+    return (model.V, model.minv, model.K, model.C, model.contact, g.z0, g.z1, g.z2, g.dx, model.offsets)
+
+
+def evaluate(model: Model, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x', loads (4, 13), zeta (4,)) at one state: for linearisation, tests and the Exudyn check."""
+    xd = np.empty(N_STATE)
+    loads = np.empty((4, N_LOAD))
+    zeta = np.empty(4)
+    rhs(float(t), np.ascontiguousarray(x, dtype=float), *_args(model), xd, loads, zeta)
+    return xd, loads, zeta
+
+
+def jacobian(model: Model, x: np.ndarray | None = None, t: float = -1.0, eps: float = 1e-7) -> np.ndarray:
+    """Central-difference Jacobian of the right-hand side at ``x`` (default: centred running).
+    ``t < 0`` keeps every wheelset before the track's start, i.e. on the design alignment."""
+    x = np.zeros(N_STATE) if x is None else np.asarray(x, dtype=float)
+    J = np.empty((N_STATE, N_STATE))
+    for i in range(N_STATE):
+        dxv = np.zeros(N_STATE)
+        step = eps * max(1.0, abs(x[i]))
+        dxv[i] = step
+        J[:, i] = (evaluate(model, t, x + dxv)[0] - evaluate(model, t, x - dxv)[0]) / (2 * step)
+    return J
+
+
+def _derail_bound(model: Model) -> float:
+    return model.contact.half_sigma + model.scene.simulation.max_flange_excess
+
+
+def _failure_message(model: Model, status: int, t: float) -> tuple[str, str]:
+    where = f"at t = {t:.4f} s, x = {model.V * t:.1f} m along the track"
+    if status == STATUS_NAN:
+        return "diverged", f"the simulation diverged (non-finite state) {where}"
+    j = status - STATUS_DERAIL + 1
+    return "derailed", (
+        f"wheelset {j} left the track {where}: |y_w - zeta| exceeded sigma/2 + "
+        f"simulation.max_flange_excess = {_derail_bound(model) * 1e3:.1f} mm"
+    )
+
+
+def _to_result(model: Model, t, xs, xds, loads, zeta, status, message, wall) -> RunResult:
+    scene = model.scene
+    qdd = xds[:, NQ:2 * NQ]
+    h_floor = scene.output.floor_height
+    floor = {p: floor_acceleration(qdd, xp, h_floor) for p, xp in floor_points(scene).items()}
+    channels = build_channels(scene, xs[:, :NQ], xs[:, 2 * NQ:], floor, loads, zeta)
+    return RunResult(t=t, channels=channels, status=status, message=message, wall_time_s=wall, engine="reference")
+
+
+class Stop(Exception):
+    """Raised by a progress callback to interrupt a run (Ctrl-C); the partial result is kept."""
+
+
+def simulate(
+    model: Model,
+    progress: Callable[[float], None] | None = None,
+    on_chunk: Callable[[np.ndarray, dict], None] | None = None,
+    chunk_seconds: float = 1.0,
+) -> RunResult:
+    """Integrate the model over ``simulation.duration``.
+
+    ``progress(t)`` is called after every chunk; ``on_chunk(t, channels)`` receives each
+    chunk's new output samples (live view, logs). KeyboardInterrupt ends the run with status
+    'interrupted' and everything computed up to then.
+    """
+    sim = model.scene.simulation
+    if sim.integrator != "rk4":
+        return simulate_scipy(model, progress, on_chunk)
+    h = sim.step
+    every = max(1, int(round(1.0 / (sim.output_rate * h))))
+    n_steps = int(round(sim.duration / h))
+    n_out = n_steps // every + 1
+    out_x = np.zeros((n_out, N_STATE))
+    out_xd = np.zeros((n_out, N_STATE))
+    out_loads = np.zeros((n_out, 4, N_LOAD))
+    out_zeta = np.zeros((n_out, 4))
+    x = model.x0.copy()
+    args = _args(model)
+    bound = _derail_bound(model)
+    chunk = max(every, int(round(chunk_seconds / h)) // every * every)
+    done, row, status, message, state = 0, 0, STATUS_OK, "", "ok"
+    t_wall = time.perf_counter()
+    try:
+        while done < n_steps:
+            todo = min(chunk, n_steps - done)
+            row0 = row
+            st, steps, row = rk4_chunk(x, done * h, h, todo, every, *args, bound, out_x, out_xd, out_loads,
+                                       out_zeta, row)
+            if st != STATUS_OK:
+                state, message = _failure_message(model, st, (done + steps) * h)
+                done += steps
+                break
+            done += todo
+            if done == n_steps and n_steps % every == 0:  # the sample at t = duration
+                out_xd[row], out_loads[row], out_zeta[row] = evaluate(model, done * h, x)
+                out_x[row] = x
+                row += 1
+            if on_chunk is not None and row > row0:
+                part = _to_result(model, np.arange(row0, row) * every * h, out_x[row0:row], out_xd[row0:row],
+                                  out_loads[row0:row], out_zeta[row0:row], "ok", "", 0.0)
+                on_chunk(part.t, part.channels)
+            if progress is not None:
+                progress(done * h)
+    except (KeyboardInterrupt, Stop):
+        state, message = "interrupted", f"interrupted by the user at t = {done * h:.2f} s"
+    wall = time.perf_counter() - t_wall
+    t = np.arange(row) * every * h
+    res = _to_result(model, t, out_x[:row], out_xd[:row], out_loads[:row], out_zeta[:row], state, message, wall)
+    res.info["steps"] = done
+    return res
+
+
+def simulate_scipy(model: Model, progress=None, on_chunk=None) -> RunResult:
+    """The same right-hand side under ``scipy.integrate.solve_ivp`` (adaptive, ``max_step = step``)."""
+    from scipy.integrate import solve_ivp
+
+    sim = model.scene.simulation
+    args = _args(model)
+    xd = np.empty(N_STATE)
+    loads = np.empty((4, N_LOAD))
+    zeta = np.empty(4)
+    bound = _derail_bound(model)
+
+    def f(t, x):
+        rhs(t, x, *args, xd, loads, zeta)
+        return xd.copy()
+
+    def derail(t, x):
+        rhs(t, x, *args, xd, loads, zeta)
+        return bound - float(np.max(np.abs(x[9:17:2] - zeta)))
+
+    derail.terminal = True
+    dt_out = 1.0 / sim.output_rate
+    t_eval = np.arange(int(round(sim.duration / dt_out)) + 1) * dt_out
+    t_wall = time.perf_counter()
+    sol = solve_ivp(f, (0.0, sim.duration), model.x0.copy(), method=sim.integrator, t_eval=t_eval,
+                    max_step=sim.step, rtol=sim.rtol, atol=sim.atol, events=derail)
+    wall = time.perf_counter() - t_wall
+    n = sol.t.size
+    xs = sol.y.T.copy()
+    out_xd = np.empty((n, N_STATE))
+    out_loads = np.empty((n, 4, N_LOAD))
+    out_zeta = np.empty((n, 4))
+    for r in range(n):
+        rhs(sol.t[r], xs[r], *args, out_xd[r], out_loads[r], out_zeta[r])
+    state, message = "ok", ""
+    if sol.status == 1:
+        state, message = _failure_message(model, STATUS_DERAIL + int(np.argmax(np.abs(sol.y_events[0][0][9:17:2]))), sol.t_events[0][0])
+    elif sol.status < 0 or not np.all(np.isfinite(xs)):
+        state, message = "diverged", f"solve_ivp failed: {sol.message}"
+    res = _to_result(model, sol.t, xs, out_xd, out_loads, out_zeta, state, message, wall)
+    if progress is not None:
+        progress(float(sol.t[-1]) if n else 0.0)
+    if on_chunk is not None and n:
+        on_chunk(res.t, res.channels)
+    res.info["nfev"] = int(sol.nfev)
+    return res

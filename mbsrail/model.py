@@ -1,0 +1,177 @@
+"""From a validated :class:`~mbsrail.scene.Scene` to the numbers both engines integrate.
+
+Everything derived here (Q0, G, Hertz and Kalker coefficients, linearised contact geometry, the
+suspension matrices, the alignment grid) is computed once per run and recorded in the run's
+summary, so a reader can see every constant the seed leaves unstated.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .physics import suspension
+from .physics.hertz import hertz_coefficients
+from .physics.kalker import kalker_coefficients
+from .physics.track import (
+    SPECTRUM_LEVELS,
+    AlignmentGrid,
+    apply_fade_in,
+    grid_from_harmonics,
+    grid_from_samples,
+    harmonics,
+    wheelset_offsets,
+)
+from .physics.wheelrail import ContactConstants
+from .scene import Scene, SceneError
+
+N_STATE = 2 * suspension.N_DOF + 4  # q, q', omega
+TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at the 3 m band edge
+
+
+@dataclass(frozen=True)
+class Model:
+    scene: Scene
+    V: float
+    mass: np.ndarray  # (17,) diagonal mass matrix
+    K: np.ndarray  # (17, 17)
+    C: np.ndarray  # (17, 17)
+    contact: ContactConstants
+    track: AlignmentGrid
+    offsets: np.ndarray  # (4,) wheelset distance behind the first [m]
+    x0: np.ndarray  # (38,) initial state
+    derived: dict = field(default_factory=dict)
+
+    @property
+    def minv(self) -> np.ndarray:
+        return 1.0 / self.mass
+
+
+def equivalent_conicity(r_0: float, e_0: float, gamma_0: float, rho_w: float, rho_r: float) -> float:
+    """Eq. 3.10 with erratum E3: rho_w (not rho_r) in the numerator; 0.1301 for the seed's values."""
+    return rho_w * gamma_0 / (rho_w - rho_r) * (e_0 + rho_r * gamma_0) / (e_0 - r_0 * gamma_0)
+
+
+def static_wheel_load(v) -> float:
+    """Q0 = (m_c + 2 m_b + 4 m_w) g / 8 (DOMAIN.md sec. 7: 57.63 kN for Table 1)."""
+    return (v.m_c + 2 * v.m_b + 4 * v.m_w) * v.g / 8.0
+
+
+def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
+    c, v = scene.contact, scene.vehicle
+    if c.rho_r >= c.rho_w:
+        raise SceneError(f"contact.rho_r ({c.rho_r}) must be smaller than contact.rho_w ({c.rho_w}) (concave wheel)")
+    den = c.e_0 - c.r_0 * c.gamma_0
+    if den <= 0:
+        raise SceneError("contact: e_0 - r_0 gamma_0 must be positive")
+    gamma_e = (
+        equivalent_conicity(c.r_0, c.e_0, c.gamma_0, c.rho_w, c.rho_r) if c.gamma_e == "derived" else float(c.gamma_e)
+    )
+    G = c.G if c.G is not None else c.E / (2.0 * (1.0 + c.nu))
+    Q0 = c.Q_0 if c.Q_0 is not None else static_wheel_load(v)
+    hz = hertz_coefficients(c.r_0, c.rho_w, c.rho_r, c.E, c.nu)
+    a_over_b = hz.ca / hz.cb
+    try:
+        C11, C22, C23 = kalker_coefficients(a_over_b, c.nu)
+    except ValueError as exc:
+        raise SceneError(f"contact: {exc}") from None
+    C11 = c.kalker.C11 or C11
+    C22 = c.kalker.C22 or C22
+    C23 = c.kalker.C23 or C23
+    cc = ContactConstants(
+        r0=c.r_0, e0=c.e_0, gamma0=c.gamma_0, gamma_e=gamma_e,
+        eps_r=(c.e_0 + c.rho_w * c.gamma_0) / ((c.rho_w - c.rho_r) * den),  # eq. 3.7
+        eps_w=(c.e_0 + c.rho_r * c.gamma_0) / ((c.rho_w - c.rho_r) * den),  # eq. 3.13
+        sigma_roll=c.gamma_0 / den,
+        lam=c.r_0 * c.gamma_0 / den,  # eq. 3.9
+        mu=c.mu, G=G, C11=C11, C22=C22, C23=C23, ca=hz.ca, cb=hz.cb,
+        K_S=1.0 + 6.3 * (1.0 - math.exp(-a_over_b)),
+        Q0=Q0, k_yr=c.k_yr, half_sigma=0.5 * c.sigma,
+        J_xw=v.J_xw, J_yw=v.J_yw, m_w=v.m_w,
+        kz_roll=2 * v.b_b**2 * v.k_zb, cz_roll=2 * v.b_b**2 * v.c_zb,
+        linear=1.0 if c.creep_law == "linear" else 0.0, spin=1.0 if c.spin else 0.0,
+        tol=c.normal_force_tol, max_iter=float(c.normal_force_max_iter),
+    )
+    a0, b0 = hz.semi_axes(Q0)
+    derived = {
+        "Q_0_N": Q0, "G_Pa": G, "gamma_e": gamma_e,
+        "gamma_e_derived_E3": equivalent_conicity(c.r_0, c.e_0, c.gamma_0, c.rho_w, c.rho_r),
+        "hertz_a_m_at_Q0": a0, "hertz_b_m_at_Q0": b0, "a_over_b": a_over_b,
+        "C11": C11, "C22": C22, "C23": C23,
+        "f11_N": G * a0 * b0 * C11, "f22_N": G * a0 * b0 * C22, "f23_Nm": G * (a0 * b0) ** 1.5 * C23,
+        "klingel_wavelength_m": 2 * math.pi * math.sqrt(c.r_0 * c.e_0 / gamma_e),
+    }
+    return cc, derived
+
+
+def track_length(scene: Scene) -> float:
+    v = scene.vehicle
+    return scene.speed * scene.simulation.duration + 2 * v.a_c + 2 * v.a_b + 1.0
+
+
+def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
+    irr = scene.track.irregularity
+    L = track_length(scene)
+    info: dict = {"track_length_m": L}
+    if irr.file is not None:
+        try:
+            data = np.loadtxt(irr.file, delimiter=",", ndmin=2, comments="#")
+        except ValueError as exc:
+            raise SceneError(
+                f"track.irregularity.file '{irr.file}': expected two numeric CSV columns "
+                f"(position m, lateral deviation m): {exc}"
+            ) from None
+        if data.shape[1] < 2 or data.shape[0] < 4:
+            raise SceneError(f"track.irregularity.file '{irr.file}': need >= 4 rows of 'position, deviation'")
+        x, y = data[:, 0], data[:, 1]
+        if np.any(np.diff(x) <= 0):
+            raise SceneError(f"track.irregularity.file '{irr.file}': positions must increase strictly")
+        if x[0] > 0 or x[-1] < L:
+            raise SceneError(
+                f"track.irregularity.file '{irr.file}' covers {x[0]:.1f}..{x[-1]:.1f} m; this run needs 0..{L:.1f} m"
+            )
+        grid = grid_from_samples(x, y, L, TRACK_DX)
+        info["alignment"] = "file"
+    elif irr.spectrum == "none":
+        n = int(math.ceil(L / TRACK_DX)) + 2
+        grid = AlignmentGrid(np.zeros(n), np.zeros(n), np.zeros(n), TRACK_DX)
+        info["alignment"] = "none"
+    else:
+        A = irr.A if irr.spectrum == "custom" else SPECTRUM_LEVELS[irr.spectrum]
+        h = harmonics(A, irr.wavelength_min, irr.wavelength_max, irr.harmonics, irr.seed)
+        if h.period < L:
+            raise SceneError(
+                f"track.irregularity.harmonics = {irr.harmonics}: the alignment would repeat every "
+                f"{h.period:.0f} m but this run covers {L:.0f} m; use at least "
+                f"{math.ceil(irr.harmonics * L / h.period)} harmonics"
+            )
+        grid = grid_from_harmonics(h, L, TRACK_DX)
+        info.update(alignment=irr.spectrum, A_m_rad=A, period_m=h.period)
+    grid = apply_fade_in(grid, irr.ramp_length, irr.scale)
+    return grid, info
+
+
+def initial_state(scene: Scene) -> np.ndarray:
+    x0 = np.zeros(N_STATE)
+    names = suspension.DOF_NAMES + suspension.SPIN_NAMES
+    for key, value in scene.simulation.initial.items():
+        if key not in names:
+            raise SceneError(
+                f"simulation.initial: unknown DOF '{key}'; accepted: {', '.join(names)}"
+            )
+        idx = names.index(key)
+        x0[idx if idx < suspension.N_DOF else 2 * suspension.N_DOF + idx - suspension.N_DOF] = value
+    return x0
+
+
+def build_model(scene: Scene) -> Model:
+    v = scene.vehicle
+    cc, derived = contact_constants(scene)
+    grid, info = build_alignment(scene)
+    derived.update(info)
+    K, C = suspension.stiffness_damping(v)
+    return Model(
+        scene=scene, V=scene.speed, mass=suspension.mass_diagonal(v), K=K, C=C, contact=cc, track=grid,
+        offsets=wheelset_offsets(v.a_c, v.a_b), x0=initial_state(scene), derived=derived,
+    )

@@ -1,0 +1,75 @@
+"""The run folder: summary.json, timeseries.parquet, scene.yaml (fully resolved), figure PNG."""
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .results import RunResult, unit_of
+from .scene import Scene, dump_scene, provenance
+
+TIMESERIES = "timeseries.parquet"
+
+
+def new_run_dir(scene: Scene, root: Path | str = "logs") -> Path:
+    """``logs/<scene name>-<UTC timestamp>`` (suffixed if it exists)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", scene.name) or "run"
+    base = Path(root) / f"{safe}-{stamp}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    path.mkdir(parents=True)
+    return path
+
+
+def _clean(obj):
+    """JSON-safe: numpy scalars to Python, NaN/inf to null."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def write_timeseries(path: Path, scene: Scene, result: RunResult) -> None:
+    cols = {"t": result.t}
+    cols.update(result.channels)
+    schema_meta = {"mbsrail": json.dumps({**provenance(scene), "units": {k: unit_of(k) for k in result.channels}})}
+    table = pa.table({k: np.asarray(v, dtype=np.float64) for k, v in cols.items()})
+    table = table.replace_schema_metadata(schema_meta)
+    pq.write_table(table, path, compression="zstd")
+
+
+def read_timeseries(path: Path | str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    table = pq.read_table(path)
+    data = {name: table.column(name).to_numpy() for name in table.column_names}
+    return data.pop("t"), data
+
+
+def write_run(run_dir: Path, scene: Scene, result: RunResult, summary: dict) -> dict[str, Path]:
+    """Write everything about a finished (or failed, or interrupted) run. Returns the paths."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"scene": run_dir / "scene.yaml", "timeseries": run_dir / TIMESERIES, "summary": run_dir / "summary.json"}
+    paths["scene"].write_text(dump_scene(scene))
+    write_timeseries(paths["timeseries"], scene, result)
+    if scene.output.figure and result.t.size > 1:
+        from .plots import floor_figure
+
+        paths["figure"] = run_dir / "floor_acceleration.png"
+        floor_figure(paths["figure"], scene, result, summary)
+    summary = dict(summary, files={k: p.name for k, p in paths.items()})
+    paths["summary"].write_text(json.dumps(_clean(summary), indent=2))
+    return paths

@@ -1,0 +1,64 @@
+"""Creep forces of one wheel: Polach (1999) as in seed eqs 3.8, 3.11, 3.14-3.17, and Kalker's
+linear theory. Scalar ``njit`` functions, callable from both engines and from plain Python.
+
+Errata implemented (DOMAIN.md sec. 8):
+- E5: the spin part of T_y has the same sign as the creep part (K_M <= 0), i.e. seed 3.8 with
+  ``-(9/16) a K_M ...`` inside the braces; at small creepage this is Kalker's -f22 nu_y - f23 nu_s.
+- E6: nu_c = sqrt(nu_x^2 + nu_yc^2), the spin-corrected creepage, in kappa and in the force
+  directions; the uncorrected nu only weights C11/C22 in C_ii (eq. 3.15).
+- E7: K_S = 1 + 6.3 (1 - exp(-a/b)) in both 3.8 and 3.17 (the seed prints 2*pi in 3.17).
+Sign convention (seed): forces on the wheel, opposing the creepages.
+"""
+from __future__ import annotations
+
+import math
+
+from .._jit import njit
+
+_TINY = 1e-14
+
+
+@njit
+def polach_creep(nu_x, nu_y, nu_s, normal_force, a, b, mu, G, C11, C22, C23, K_S):
+    """Polach creep forces (T_x, T_y) [N] of one wheel.
+
+    nu_x, nu_y [-], nu_s [1/m]: longitudinal, lateral and spin creepage (seed 3.9, 3.12);
+    normal_force N [N]; a, b [m]: longitudinal and lateral Hertz semi-axes; mu; G [Pa];
+    C11, C22, C23: Kalker coefficients; K_S = 1 + 6.3 (1 - exp(-a/b)) (E7, constant per scene).
+    """
+    if normal_force <= 0.0:
+        return 0.0, 0.0
+    # eq. 3.11: spin corrects the lateral creepage only where it adds to it
+    nu_yc = nu_y + a * nu_s
+    if abs(nu_yc) <= abs(nu_y):
+        nu_yc = nu_y
+    nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)  # E6
+    if nu_c < _TINY:
+        return 0.0, 0.0
+    nu = math.sqrt(nu_x * nu_x + nu_y * nu_y)
+    if nu > _TINY:
+        wx, wy = nu_x / nu, nu_y / nu
+    else:  # pure spin: the creepage direction is that of nu_yc (lateral)
+        wx, wy = nu_x / nu_c, nu_yc / nu_c
+    C_ii = math.sqrt((C11 * wx) ** 2 + (C22 * wy) ** 2)  # eq. 3.15
+    mu_n = mu * normal_force
+    kappa = 0.25 * G * math.pi * a * b * C_ii * nu_c / mu_n  # eq. 3.14
+    f_creep = (2.0 / math.pi) * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
+    # eqs 3.16-3.17 (E7)
+    kappa_s = 8.0 * G * b * math.sqrt(a * b) * C23 * abs(nu_yc) / (3.0 * K_S * mu_n)
+    k2 = kappa_s * kappa_s
+    delta = (k2 - 1.0) / (k2 + 1.0)
+    one_m_d2 = max(0.0, 1.0 - delta * delta)
+    K_M = abs(kappa_s) * (delta**3 / 3.0 - delta**2 / 2.0 + 1.0 / 6.0) - math.sqrt(one_m_d2**3) / 3.0
+    T_x = -mu_n * f_creep * nu_x / nu_c
+    T_y = -mu_n * f_creep * nu_y / nu_c + (9.0 / 16.0) * a * mu_n * K_S * K_M * nu_s / nu_c  # E5
+    return T_x, T_y
+
+
+@njit
+def linear_creep(nu_x, nu_y, nu_s, normal_force, a, b, G, C11, C22, C23):
+    """Kalker's linear theory: T_x = -f11 nu_x, T_y = -f22 nu_y - f23 nu_s (DOMAIN.md sec. 2)."""
+    if normal_force <= 0.0:
+        return 0.0, 0.0
+    ab = a * b
+    return -G * ab * C11 * nu_x, -G * ab * C22 * nu_y - G * ab * math.sqrt(ab) * C23 * nu_s

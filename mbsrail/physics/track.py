@@ -1,0 +1,166 @@
+"""Lateral track alignment: ORE B176 spectrum, pseudo-stochastic synthesis and fast evaluation.
+
+Seed eqs 2.1-2.4 with errata (DOMAIN.md sec. 1.4, 8):
+- E1: zeta(x) = sum_k Z_k cos(Omega_k x + phi_k), Z_k = sqrt(2 S(Omega_k) dOmega) for the
+  one-sided PSD S, phi_k ~ U[0, 2 pi) from the scene's seed;
+- E2: wheelset offsets 0, 2a_b, 2a_c, 2a_c + 2a_b (the seed prints x2 = x - a_b);
+- eq. 2.2: zeta = 0 for x <= 0 (an optional cosine fade-in softens the step at x = 0).
+
+The sum of cosines is evaluated once per run on a uniform grid (value, slope and curvature,
+exactly), and the engines interpolate it with cubic Hermite polynomials: O(1) per call instead
+of O(N), with a relative error of about (Omega_max dx)^4 / 384.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import njit
+
+# ORE B176 (ERRI) lateral alignment, one-sided in angular wavenumber (DOMAIN.md sec. 1.1)
+OMEGA_C = 0.8246  # rad/m
+OMEGA_R = 0.0206  # rad/m
+A_LOW = 2.119e-7  # m rad
+A_HIGH = 6.125e-7  # m rad
+SPECTRUM_LEVELS = {"ore_b176_low": A_LOW, "ore_b176_high": A_HIGH}
+
+
+def ore_b176_psd(omega: np.ndarray | float, A: float) -> np.ndarray:
+    """S_a(Omega) = A Omega_c^2 / ((Omega^2 + Omega_r^2)(Omega^2 + Omega_c^2)) [m^2/(rad/m)]."""
+    w2 = np.asarray(omega, dtype=float) ** 2
+    return A * OMEGA_C**2 / ((w2 + OMEGA_R**2) * (w2 + OMEGA_C**2))
+
+
+def band_variance(A: float, wavelength_min: float, wavelength_max: float) -> float:
+    """Closed-form integral of the ORE B176 PSD over [2 pi/lambda_max, 2 pi/lambda_min] [m^2].
+
+    Partial fractions: 1/((w^2+r^2)(w^2+c^2)) = (1/(w^2+r^2) - 1/(w^2+c^2)) / (c^2 - r^2).
+    """
+    lo, hi = 2 * np.pi / wavelength_max, 2 * np.pi / wavelength_min
+    c, r = OMEGA_C, OMEGA_R
+
+    def prim(w: float) -> float:
+        return (np.arctan(w / r) / r - np.arctan(w / c) / c) / (c**2 - r**2)
+
+    return float(A * c**2 * (prim(hi) - prim(lo)))
+
+
+class Harmonics(NamedTuple):
+    omega: np.ndarray  # wavenumbers Omega_k [rad/m]
+    amplitude: np.ndarray  # Z_k [m]
+    phase: np.ndarray  # phi_k [rad]
+
+    @property
+    def period(self) -> float:
+        """The equally spaced sum repeats after 2 pi / dOmega [m]."""
+        d = np.diff(self.omega)
+        return float(2 * np.pi / d[0]) if d.size else math.inf
+
+
+def harmonics(A: float, wavelength_min: float, wavelength_max: float, n: int, seed: int) -> Harmonics:
+    """N equally spaced bins over the band, each at its centre, with random phases (eq. 2.1/E1)."""
+    lo, hi = 2 * np.pi / wavelength_max, 2 * np.pi / wavelength_min
+    d_omega = (hi - lo) / n
+    omega = lo + (np.arange(n) + 0.5) * d_omega
+    amp = np.sqrt(2.0 * ore_b176_psd(omega, A) * d_omega)
+    phase = np.random.default_rng(seed).uniform(0.0, 2 * np.pi, n)
+    return Harmonics(omega, amp, phase)
+
+
+@njit
+def _synthesise(omega, amp, phase, dx, n_points, out0, out1, out2):
+    """zeta, zeta', zeta'' of the sum of cosines at x_n = n dx, by phasor rotation (exact
+    restart every 512 points keeps the rounding drift below 1e-13)."""
+    for k in range(omega.size):
+        w = omega[k]
+        z_amp = amp[k]
+        cr = math.cos(w * dx)
+        sr = math.sin(w * dx)
+        c = 0.0
+        s = 0.0
+        for n in range(n_points):
+            if n % 512 == 0:
+                arg = w * n * dx + phase[k]
+                c = math.cos(arg)
+                s = math.sin(arg)
+            out0[n] += z_amp * c
+            out1[n] -= z_amp * w * s
+            out2[n] -= z_amp * w * w * c
+            c, s = c * cr - s * sr, s * cr + c * sr
+
+
+class AlignmentGrid(NamedTuple):
+    """zeta, zeta', zeta'' on x_n = n dx, n = 0 .. len-1 (zero for x <= 0 is applied on lookup)."""
+
+    z0: np.ndarray
+    z1: np.ndarray
+    z2: np.ndarray
+    dx: float
+
+    @property
+    def length(self) -> float:
+        return self.dx * (self.z0.size - 1)
+
+
+def grid_from_harmonics(h: Harmonics, length: float, dx: float) -> AlignmentGrid:
+    n = int(math.ceil(length / dx)) + 2
+    z0, z1, z2 = np.zeros(n), np.zeros(n), np.zeros(n)
+    _synthesise(h.omega, h.amplitude, h.phase, dx, n, z0, z1, z2)
+    return AlignmentGrid(z0, z1, z2, dx)
+
+
+def grid_from_samples(x: np.ndarray, y: np.ndarray, length: float, dx: float) -> AlignmentGrid:
+    """A measured alignment (position, deviation) resampled by a C2 cubic spline."""
+    from scipy.interpolate import CubicSpline
+
+    spline = CubicSpline(x, y)
+    xs = np.arange(int(math.ceil(length / dx)) + 2) * dx
+    return AlignmentGrid(spline(xs), spline(xs, 1), spline(xs, 2), dx)
+
+
+def apply_fade_in(g: AlignmentGrid, ramp_length: float, scale: float) -> AlignmentGrid:
+    """Multiply by ``scale`` and by w(x) = (1 - cos(pi x / L))/2 over the first L metres."""
+    z0, z1, z2 = g.z0 * scale, g.z1 * scale, g.z2 * scale
+    if ramp_length > 0:
+        x = np.arange(z0.size) * g.dx
+        m = x < ramp_length
+        k = np.pi / ramp_length
+        w0 = np.where(m, 0.5 * (1 - np.cos(k * x)), 1.0)
+        w1 = np.where(m, 0.5 * k * np.sin(k * x), 0.0)
+        w2 = np.where(m, 0.5 * k * k * np.cos(k * x), 0.0)
+        z0, z1, z2 = w0 * z0, w1 * z0 + w0 * z1, w2 * z0 + 2 * w1 * z1 + w0 * z2
+    return AlignmentGrid(z0, z1, z2, g.dx)
+
+
+@njit
+def alignment_at(x, z0, z1, z2, dx):
+    """(zeta, dzeta/dx, d2zeta/dx2) at x by cubic Hermite interpolation; 0 for x <= 0 (eq. 2.2)."""
+    if x <= 0.0:
+        return 0.0, 0.0, 0.0
+    s = x / dx
+    n = int(s)
+    if n > z0.size - 2:
+        n = z0.size - 2
+    t = s - n
+    t2 = t * t
+    t3 = t2 * t
+    h00 = 2 * t3 - 3 * t2 + 1
+    h10 = t3 - 2 * t2 + t
+    h01 = -2 * t3 + 3 * t2
+    h11 = t3 - t2
+    zeta = h00 * z0[n] + h10 * dx * z1[n] + h01 * z0[n + 1] + h11 * dx * z1[n + 1]
+    slope = h00 * z1[n] + h10 * dx * z2[n] + h01 * z1[n + 1] + h11 * dx * z2[n + 1]
+    curv = (
+        (6 * t2 - 6 * t) * z1[n]
+        + (3 * t2 - 4 * t + 1) * dx * z2[n]
+        + (-6 * t2 + 6 * t) * z1[n + 1]
+        + (3 * t2 - 2 * t) * dx * z2[n + 1]
+    ) / dx
+    return zeta, slope, curv
+
+
+def wheelset_offsets(a_c: float, a_b: float) -> np.ndarray:
+    """Distance of each wheelset behind the leading one: eqs 2.3/2.4 with E2 [m]."""
+    return np.array([0.0, 2 * a_b, 2 * a_c, 2 * a_c + 2 * a_b])

@@ -1,0 +1,162 @@
+"""Wheel/rail loads of one wheelset: contact geometry, creepages, normal-force iteration with
+load transfer, flange force. Scalar ``njit`` functions shared by both engines.
+
+Seed equations and errata (DOMAIN.md sec. 8):
+- (3.7), (3.13) contact angles in the track and wheelset frames (both correct as printed);
+- (3.9) creepages, (3.10) equivalent conicity (E3 handled when the scene derives gamma_e);
+- (3.12) spin; (3.8)/(3.14)-(3.17) Polach (:mod:`.polach`, E5-E7);
+- (3.4), (3.5), (3.18)-(3.21) normal forces by simple iteration, with E8: the flange force acts
+  r_0 below the axle as a lateral force -Y_sigma, so eq. 3.5 reads r_0 (Y_1 + Y_2 - Y_sigma) and
+  c_j contains + r_0 Y_sigma;
+- (2.5) flange force beyond the clearance sigma/2;
+- the implied wheelset roll phi_w = sigma_roll (y_w - zeta), sigma_roll = gamma_0/(e_0 - r_0 gamma_0),
+  used in J_xw phi_w'' (eq. 3.19's c_j) and in the gyroscopic moment of eq. 3.3.
+
+Wheel 1 is on the +y side (upper signs of the seed), wheel 2 on the -y side.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .._jit import njit
+from .polach import linear_creep, polach_creep
+
+
+class ContactConstants(NamedTuple):
+    """Per-scene constants of the wheel/rail model (all floats, so numba can take the tuple)."""
+
+    r0: float          # rolling radius [m]
+    e0: float          # half distance of contact points [m]
+    gamma0: float      # contact angle, centred [rad]
+    gamma_e: float     # equivalent conicity [-]
+    eps_r: float       # d gamma_r / d(y - zeta), track frame, eq. 3.7 [rad/m]
+    eps_w: float       # d gamma_w / d(y - zeta), wheelset frame, eq. 3.13 [rad/m]
+    sigma_roll: float  # wheelset roll per lateral displacement [rad/m]
+    lam: float         # lambda of eq. 3.9 [-]
+    mu: float          # friction coefficient
+    G: float           # shear modulus [Pa]
+    C11: float
+    C22: float
+    C23: float
+    ca: float          # Hertz: a = ca N^(1/3)
+    cb: float          # Hertz: b = cb N^(1/3)
+    K_S: float         # 1 + 6.3 (1 - exp(-a/b)), constant since a/b is
+    Q0: float          # static wheel load [N]
+    k_yr: float        # rail lateral stiffness [N/m]
+    half_sigma: float  # flange clearance per side [m]
+    J_xw: float
+    J_yw: float
+    m_w: float
+    kz_roll: float     # 2 b_b^2 k_zb [N m/rad]
+    cz_roll: float     # 2 b_b^2 c_zb [N m s/rad]
+    linear: float      # 1.0: Kalker linear creep, 0.0: Polach
+    spin: float        # 1.0: spin creepage included
+    tol: float         # relative tolerance of the normal-force iteration
+    max_iter: float
+
+
+@njit
+def flange_force(u, k_yr, half_sigma):
+    """Eq. 2.5: Y_sigma = H(|u| - sigma/2) sgn(u) k_yr (|u| - sigma/2), u = y_w - zeta [N]."""
+    excess = abs(u) - half_sigma
+    if excess <= 0.0:
+        return 0.0
+    return math.copysign(k_yr * excess, u)
+
+
+@njit
+def creepages(u, yd, zetad, alpha, alphad, omega, V, c):
+    """Seed eqs 3.7, 3.9, 3.12, 3.13 for wheels 1 (+) and 2 (-).
+
+    Returns (nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gamma_r1, gamma_r2).
+    """
+    gr1 = c.gamma0 + c.eps_r * u
+    gr2 = c.gamma0 - c.eps_r * u
+    gw1 = c.gamma0 + c.eps_w * u
+    gw2 = c.gamma0 - c.eps_w * u
+    roll_x = u * c.gamma_e / c.r0
+    spin_x = omega * c.r0 / V
+    yaw_x = c.e0 * alphad / V
+    nu_x1 = -roll_x - spin_x - yaw_x
+    nu_x2 = roll_x - spin_x + yaw_x
+    nu_y = ((1.0 + c.lam) * yd - c.lam * zetad) / V - alpha
+    rot = 1.0 / c.r0 + omega / V
+    nu_s1 = (alphad / V - rot * gw1) * c.spin
+    nu_s2 = (alphad / V + rot * gw2) * c.spin
+    return nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2
+
+
+@njit
+def wheel_creep(nu_x, nu_y, nu_s, N, c):
+    """Creep forces (T_x, T_y) of one wheel with Hertz semi-axes from its normal force."""
+    n3 = max(N, 0.0) ** (1.0 / 3.0)
+    a = c.ca * n3
+    b = c.cb * n3
+    if c.linear != 0.0:
+        return linear_creep(nu_x, nu_y, nu_s, N, a, b, c.G, c.C11, c.C22, c.C23)
+    return polach_creep(nu_x, nu_y, nu_s, N, a, b, c.mu, c.G, c.C11, c.C22, c.C23, c.K_S)
+
+
+@njit
+def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_bd, f_other, V, c):
+    """Wheel/rail loads on one wheelset.
+
+    Parameters: lateral displacement y [m] and velocity yd, yaw alpha [rad] and rate, spin-rate
+    perturbation omega [rad/s]; alignment zeta [m] under the wheelset and its time derivatives;
+    roll angle and rate of the wheelset's bogie (eq. 3.5); f_other [N], the non-contact lateral
+    force on the wheelset (its primary suspension), which with the contact forces gives y'' for
+    the J_xw phi_w'' term of c_j; V [m/s]; c: :class:`ContactConstants`.
+
+    Returns (F_y, M_z, M_spin, X1, X2, Y1, Y2, Q1, Q2, N1, N2, Y_sigma, iterations):
+    F_y = Y1 + Y2 - Y_sigma (eq. 3.3a), M_z = -e0 (X1 - X2) - J_yw (V/r0) phi_w' (eq. 3.3b, the
+    gyroscopic term as an explicit load), M_spin = -r0 (X1 + X2) (eq. 3.3c).
+    """
+    u = y - zeta
+    ud = yd - zetad
+    nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2 = creepages(u, yd, zetad, alpha, alphad, omega, V, c)
+    y_sig = flange_force(u, c.k_yr, c.half_sigma)
+    r0, e0, Q0 = c.r0, c.e0, c.Q0
+    gyro = c.J_yw * V / r0
+    d_static = -gyro * alphad - c.cz_roll * phi_bd - c.kz_roll * phi_b
+    N1 = Q0
+    N2 = Q0
+    T_x1 = T_y1 = T_x2 = T_y2 = 0.0
+    it = 0
+    while True:
+        T_x1, T_y1 = wheel_creep(nu_x1, nu_y, nu_s1, N1, c)
+        T_x2, T_y2 = wheel_creep(nu_x2, nu_y, nu_s2, N2, c)
+        it += 1
+        if it > c.max_iter:
+            break
+        # P = K nu_y/nu_c + K_s nu_s/nu_c of eq. 3.19, i.e. T_y = -N P
+        P1 = -T_y1 / N1 if N1 > 0.0 else 0.0
+        P2 = -T_y2 / N2 if N2 > 0.0 else 0.0
+        Y_sum = (T_y1 - N1 * gr1) + (T_y2 + N2 * gr2)
+        ydd = (Y_sum - y_sig + f_other) / c.m_w
+        phidd = c.sigma_roll * (ydd - zetadd)
+        cj = c.J_xw * phidd + d_static + r0 * y_sig  # eq. 3.19 with E8
+        q1 = 1.0 - P1 * gr1
+        q2 = 1.0 + P2 * gr2
+        p1 = P1 + gr1
+        p2 = P2 - gr2
+        det = r0 * (q1 * p2 - q2 * p1) + 2.0 * e0 * q1 * q2
+        N1n = (2.0 * (r0 * p2 + e0 * q2) * Q0 + q2 * cj) / det  # eq. 3.21
+        N2n = (-q1 * cj - 2.0 * (r0 * p1 - e0 * q1) * Q0) / det
+        N1n = max(N1n, 0.0)  # a lifted wheel carries nothing
+        N2n = max(N2n, 0.0)
+        change = abs(N1n - N1) + abs(N2n - N2)
+        N1, N2 = N1n, N2n
+        if change <= c.tol * Q0:
+            T_x1, T_y1 = wheel_creep(nu_x1, nu_y, nu_s1, N1, c)
+            T_x2, T_y2 = wheel_creep(nu_x2, nu_y, nu_s2, N2, c)
+            break
+    # eq. 3.6, small-angle form consistent with 3.18/3.19
+    Y1 = T_y1 - N1 * gr1
+    Y2 = T_y2 + N2 * gr2
+    Q1 = N1 + T_y1 * gr1
+    Q2 = N2 - T_y2 * gr2
+    F_y = Y1 + Y2 - y_sig
+    M_z = -e0 * (T_x1 - T_x2) - gyro * c.sigma_roll * ud
+    M_spin = -r0 * (T_x1 + T_x2)
+    return F_y, M_z, M_spin, T_x1, T_x2, Y1, Y2, Q1, Q2, N1, N2, y_sig, float(it)

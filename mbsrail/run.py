@@ -1,0 +1,136 @@
+"""``python -m mbsrail.run SCENE [--set key.path=value ...] [--out DIR] [--live]``
+
+Runs one scene and writes its run folder under ``logs/``. Exit codes: 0 done, 2 invalid input,
+3 the simulation failed (diverged or derailed; everything computed up to then is written),
+130 interrupted (Ctrl-C / SIGTERM; likewise written).
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+
+
+def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description="Run one mbsrail scene.")
+    p.add_argument("scene", help="scene file (YAML), e.g. scenes/ref.yaml")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set track.speed_kmh=160 (repeatable)")
+    p.add_argument("--out", type=Path, default=None, help="run folder (default logs/<name>-<timestamp>)")
+    p.add_argument("--live", action="store_true", help="stream to the rerun viewer while simulating")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    return p
+
+
+def _sigterm_to_interrupt(signum, frame):  # noqa: ARG001
+    raise KeyboardInterrupt
+
+
+def print_table(summary: dict, run_dir: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    rms = summary.get("rms_lateral_acceleration") or {}
+    peak = summary.get("max_abs_lateral_acceleration") or {}
+    tab = Table(title=f"{summary['scene_name']} at {summary['speed_kmh']:g} km/h "
+                      f"({summary['engine']} engine, seed {summary['seed']})")
+    tab.add_column("floor point")
+    tab.add_column("RMS a_y \\[m/s²]", justify="right")
+    tab.add_column("max |a_y| \\[m/s²]", justify="right")
+    for p in ("centre", "front", "rear"):
+        r = rms.get(p)
+        mark = "  ← critical" if summary.get("critical_point") == p else ""
+        tab.add_row(p, "-" if r is None else f"{r:.4f}{mark}", "-" if p not in peak else f"{peak[p]:.3f}")
+    con.print(tab)
+    extra = []
+    if summary.get("max_abs_Y_Q") is not None:
+        extra.append(f"max |Y/Q| {summary['max_abs_Y_Q']:.3f}")
+    if summary.get("max_flange_force_N") is not None:
+        extra.append(f"max flange force {summary['max_flange_force_N'] / 1e3:.2f} kN")
+    if summary.get("real_time_factor"):
+        extra.append(f"{summary['simulated_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
+                     f"({summary['real_time_factor']:.0f}x real time)")
+    con.print("  ".join(extra))
+    con.print(f"status: {summary['status']}" + (f" — {summary['message']}" if summary["message"] else ""))
+    con.print(f"run folder: {run_dir}")
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from .output import new_run_dir, write_run
+    from .scene import SceneError, load_scene
+
+    try:
+        scene = load_scene(args.scene, args.overrides)
+        from .model import build_model
+        from .runner import check_step, summarise
+
+        model = build_model(scene)
+        checks = check_step(model)
+    except SceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+    from .engines import get_engine
+    from .sinks import make_sinks
+
+    run_dir = args.out if args.out is not None else new_run_dir(scene)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        sinks = make_sinks(scene, model, run_dir, live=args.live)
+    except SceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
+
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=scene.simulation.duration, unit="s sim", bar_format=(
+            "{desc}{percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]"),
+            desc=f"{scene.name} ({scene.simulation.engine}) ", file=sys.stderr, leave=False, mininterval=0.5)
+
+    def progress(t: float) -> None:
+        if bar is not None:
+            bar.update(t - bar.n)
+
+    def on_chunk(t, channels) -> None:
+        for s in sinks:
+            s.write(t, channels)
+
+    engine = get_engine(scene.simulation.engine)
+    try:
+        result = engine.simulate(model, progress=progress, on_chunk=on_chunk if sinks else None)
+    except SceneError as exc:  # an engine that cannot run this scene says so before it starts
+        if bar is not None:
+            bar.close()
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    finally:
+        if bar is not None:
+            bar.close()
+    summary = summarise(scene, model, result, checks)
+    for s in sinks:
+        try:
+            s.close(summary)
+        except Exception as exc:  # a broken sink must not lose the run folder
+            print(f"warning: {type(s).__name__} failed to close: {exc}", file=sys.stderr)
+    write_run(run_dir, scene, result, summary)
+    if not args.quiet:
+        print_table(summary, run_dir)
+    if result.status == "interrupted":
+        print(f"interrupted: {result.message}; partial results in {run_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if not result.ok:
+        print(f"error: {result.message}; results up to then are in {run_dir}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""One run, without I/O: scene -> model -> engine -> result and summary.
+
+The run command, the studies and the cross-check all go through :func:`execute`, so every run
+is checked and summarised the same way.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from .engines import get_engine
+from .model import Model, build_model
+from .results import RunResult, statistics
+from .scene import Scene, SceneError, provenance
+
+
+def rk4_stability_limit(eigenvalues: np.ndarray) -> float:
+    """Largest step h with |R(h lambda)| <= 1 for every eigenvalue, R(z) = sum_{k<=4} z^k/k!."""
+
+    def stable(h: float) -> bool:
+        z = h * eigenvalues
+        r = 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+        return bool(np.all(np.abs(r) <= 1.0 + 1e-12))
+
+    lam_max = float(np.max(np.abs(eigenvalues)))
+    if lam_max == 0:
+        return math.inf
+    lo, hi = 0.0, 3.0 / lam_max  # |R| > 1 for every |z| > 2.79
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo
+
+
+def check_step(model: Model) -> dict:
+    """Refuse a fixed RK4 step beyond the stability limit of the model linearised about centred
+    running (a clear input error instead of a blow-up seconds later)."""
+    from .engines.reference import jacobian
+
+    sim = model.scene.simulation
+    eig = np.linalg.eigvals(jacobian(model))
+    # unstable (hunting) modes are the physics, not the integrator: judge the decaying ones
+    h_max = rk4_stability_limit(eig[eig.real <= 0])
+    info = {"rk4_step_limit_s": h_max, "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig)))}
+    if sim.integrator == "rk4" and sim.step > h_max:
+        raise SceneError(
+            f"simulation.step = {sim.step:g} s is beyond the RK4 stability limit of this scene "
+            f"({h_max * 1e3:.2f} ms at {model.scene.track.speed_kmh:g} km/h; fastest eigenvalue "
+            f"|lambda| = {info['max_abs_eigenvalue_1_s']:.0f} 1/s). Use simulation.step <= {0.8 * h_max:.4f}."
+        )
+    return info
+
+
+def summarise(scene: Scene, model: Model, result: RunResult, extra: dict | None = None) -> dict:
+    sim = scene.simulation
+    simulated = float(result.t[-1]) if result.t.size else 0.0
+    summary = {
+        "status": result.status,
+        "message": result.message,
+        **provenance(scene),
+        "engine": result.engine,
+        "speed_kmh": scene.track.speed_kmh,
+        "duration_s": sim.duration,
+        "simulated_s": simulated,
+        "wall_time_s": result.wall_time_s,
+        "real_time_factor": simulated / result.wall_time_s if result.wall_time_s > 0 else None,
+        **statistics(result, sim.transient),
+        "derived": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in model.derived.items()},
+    }
+    if extra:
+        summary["checks"] = extra
+    summary["engine_info"] = result.info
+    return summary
+
+
+def execute(
+    scene: Scene,
+    progress: Callable[[float], None] | None = None,
+    on_chunk: Callable[[np.ndarray, dict], None] | None = None,
+    model: Model | None = None,
+) -> tuple[Model, RunResult, dict]:
+    """Build, check and simulate ``scene``. Raises :class:`SceneError` for invalid input."""
+    model = model or build_model(scene)
+    checks = check_step(model)
+    engine = get_engine(scene.simulation.engine)
+    result = engine.simulate(model, progress=progress, on_chunk=on_chunk)
+    return model, result, summarise(scene, model, result, checks)
