@@ -60,6 +60,14 @@ def print_table(summary: dict, run_dir: Path) -> None:
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
+    try:
+        return _main(argv, prog)
+    except KeyboardInterrupt:  # before the simulation started: nothing computed yet
+        print("interrupted before the simulation started", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None, prog: str) -> int:
     args = build_parser(prog).parse_args(argv)
     from .output import new_run_dir, write_run
     from .scene import SceneError, load_scene

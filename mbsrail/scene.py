@@ -104,7 +104,7 @@ class Contact(_Strict):
     )
     spin: bool = Field(True, description="include spin creepage (eq. 3.12)")
     kalker: Kalker = Field(default_factory=Kalker)
-    normal_force_tol: Pos = Field(1e-9, description="relative tolerance of the eq. 3.21 iteration")
+    normal_force_tol: Pos = Field(1e-6, description="eq. 3.21 iteration stops when |dN1| + |dN2| <= tol Q0 (1e-6: 0.06 N)")
     normal_force_max_iter: Annotated[int, Field(ge=1, le=200)] = 50
 
 
@@ -132,10 +132,11 @@ class Irregularity(_Strict):
     def _check(self) -> "Irregularity":
         if self.wavelength_min >= self.wavelength_max:
             raise ValueError(
-                f"wavelength_min ({self.wavelength_min}) must be below wavelength_max ({self.wavelength_max})"
+                f"track.irregularity.wavelength_min ({self.wavelength_min}) must be below "
+                f"wavelength_max ({self.wavelength_max})"
             )
         if self.spectrum == "custom" and self.A is None and self.file is None:
-            raise ValueError("spectrum 'custom' needs A (the ORE B176 level, m rad)")
+            raise ValueError("track.irregularity.spectrum 'custom' needs track.irregularity.A (ORE B176 level, m rad)")
         return self
 
 
@@ -167,10 +168,13 @@ class Simulation(_Strict):
     @model_validator(mode="after")
     def _check(self) -> "Simulation":
         if self.transient >= self.duration:
-            raise ValueError(f"transient ({self.transient} s) must be shorter than duration ({self.duration} s)")
+            raise ValueError(
+                f"simulation.transient ({self.transient} s) must be shorter than simulation.duration ({self.duration} s)"
+            )
         if self.step * self.output_rate > 1.0 + 1e-9:
             raise ValueError(
-                f"step ({self.step} s) must not exceed the output interval 1/output_rate ({1 / self.output_rate} s)"
+                f"simulation.step ({self.step} s) must not exceed the output interval 1/simulation.output_rate "
+                f"({1 / self.output_rate:g} s)"
             )
         return self
 
@@ -230,6 +234,9 @@ def _format_errors(err: ValidationError, source: str) -> str:
             lines.append(f"{source}: unknown key '{key}'{hint}")
         else:
             got = e.get("input")
+            if e["type"] == "value_error":  # a cross-field check: its message names the keys
+                lines.append(f"{source}: {e['msg'].removeprefix('Value error, ')}")
+                continue
             got_s = "" if isinstance(got, dict) else f" (got {got!r})"
             lines.append(f"{source}: {key}: {e['msg']}{got_s}")
     return "\n".join(lines)

@@ -60,7 +60,8 @@ simulation:
   engine: reference
   duration: 25.0
   transient: 5.0
-  step: 0.001
+  step: 0.0025     # s, fixed-step RK4; the stability limit here is 8.9 ms, and halving the step
+                   # changes the floor RMS by < 1e-4 relative (tests/test_dynamics.py)
   output_rate: 200.0
 output:
   floor_height: -0.96

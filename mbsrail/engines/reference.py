@@ -30,7 +30,12 @@ def rhs(t, x, V, minv, K, C, cc, z0, z1, z2, dx, offsets, xdot, loads, zeta):
     """dx/dt of the 38 states; fills ``loads`` (4, 13) and ``zeta`` (4,) as by-products."""
     q = x[:NQ]
     qd = x[NQ:2 * NQ]
-    F = -(K @ q) - (C @ qd)
+    F = np.empty(NQ)
+    for i in range(NQ):  # explicit loops: no temporaries in the hot path
+        acc = 0.0
+        for k in range(NQ):
+            acc -= K[i, k] * q[k] + C[i, k] * qd[k]
+        F[i] = acc
     for j in range(4):
         iy = 9 + 2 * j
         ia = iy + 1

@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from .._jit import njit
 from .polach import linear_creep, polach_creep
 
@@ -90,7 +92,7 @@ def creepages(u, yd, zetad, alpha, alphad, omega, V, c):
 @njit
 def wheel_creep(nu_x, nu_y, nu_s, N, c):
     """Creep forces (T_x, T_y) of one wheel with Hertz semi-axes from its normal force."""
-    n3 = max(N, 0.0) ** (1.0 / 3.0)
+    n3 = np.cbrt(max(N, 0.0))
     a = c.ca * n3
     b = c.cb * n3
     if c.linear != 0.0:
@@ -123,6 +125,7 @@ def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_
     N2 = Q0
     T_x1 = T_y1 = T_x2 = T_y2 = 0.0
     it = 0
+    prev_change = 0.0
     while True:
         T_x1, T_y1 = wheel_creep(nu_x1, nu_y, nu_s1, N1, c)
         T_x2, T_y2 = wheel_creep(nu_x2, nu_y, nu_s2, N2, c)
@@ -147,10 +150,13 @@ def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_
         N2n = max(N2n, 0.0)
         change = abs(N1n - N1) + abs(N2n - N2)
         N1, N2 = N1n, N2n
-        if change <= c.tol * Q0:
+        # the iteration contracts geometrically: stop when the change, or the next change
+        # predicted from the contraction ratio (change^2 / previous change), is within tolerance
+        if change <= c.tol * Q0 or change * change <= c.tol * Q0 * prev_change:
             T_x1, T_y1 = wheel_creep(nu_x1, nu_y, nu_s1, N1, c)
             T_x2, T_y2 = wheel_creep(nu_x2, nu_y, nu_s2, N2, c)
             break
+        prev_change = change
     # eq. 3.6, small-angle form consistent with 3.18/3.19
     Y1 = T_y1 - N1 * gr1
     Y2 = T_y2 + N2 * gr2
