@@ -9,6 +9,7 @@ import numba
 
 
 def njit(func):
+    """``numba.njit`` with on-disk caching (a second process loads instead of compiling)."""
     if numba.config.DISABLE_JIT:
         return func
     return numba.njit(cache=True, error_model="numpy")(func)

@@ -87,7 +87,7 @@ def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
         lam=c.r_0 * c.gamma_0 / den,  # eq. 3.9
         mu=c.mu, G=G, C11=C11, C22=C22, C23=C23, ca=hz.ca, cb=hz.cb,
         K_S=1.0 + 6.3 * (1.0 - math.exp(-a_over_b)),
-        Q0=Q0, k_yr=c.k_yr, half_sigma=0.5 * c.sigma,
+        Q0=Q0, cbrt_Q0=float(np.cbrt(Q0)), k_yr=c.k_yr, half_sigma=0.5 * c.sigma,
         J_xw=v.J_xw, J_yw=v.J_yw, m_w=v.m_w,
         kz_roll=2 * v.b_b**2 * v.k_zb, cz_roll=2 * v.b_b**2 * v.c_zb,
         linear=1.0 if c.creep_law == "linear" else 0.0, spin=1.0 if c.spin else 0.0,

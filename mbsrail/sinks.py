@@ -1,12 +1,93 @@
-"""Where a run's samples go while it runs (MCAP log, live rerun view): issue 4 fills this in.
+"""Where a run's samples go while it runs (MCAP log, live rerun view): issue 4.
 
 A sink has ``write(t, channels)`` (called once per chunk of new output samples) and
 ``close(summary)`` (called once, also after a failure or an interruption).
+
+- :class:`McapSink` writes ``<run>/run.mcap`` (``scene.output.mcap``, default on), decimated to
+  ``scene.output.log_rate``.
+- :class:`mbsrail.recording.live.LiveSink` streams to the rerun viewer (``--live``).
+
+Both decimate the engine's output samples to the log rate by sample index, so every chunk and
+every engine keeps the same samples: those with ``round(t * output_rate) % every == 0``.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+import numpy as np
+
+MCAP_NAME = "run.mcap"
+
+
+def decimation(scene) -> int:
+    """Keep every n-th output sample so that the logged rate is at most ``output.log_rate``."""
+    return max(1, int(round(scene.simulation.output_rate / scene.output.log_rate)))
+
+
+def keep_mask(scene, t: np.ndarray) -> np.ndarray:
+    idx = np.rint(np.asarray(t) * scene.simulation.output_rate).astype(np.int64)
+    return idx % decimation(scene) == 0
+
+
+def run_metadata(scene, every: int) -> dict[str, str]:
+    from .results import channel_names, unit_of
+    from .scene import provenance
+
+    prov = provenance(scene)
+    return {**{k: str(v) for k, v in prov.items()},
+            "log_rate_hz": repr(scene.simulation.output_rate / every),
+            "output_rate_hz": repr(scene.simulation.output_rate),
+            "units": json.dumps({c: unit_of(c) for c in channel_names()})}
+
+
+class McapSink:
+    """The run log: poses of the 7 bodies (``/tf``) and every channel, in one chunked MCAP file."""
+
+    def __init__(self, scene, path: Path, chunk_size: int | None = None) -> None:
+        from .recording.mcap_log import DEFAULT_CHUNK_SIZE, McapLogWriter
+        from .results import channel_names, unit_of
+        from .scene import dump_scene
+
+        self.scene = scene
+        self.path = Path(path)
+        self.every = decimation(scene)
+        self.channels = channel_names()
+        self.samples = 0
+        self.writer = McapLogWriter(
+            self.path, self.channels, units={c: unit_of(c) for c in self.channels},
+            metadata={"run": run_metadata(scene, self.every)},
+            attachments=[("scene.yaml", "application/yaml", dump_scene(scene).encode())],
+            chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
+
+    def write(self, t: np.ndarray, channels: dict) -> None:
+        from .recording.geometry import poses
+
+        m = keep_mask(self.scene, t)
+        if not m.any():
+            return
+        n = int(m.sum())
+        nan = np.full(n, np.nan)
+        values: dict = {c: (channels[c][m] if c in channels else nan) for c in self.channels}
+        values.update(poses(self.scene, values))
+        self.writer.write(np.rint(np.asarray(t)[m] * 1e9).astype(np.int64), values)
+        self.samples += n
+
+    def close(self, summary: dict) -> None:
+        from .output import _clean
+
+        result = {k: str(summary.get(k, "")) for k in ("status", "message", "simulated_s", "wall_time_s")}
+        self.writer.finish(metadata={"result": result},
+                           attachments=[("summary.json", "application/json",
+                                         json.dumps(_clean(summary), indent=2).encode())])
 
 
 def make_sinks(scene, model, run_dir: Path, live: bool = False) -> list:
-    return []
+    sinks: list = []
+    if scene.output.mcap:
+        sinks.append(McapSink(scene, Path(run_dir) / MCAP_NAME))
+    if live:
+        from .recording.live import LiveSink
+
+        sinks.append(LiveSink(scene, model))
+    return sinks

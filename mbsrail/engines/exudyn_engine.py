@@ -39,6 +39,18 @@ Terms the seed writes by hand:
   (inertia diag(J_zw, J_yw, J_zw)), so the tree adds no spurious spin/yaw coupling; J_xw enters
   only through the normal-force equation, as in the seed.
 
+Measured (2 shared cores, reference scene at 200 km/h, full Polach wheel/rail model):
+- cross-check tolerances are met at h = 5 ms (the largest step the 200 Hz output allows): floor RMS
+  within 3e-5, carbody/y correlation 0.99999999 against the reference at 1 ms; eigenvalues agree
+  to 1e-8; hunting limit cycle at 300 km/h within 0.4 % (amplitude) and 0.02 % (frequency);
+- RTF 1.2 at 5 ms (0.27 at 1 ms): below the issue's goal of 20. The cost is not the wheel/rail
+  callback (14 us per call, one per stage) but Exudyn's connectors on kinematic-tree markers:
+  ~44 us per connector evaluation on this 21-link tree (16 connectors: ~0.7 ms per stage),
+  ~9 us on 3-link trees, ~2 us between ObjectRigidBody markers. Rigid bodies would need 42
+  coordinates with 21 eliminated CoordinateConstraints (1st order in h, EXUDYN.md; with
+  eliminateConstraints=False the explicit solver ignores them) and an Rxyz spin angle that locks
+  at 90 deg; the tree is kept for exactness (4th order, real spin, 21 DOFs).
+
 Floor accelerations come from ``SensorKinematicTree`` acceleration sensors on the carbody link.
 Runs proceed in chunks of ``chunk_seconds`` (progress, live output, Ctrl-C, divergence checks)
 with the state carried over between ``SolveDynamic`` calls.
@@ -131,11 +143,14 @@ class Vehicle:
                                                              localPosition=list(local)))
 
         def element(m0, m1, k, c, preload=0.0):
-            """Spring-damper from marker m0 (lower body) to m1; the preload [N] pushes m1 up, m0 down."""
+            """Spring-damper from marker m0 (lower body) to m1; ``preload`` [N] pushes m1 up, m0 down.
+            The preload is the vertical spring's offset (a separate force pair only if k_z = 0:
+            loads on tree markers cost as much as a connector)."""
+            offset = [0.0, 0.0, preload / k[2] if k[2] > 0.0 else 0.0]
             mbs.AddObject(ei.ObjectConnectorCartesianSpringDamper(
-                markerNumbers=[m0, m1], stiffness=list(k), damping=list(c),
+                markerNumbers=[m0, m1], stiffness=list(k), damping=list(c), offset=offset,
                 visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
-            if preload != 0.0:
+            if preload != 0.0 and k[2] <= 0.0:
                 mbs.AddLoad(ei.LoadForceVector(markerNumber=m1, loadVector=[0.0, 0.0, preload]))
                 mbs.AddLoad(ei.LoadForceVector(markerNumber=m0, loadVector=[0.0, 0.0, -preload]))
 
@@ -188,11 +203,11 @@ class Vehicle:
         ti.endTime = t0 + n_steps * sim.step
         ti.numberOfSteps = n_steps
         ti.verboseMode = 0
-        ti.explicitIntegration.computeEndOfStepAccelerations = True  # the floor sensors need them
-        s.solutionSettings.writeSolutionToFile = False
-        s.solutionSettings.sensorsWritePeriod = 1.0 / sim.output_rate
-        s.displayComputationTime = False
-        s.displayStatistics = False
+        ti.explicit.computeEndOfStepAccelerations = True  # the floor sensors need them
+        s.solution.file.write = False
+        s.solution.sensors.writePeriod = 1.0 / sim.output_rate
+        s.show.computationTime = False
+        s.show.statistics = False
         return s
 
     def run(self, t0: float, n_steps: int) -> dict[str, np.ndarray]:
@@ -356,8 +371,11 @@ def simulate(
             try:
                 with np.errstate(all="ignore"):
                     samples = veh.run(done * h, todo)
-            except Exception as exc:  # Exudyn reports a failed step as an exception (e.g. non-finite)
-                state, message = "diverged", f"the simulation diverged at t = {done * h:.4f} s, x = {model.V * done * h:.1f} m along the track ({exc})"
+            except Exception as exc:  # Exudyn reports a failed step, or Ctrl-C inside a callback, as an exception
+                if "KeyboardInterrupt" in repr(exc):
+                    raise KeyboardInterrupt from None
+                state, message = reference._failure_message(model, reference.STATUS_NAN, done * h)
+                message += f" (Exudyn: {exc})"
                 break
             if parts:  # the first sample of a chunk repeats the last one of the previous chunk
                 samples = {k: v[1:] for k, v in samples.items()}

@@ -12,6 +12,7 @@ import math
 import time
 from typing import Callable
 
+import numba
 import numpy as np
 
 from .._jit import njit
@@ -25,17 +26,29 @@ N_LOAD = 13
 STATUS_OK, STATUS_NAN, STATUS_DERAIL = 0, 1, 2
 
 
+if numba.config.DISABLE_JIT:
+    # plain-Python import (the benchmark's baseline): the vectorised numpy a user would write
+    def suspension_forces(K, C, q, qd):
+        return -(K @ q) - (C @ qd)
+else:
+    @njit
+    def suspension_forces(K, C, q, qd):
+        """-K q - C q' by explicit loops: no temporaries in the compiled hot path."""
+        F = np.empty(q.size)
+        for i in range(q.size):
+            acc = 0.0
+            for k in range(q.size):
+                acc -= K[i, k] * q[k] + C[i, k] * qd[k]
+            F[i] = acc
+        return F
+
+
 @njit
 def rhs(t, x, V, minv, K, C, cc, z0, z1, z2, dx, offsets, xdot, loads, zeta):
     """dx/dt of the 38 states; fills ``loads`` (4, 13) and ``zeta`` (4,) as by-products."""
     q = x[:NQ]
     qd = x[NQ:2 * NQ]
-    F = np.empty(NQ)
-    for i in range(NQ):  # explicit loops: no temporaries in the hot path
-        acc = 0.0
-        for k in range(NQ):
-            acc -= K[i, k] * q[k] + C[i, k] * qd[k]
-        F[i] = acc
+    F = suspension_forces(K, C, q, qd)
     for j in range(4):
         iy = 9 + 2 * j
         ia = iy + 1

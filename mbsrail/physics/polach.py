@@ -35,23 +35,25 @@ def polach_creep(nu_x, nu_y, nu_s, normal_force, a, b, mu, G, C11, C22, C23, K_S
     nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)  # E6
     if nu_c < _TINY:
         return 0.0, 0.0
-    nu = math.sqrt(nu_x * nu_x + nu_y * nu_y)
-    if nu > _TINY:
-        wx, wy = nu_x / nu, nu_y / nu
-    else:  # pure spin: the creepage direction is that of nu_yc (lateral)
-        wx, wy = nu_x / nu_c, nu_yc / nu_c
-    C_ii = math.sqrt((C11 * wx) ** 2 + (C22 * wy) ** 2)  # eq. 3.15
+    nu2 = nu_x * nu_x + nu_y * nu_y
+    # eq. 3.15: C_ii weights C11, C22 by the uncorrected creepage direction (pure spin: nu_yc's)
+    if nu2 > _TINY * _TINY:
+        C_ii = math.sqrt(((C11 * nu_x) ** 2 + (C22 * nu_y) ** 2) / nu2)
+    else:
+        C_ii = math.sqrt((C11 * nu_x) ** 2 + (C22 * nu_yc) ** 2) / nu_c
     mu_n = mu * normal_force
     kappa = 0.25 * G * math.pi * a * b * C_ii * nu_c / mu_n  # eq. 3.14
     f_creep = (2.0 / math.pi) * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
-    # eqs 3.16-3.17 (E7)
+    # eqs 3.16-3.17 (E7). With k = kappa_s: 1 - delta^2 = (2k/(k^2+1))^2, so no root is needed
     kappa_s = 8.0 * G * b * math.sqrt(a * b) * C23 * abs(nu_yc) / (3.0 * K_S * mu_n)
     k2 = kappa_s * kappa_s
-    delta = (k2 - 1.0) / (k2 + 1.0)
-    one_m_d2 = max(0.0, 1.0 - delta * delta)
-    K_M = abs(kappa_s) * (delta**3 / 3.0 - delta**2 / 2.0 + 1.0 / 6.0) - math.sqrt(one_m_d2**3) / 3.0
-    T_x = -mu_n * f_creep * nu_x / nu_c
-    T_y = -mu_n * f_creep * nu_y / nu_c + (9.0 / 16.0) * a * mu_n * K_S * K_M * nu_s / nu_c  # E5
+    inv = 1.0 / (k2 + 1.0)
+    delta = (k2 - 1.0) * inv
+    root = 2.0 * kappa_s * inv  # sqrt(1 - delta^2), kappa_s >= 0
+    K_M = kappa_s * (delta * delta * delta / 3.0 - delta * delta / 2.0 + 1.0 / 6.0) - root * root * root / 3.0
+    scale = mu_n / nu_c
+    T_x = -scale * f_creep * nu_x
+    T_y = -scale * f_creep * nu_y + (9.0 / 16.0) * a * K_S * K_M * scale * nu_s  # E5
     return T_x, T_y
 
 

@@ -45,6 +45,7 @@ class ContactConstants(NamedTuple):
     cb: float          # Hertz: b = cb N^(1/3)
     K_S: float         # 1 + 6.3 (1 - exp(-a/b)), constant since a/b is
     Q0: float          # static wheel load [N]
+    cbrt_Q0: float     # Q0^(1/3), start of the cube roots of the normal forces
     k_yr: float        # rail lateral stiffness [N/m]
     half_sigma: float  # flange clearance per side [m]
     J_xw: float
@@ -77,22 +78,40 @@ def creepages(u, yd, zetad, alpha, alphad, omega, V, c):
     gr2 = c.gamma0 - c.eps_r * u
     gw1 = c.gamma0 + c.eps_w * u
     gw2 = c.gamma0 - c.eps_w * u
+    iv = 1.0 / V  # one division; the hot path multiplies
     roll_x = u * c.gamma_e / c.r0
-    spin_x = omega * c.r0 / V
-    yaw_x = c.e0 * alphad / V
+    spin_x = omega * c.r0 * iv
+    yaw_x = c.e0 * alphad * iv
     nu_x1 = -roll_x - spin_x - yaw_x
     nu_x2 = roll_x - spin_x + yaw_x
-    nu_y = ((1.0 + c.lam) * yd - c.lam * zetad) / V - alpha
-    rot = 1.0 / c.r0 + omega / V
-    nu_s1 = (alphad / V - rot * gw1) * c.spin
-    nu_s2 = (alphad / V + rot * gw2) * c.spin
+    nu_y = ((1.0 + c.lam) * yd - c.lam * zetad) * iv - alpha
+    rot = 1.0 / c.r0 + omega * iv
+    nu_s1 = (alphad * iv - rot * gw1) * c.spin
+    nu_s2 = (alphad * iv + rot * gw2) * c.spin
     return nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2
+
+
+@njit
+def _cbrt(N, cbrt_ref, ref):
+    """N^(1/3) for N near ``ref`` (normal forces stay within a factor of a few of Q0): a
+    first-order start and two Halley steps (cubic convergence: 1e-16 for 0.25 < N/ref < 4),
+    about twice as fast as a library cube root in the hot path."""
+    if N <= 0.0:
+        return 0.0
+    if N > 4.0 * ref or N < 0.25 * ref:
+        return np.cbrt(N)
+    y = cbrt_ref * (2.0 + N / ref) / 3.0
+    for _ in range(2):
+        y3 = y * y * y
+        y = y * (y3 + 2.0 * N) / (2.0 * y3 + N)
+    y3 = y * y * y
+    return y * (y3 + 2.0 * N) / (2.0 * y3 + N)
 
 
 @njit
 def wheel_creep(nu_x, nu_y, nu_s, N, c):
     """Creep forces (T_x, T_y) of one wheel with Hertz semi-axes from its normal force."""
-    n3 = np.cbrt(max(N, 0.0))
+    n3 = _cbrt(N, c.cbrt_Q0, c.Q0)
     a = c.ca * n3
     b = c.cb * n3
     if c.linear != 0.0:
@@ -121,6 +140,7 @@ def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_
     r0, e0, Q0 = c.r0, c.e0, c.Q0
     gyro = c.J_yw * V / r0
     d_static = -gyro * alphad - c.cz_roll * phi_bd - c.kz_roll * phi_b
+    inv_m = 1.0 / c.m_w
     N1 = Q0
     N2 = Q0
     T_x1 = T_y1 = T_x2 = T_y2 = 0.0
@@ -136,16 +156,16 @@ def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_
         P1 = -T_y1 / N1 if N1 > 0.0 else 0.0
         P2 = -T_y2 / N2 if N2 > 0.0 else 0.0
         Y_sum = (T_y1 - N1 * gr1) + (T_y2 + N2 * gr2)
-        ydd = (Y_sum - y_sig + f_other) / c.m_w
+        ydd = (Y_sum - y_sig + f_other) * inv_m
         phidd = c.sigma_roll * (ydd - zetadd)
         cj = c.J_xw * phidd + d_static + r0 * y_sig  # eq. 3.19 with E8
         q1 = 1.0 - P1 * gr1
         q2 = 1.0 + P2 * gr2
         p1 = P1 + gr1
         p2 = P2 - gr2
-        det = r0 * (q1 * p2 - q2 * p1) + 2.0 * e0 * q1 * q2
-        N1n = (2.0 * (r0 * p2 + e0 * q2) * Q0 + q2 * cj) / det  # eq. 3.21
-        N2n = (-q1 * cj - 2.0 * (r0 * p1 - e0 * q1) * Q0) / det
+        inv_det = 1.0 / (r0 * (q1 * p2 - q2 * p1) + 2.0 * e0 * q1 * q2)
+        N1n = (2.0 * (r0 * p2 + e0 * q2) * Q0 + q2 * cj) * inv_det  # eq. 3.21
+        N2n = (-q1 * cj - 2.0 * (r0 * p1 - e0 * q1) * Q0) * inv_det
         N1n = max(N1n, 0.0)  # a lifted wheel carries nothing
         N2n = max(N2n, 0.0)
         change = abs(N1n - N1) + abs(N2n - N2)

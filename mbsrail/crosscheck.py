@@ -1,0 +1,212 @@
+"""Cross-check of the Exudyn engine against the reference engine (issue 3): ``mbsrail crosscheck SCENE``.
+
+Three checks, tolerances as the issue states them (not to be loosened):
+- linearised about centred running at 100 and 200 km/h: Exudyn's M, K, D
+  (:func:`mbsrail.engines.exudyn_engine.state_matrix`) against :func:`reference.jacobian`; every
+  eigenvalue within 1 % in frequency |lambda|/2pi and 0.01 in damping ratio -Re(lambda)/|lambda|;
+- time histories on the scene over at least 5 s: floor RMS at the three points within 1 % (after
+  the scene's transient), carbody lateral displacement correlating above 0.999;
+- above the critical speed (default 300 km/h; linear critical speed of the reference vehicle is
+  between 250 and 300 km/h), from wheelset1/y = 3 mm on the design alignment: both engines reach a
+  hunting limit cycle of the same amplitude (3 %) and frequency (1 %).
+The reference engine always runs at its scene step; the Exudyn engine at ``--exudyn-step``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .model import build_model
+from .results import FLOOR_POINTS, rms
+from .scene import Scene, SceneError, apply_overrides, load_scene, scene_dict, scene_from_dict
+
+FREQ_TOL = 0.01
+DAMP_TOL = 0.01
+RMS_TOL = 0.01
+CORR_MIN = 0.999
+AMP_TOL = 0.03
+LC_FREQ_TOL = 0.01
+MIN_DURATION = 5.0
+
+
+def with_changes(scene: Scene, changes: dict[str, Any]) -> Scene:
+    return scene_from_dict(apply_overrides(scene_dict(scene), changes), source=f"{scene.name} (cross-check)")
+
+
+def modal(ev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(frequency |lambda|/2pi [Hz], damping ratio -Re/|lambda|) of eigenvalues."""
+    mag = np.abs(ev)
+    return mag / (2 * np.pi), np.where(mag > 0, -ev.real / np.where(mag > 0, mag, 1.0), 0.0)
+
+
+def match_eigenvalues(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pair the eigenvalues of a with those of b (upper half-plane only) by minimum relative distance."""
+    a = a[a.imag >= -1e-9]
+    b = b[b.imag >= -1e-9]
+    cost = np.abs(a[:, None] - b[None, :]) / np.maximum(np.abs(b[None, :]), 1e-12)
+    ia, ib = linear_sum_assignment(cost)
+    order = np.argsort(np.abs(b[ib]))
+    return a[ia][order], b[ib][order]
+
+
+def eigen_check(scene: Scene, speed_kmh: float) -> dict:
+    from .engines import exudyn_engine, reference
+
+    s = with_changes(scene, {"track.speed_kmh": speed_kmh})
+    model = build_model(s)
+    ex, ref = match_eigenvalues(np.linalg.eigvals(exudyn_engine.state_matrix(model)),
+                                np.linalg.eigvals(reference.jacobian(model)))
+    fe, ze = modal(ex)
+    fr, zr = modal(ref)
+    df = np.abs(fe - fr) / np.maximum(fr, 1e-12)
+    dz = np.abs(ze - zr)
+    return {"speed_kmh": speed_kmh, "exudyn": ex, "reference": ref, "f_exudyn": fe, "f_reference": fr,
+            "zeta_exudyn": ze, "zeta_reference": zr, "df": df, "dzeta": dz,
+            "ok": bool(np.all(df <= FREQ_TOL) and np.all(dz <= DAMP_TOL))}
+
+
+def _run_both(scene: Scene, exudyn_step: float | None):
+    from .engines import exudyn_engine, reference
+
+    r = reference.simulate(build_model(scene))
+    se = scene if exudyn_step is None else with_changes(scene, {"simulation.step": exudyn_step})
+    e = exudyn_engine.simulate(build_model(se))
+    return r, e
+
+
+def time_history_check(scene: Scene, exudyn_step: float | None = None) -> dict:
+    if scene.simulation.duration < MIN_DURATION:
+        scene = with_changes(scene, {"simulation.duration": MIN_DURATION})
+    r, e = _run_both(scene, exudyn_step)
+    out: dict = {"status": (r.status, e.status), "rtf_exudyn": scene.simulation.duration / max(e.wall_time_s, 1e-9),
+                 "rtf_reference": scene.simulation.duration / max(r.wall_time_s, 1e-9), "rms": {}}
+    if not (r.ok and e.ok) or r.t.size != e.t.size:
+        out["ok"] = False
+        out["message"] = f"reference: {r.status} {r.message}; exudyn: {e.status} {e.message}"
+        return out
+    m = r.t >= scene.simulation.transient - 1e-12
+    ok = True
+    for p in FLOOR_POINTS:
+        a, b = rms(r.channels[f"floor/{p}/a_y"][m]), rms(e.channels[f"floor/{p}/a_y"][m])
+        rel = abs(b - a) / a
+        out["rms"][p] = (a, b, rel)
+        ok &= rel <= RMS_TOL
+    corr = float(np.corrcoef(r.channels["carbody/y"][m], e.channels["carbody/y"][m])[0, 1])
+    out["corr"] = corr
+    out["ok"] = bool(ok and corr > CORR_MIN)
+    return out
+
+
+def limit_cycle(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(amplitude = half peak-to-peak [m], frequency from upward mean crossings [Hz])."""
+    y = y - y.mean()
+    amp = 0.5 * (y.max() - y.min())
+    i = np.where((y[:-1] < 0) & (y[1:] >= 0))[0]
+    tc = t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+    freq = (tc.size - 1) / (tc[-1] - tc[0]) if tc.size > 2 else float("nan")
+    return float(amp), float(freq)
+
+
+def hunting_check(scene: Scene, speed_kmh: float = 300.0, duration: float = 6.0, window: float = 3.0,
+                  exudyn_step: float | None = None) -> dict:
+    s = with_changes(scene, {
+        "track.speed_kmh": speed_kmh, "track.irregularity.spectrum": "none", "simulation.duration": duration,
+        "simulation.transient": min(scene.simulation.transient, duration - window),
+        "simulation.initial": {"wheelset1/y": 0.003},
+    })
+    r, e = _run_both(s, exudyn_step)
+    out: dict = {"speed_kmh": speed_kmh, "status": (r.status, e.status)}
+    if not (r.ok and e.ok):
+        out["ok"] = False
+        out["message"] = f"reference: {r.status} {r.message}; exudyn: {e.status} {e.message}"
+        return out
+    res = {}
+    for name, run in (("reference", r), ("exudyn", e)):
+        m = run.t >= duration - window - 1e-12
+        res[name] = limit_cycle(run.t[m], run.channels["wheelset1/y"][m])
+    (ar, fr), (ae, fe) = res["reference"], res["exudyn"]
+    out.update(amp=(ar, ae, abs(ae - ar) / ar), freq=(fr, fe, abs(fe - fr) / fr))
+    out["ok"] = bool(ar > 1e-3 and abs(ae - ar) / ar <= AMP_TOL and abs(fe - fr) / fr <= LC_FREQ_TOL)
+    return out
+
+
+def _mark(ok: bool) -> str:
+    return "ok" if ok else "FAIL"
+
+
+def print_eigen(res: dict) -> None:
+    print(f"\nEigenvalues about centred running, {res['speed_kmh']:g} km/h "
+          f"(tolerance {FREQ_TOL:.0%} in frequency, {DAMP_TOL} in damping ratio): {_mark(res['ok'])}")
+    print(f"{'#':>3} {'reference lambda':>26} {'exudyn lambda':>26} {'f_ref Hz':>10} {'f_exu Hz':>10} "
+          f"{'df':>9} {'zeta_ref':>9} {'zeta_exu':>9} {'dzeta':>9}")
+    for k in range(res["reference"].size):
+        lr, le = res["reference"][k], res["exudyn"][k]
+        print(f"{k + 1:3d} {lr.real:12.5f}{lr.imag:+12.5f}j {le.real:12.5f}{le.imag:+12.5f}j "
+              f"{res['f_reference'][k]:10.4f} {res['f_exudyn'][k]:10.4f} {res['df'][k]:9.2e} "
+              f"{res['zeta_reference'][k]:9.5f} {res['zeta_exudyn'][k]:9.5f} {res['dzeta'][k]:9.2e}")
+
+
+def print_time(res: dict, scene: Scene) -> None:
+    print(f"\nTime histories, {scene.name}, {max(scene.simulation.duration, MIN_DURATION):g} s "
+          f"(RMS within {RMS_TOL:.0%}, correlation > {CORR_MIN}): {_mark(res['ok'])}")
+    if "message" in res:
+        print("  " + res["message"])
+        return
+    print(f"{'floor point':>12} {'RMS ref m/s2':>14} {'RMS exu m/s2':>14} {'rel diff':>10}")
+    for p, (a, b, rel) in res["rms"].items():
+        print(f"{p:>12} {a:14.6f} {b:14.6f} {rel:10.2e}")
+    print(f"carbody/y correlation: {res['corr']:.9f}")
+    print(f"real-time factor: reference {res['rtf_reference']:.1f}, exudyn {res['rtf_exudyn']:.2f}")
+
+
+def print_hunting(res: dict) -> None:
+    print(f"\nHunting limit cycle at {res['speed_kmh']:g} km/h, wheelset1/y "
+          f"(amplitude within {AMP_TOL:.0%}, frequency within {LC_FREQ_TOL:.0%}): {_mark(res['ok'])}")
+    if "message" in res:
+        print("  " + res["message"])
+        return
+    (ar, ae, da), (fr, fe, df) = res["amp"], res["freq"]
+    print(f"{'':>10} {'reference':>12} {'exudyn':>12} {'rel diff':>10}")
+    print(f"{'amp mm':>10} {ar * 1e3:12.4f} {ae * 1e3:12.4f} {da:10.2e}")
+    print(f"{'freq Hz':>10} {fr:12.4f} {fe:12.4f} {df:10.2e}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="mbsrail crosscheck", description=__doc__.splitlines()[0])
+    ap.add_argument("scene", help="scene YAML file")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--checks", default="eig,time,hunt", help="comma list of eig, time, hunt")
+    ap.add_argument("--speeds", default="100,200", help="eigenvalue speeds [km/h]")
+    ap.add_argument("--hunting-speed", type=float, default=300.0, help="speed above critical [km/h]")
+    ap.add_argument("--exudyn-step", type=float, default=None, help="Exudyn step [s] (default: the scene's)")
+    args = ap.parse_args(argv)
+    try:
+        scene = load_scene(args.scene, args.overrides)
+    except SceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    checks = {c.strip() for c in args.checks.split(",") if c.strip()}
+    ok = True
+    if "eig" in checks:
+        for v in (float(x) for x in args.speeds.split(",")):
+            res = eigen_check(scene, v)
+            print_eigen(res)
+            ok &= res["ok"]
+    if "time" in checks:
+        res = time_history_check(scene, args.exudyn_step)
+        print_time(res, scene)
+        ok &= res["ok"]
+    if "hunt" in checks:
+        res = hunting_check(scene, args.hunting_speed, exudyn_step=args.exudyn_step)
+        print_hunting(res)
+        ok &= res["ok"]
+    print(f"\ncross-check: {'PASSED' if ok else 'FAILED'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""Where the 7 bodies are: their reference positions from the scene and their poses from channels.
+
+Frame ``vehicle``: travels with the vehicle along the track's design centre line, origin on the
+rail plane below the carbody centre, x forward (the front bogie at +a_c), y lateral, z up. Body
+poses in it are float32-friendly (metres, not kilometres of track position).
+
+Heights above the rail plane: wheelset axle r_0, bogie frame CoM r_0 + h_b1, carbody CoM
+r_0 + h_b1 + h_b2 + h_c (DOMAIN.md: 2.21 m for Table 1). Orientation: yaw alpha about z after
+roll phi about x. The wheelset roll follows from its lateral position on the rails (seed):
+phi_w = gamma_0 / (e_0 - r_0 gamma_0) (y_w - zeta).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .schema import BODIES
+
+
+def reference_positions(scene) -> dict[str, tuple[float, float]]:
+    """(x, z) of each body's reference point in the vehicle frame [m]."""
+    v, c = scene.vehicle, scene.contact
+    z_w = c.r_0
+    z_b = z_w + v.h_b1
+    z_c = z_b + v.h_b2 + v.h_c
+    return {
+        "carbody": (0.0, z_c),
+        "bogie1": (v.a_c, z_b), "bogie2": (-v.a_c, z_b),
+        "wheelset1": (v.a_c + v.a_b, z_w), "wheelset2": (v.a_c - v.a_b, z_w),
+        "wheelset3": (-v.a_c + v.a_b, z_w), "wheelset4": (-v.a_c - v.a_b, z_w),
+    }
+
+
+def wheelset_roll_factor(scene) -> float:
+    c = scene.contact
+    return c.gamma_0 / (c.e_0 - c.r_0 * c.gamma_0)
+
+
+def body_angles(scene, channels: dict, body: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(y, phi, alpha) arrays of one body from the run's channels."""
+    y = channels[f"{body}/y"]
+    alpha = channels[f"{body}/alpha"]
+    if body.startswith("wheelset"):
+        phi = wheelset_roll_factor(scene) * (y - channels[f"{body}/zeta"])
+    else:
+        phi = channels[f"{body}/phi"]
+    return y, phi, alpha
+
+
+def poses(scene, channels: dict, magnify: float = 1.0) -> dict[tuple[str, str], np.ndarray]:
+    """Poses of the 7 bodies: keys (body, 'tx'|'ty'|'tz'|'qx'|'qy'|'qz'|'qw').
+
+    ``magnify`` multiplies lateral displacement, roll and yaw (1 for the log; the viewer uses
+    more, real motions being millimetres and milliradians)."""
+    ref = reference_positions(scene)
+    out: dict[tuple[str, str], np.ndarray] = {}
+    for body in BODIES:
+        y, phi, alpha = body_angles(scene, channels, body)
+        n = y.shape[0]
+        x0, z0 = ref[body]
+        half_a, half_p = 0.5 * magnify * alpha, 0.5 * magnify * phi
+        ca, sa, cp, sp = np.cos(half_a), np.sin(half_a), np.cos(half_p), np.sin(half_p)
+        out[(body, "tx")] = np.full(n, x0)
+        out[(body, "ty")] = magnify * y
+        out[(body, "tz")] = np.full(n, z0)
+        # q = q_z(alpha) * q_x(phi)
+        out[(body, "qx")] = ca * sp
+        out[(body, "qy")] = sa * sp
+        out[(body, "qz")] = sa * cp
+        out[(body, "qw")] = ca * cp
+    return out

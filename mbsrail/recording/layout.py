@@ -1,0 +1,203 @@
+"""The one rerun layout, used live and on replay: entity paths, blueprint, geometry, lenses.
+
+Entity paths
+    ``/scene3d/<body>``  static geometry (boxes, cylinders) moved by a ``Transform3D`` whose
+                         lateral displacement, roll and yaw are magnified by ``magnify``
+    ``/scene3d/rails``   the two rails following the alignment under the vehicle (magnified too)
+    ``/plots/...``       ``Scalars``: floor accelerations, wheelset displacement on the rails with
+                         the flange clearance +-sigma/2, creep forces X/Y, flange forces
+    ``/info``            a text panel that states the magnification
+
+Live, the plots are logged from the run's arrays; on replay they come from the MCAP log through
+lenses (:func:`replay_lenses`) that turn the flat protobuf fields into ``Scalars`` at the same
+paths, so one blueprint serves both. The timeline is ``message_log_time`` (what rerun's MCAP
+import calls the log time; a duration since the start of the run).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..results import FLOOR_POINTS
+from .geometry import poses, reference_positions
+from .schema import BODIES, scalar_topics, split_channel
+
+APP_ID = "mbsrail"
+TIMELINE = "message_log_time"
+DEFAULT_MAGNIFY = 50.0
+WINDOW_S = 5.0  # the plots show the last WINDOW_S seconds before the time cursor
+RAIL_POINTS = 41
+
+WHEELSET_COLORS = [(230, 25, 75), (60, 180, 75), (0, 130, 200), (245, 130, 48)]
+FLOOR_COLORS = [(145, 30, 180), (230, 25, 75), (0, 130, 200)]
+CLEARANCE_COLOR = (120, 120, 120)
+BODY_COLORS = {"carbody": (70, 130, 180), "bogie": (255, 200, 40), "wheelset": (200, 60, 60)}
+RAIL_COLOR = (90, 90, 90)
+
+
+def plot_entities() -> list[tuple[str, list[str], list[str], list[tuple[int, int, int]]]]:
+    """(entity path, channels, series names, colours) of every plotted entity. All channels of
+    one entity come from one MCAP topic (one lens each)."""
+    out = [("/plots/floor", [f"floor/{p}/a_y" for p in FLOOR_POINTS], [f"{p} a_y [m/s²]" for p in FLOOR_POINTS],
+            FLOOR_COLORS)]
+    for j in range(1, 5):
+        c = WHEELSET_COLORS[j - 1]
+        out.append((f"/plots/y_rel/wheelset{j}", [f"wheelset{j}/y_rel"], [f"wheelset {j} y−ζ [m]"], [c]))
+    for j in range(1, 5):
+        c = WHEELSET_COLORS[j - 1]
+        light = tuple(int(0.5 * (v + 255)) for v in c)
+        chans = [f"wheelset{j}/wheel{k}/{q}" for q in ("X", "Y") for k in (1, 2)]
+        out.append((f"/plots/creep/wheelset{j}", chans, [f"ws{j} {q}{k} [N]" for q in ("X", "Y") for k in (1, 2)],
+                    [c, c, light, light]))
+    for j in range(1, 5):
+        c = WHEELSET_COLORS[j - 1]
+        out.append((f"/plots/flange/wheelset{j}", [f"wheelset{j}/wheel{k}/flange" for k in (1, 2)],
+                    [f"ws{j} wheel{k} flange [N]" for k in (1, 2)], [c, c]))
+    return out
+
+
+def blueprint(magnify: float = DEFAULT_MAGNIFY):
+    import rerun.blueprint as rrb
+
+    window = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(seconds=-WINDOW_S),
+                                  end=rrb.TimeRangeBoundary.cursor_relative())
+
+    def plot(origin: str, name: str):
+        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=window,
+                                  plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True))
+
+    view3d = rrb.Spatial3DView(
+        origin="/scene3d", name=f"vehicle: lateral, roll and yaw ×{magnify:g}",
+        eye_controls=rrb.EyeControls3D(position=[22.0, -17.0, 9.0], look_target=[0.0, 0.0, 1.0], eye_up=[0, 0, 1]),
+        background=(235, 235, 240))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(view3d, rrb.TextDocumentView(origin="/info", name="about"), row_shares=[6, 1]),
+            rrb.Vertical(
+                plot("/plots/floor", "floor lateral acceleration [m/s²]"),
+                plot("/plots/y_rel", "wheelset on the rails y − ζ [m], flange contact at ±σ/2"),
+                plot("/plots/creep", "creep forces X, Y [N]"),
+                plot("/plots/flange", "flange forces [N]"),
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(state="collapsed"),
+        collapse_panels=True,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# what is logged
+
+
+def log_static(rec, scene, magnify: float = DEFAULT_MAGNIFY, note: str = "") -> None:
+    """Geometry in the body frames, series names/colours, the text panel."""
+    import rerun as rr
+
+    v, c = scene.vehicle, scene.contact
+    half_width = 1.45
+    rec.log("/scene3d", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log("/scene3d/carbody", rr.Boxes3D(half_sizes=[[v.a_c + 3.5, half_width, 1.35]], centers=[[0, 0, 0.45]],
+                                           colors=[BODY_COLORS["carbody"]], fill_mode="solid"), static=True)
+    for b in ("bogie1", "bogie2"):
+        rec.log(f"/scene3d/{b}", rr.Boxes3D(half_sizes=[[v.a_b + 0.5, v.b_b + 0.15, 0.12]],
+                                            colors=[BODY_COLORS["bogie"]], fill_mode="solid"), static=True)
+    axis_y = [[-np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)]] * 3  # cylinder axis z -> y
+    for j in range(1, 5):
+        rec.log(f"/scene3d/wheelset{j}", rr.Cylinders3D(
+            centers=[[0, c.e_0, 0], [0, -c.e_0, 0], [0, 0, 0]], lengths=[0.14, 0.14, 2 * c.e_0],
+            radii=[c.r_0, c.r_0, 0.08], quaternions=axis_y, colors=[BODY_COLORS["wheelset"]] * 3,
+            fill_mode="solid"), static=True)
+    for entity, _chans, names, colors in plot_entities():
+        rec.log(entity, rr.SeriesLines(names=names, colors=colors), static=True)
+    rec.log("/plots/y_rel/flange_clearance", rr.SeriesLines(names=["+σ/2", "−σ/2"], colors=[CLEARANCE_COLOR] * 2,
+                                                             widths=[2.0, 2.0]), static=True)
+    text = (f"**{scene.name}** at {scene.track.speed_kmh:g} km/h ({scene.simulation.engine} engine)\n\n"
+            f"3D view: lateral displacements, roll and yaw angles are magnified **×{magnify:g}** "
+            f"(real ones are millimetres and milliradians); lengths are true. Rails follow the alignment "
+            f"ζ (magnified alike). Flange clearance σ = {c.sigma * 1e3:g} mm: contact at |y − ζ| = σ/2. "
+            f"Plots show the last {WINDOW_S:g} s before the time cursor.")
+    if note:
+        text += f"\n\n{note}"
+    rec.log("/info", rr.TextDocument(text, media_type="text/markdown"), static=True)
+
+
+def rail_offsets(scene, X: np.ndarray) -> np.ndarray:
+    """Distance along the track of vehicle-frame points X behind the leading wheelset [m]."""
+    return scene.vehicle.a_c + scene.vehicle.a_b - X
+
+
+def alignment_under_vehicle(scene, t: np.ndarray, channels: dict, track=None) -> tuple[np.ndarray, np.ndarray]:
+    """(X (m,), zeta (n, m)): the alignment at points X of the vehicle frame at times t. With the
+    model's alignment grid ``track`` it is exact; without it, it is interpolated between the four
+    wheelsets' logged zeta (and held beyond them)."""
+    ref = reference_positions(scene)
+    x_front, x_rear = ref["wheelset1"][0] + 4.0, ref["wheelset4"][0] - 4.0
+    X = np.linspace(x_rear, x_front, RAIL_POINTS)
+    if track is not None:
+        s = scene.speed * np.asarray(t)[:, None] - rail_offsets(scene, X)[None, :]
+        grid_x = np.arange(track.z0.size) * track.dx
+        z = np.interp(s, grid_x, track.z0)
+        return X, np.where(s > 0, z, 0.0)
+    xs = np.array([ref[f"wheelset{j}"][0] for j in (4, 3, 2, 1)])
+    zs = np.stack([channels[f"wheelset{j}/zeta"] for j in (4, 3, 2, 1)], axis=1)
+    return X, np.stack([np.interp(X, xs, row) for row in zs])
+
+
+def log_motion(rec, scene, t: np.ndarray, channels: dict, magnify: float = DEFAULT_MAGNIFY, track=None) -> None:
+    """The magnified body poses and the rails at times t (one send_columns per entity)."""
+    import rerun as rr
+
+    if t.size == 0:
+        return
+    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))]
+    p = poses(scene, channels, magnify)
+    for body in BODIES:
+        tr = np.stack([p[(body, k)] for k in ("tx", "ty", "tz")], axis=1)
+        q = np.stack([p[(body, k)] for k in ("qx", "qy", "qz", "qw")], axis=1)
+        rec.send_columns(f"/scene3d/{body}", indexes=times,
+                         columns=rr.Transform3D.columns(translation=tr, quaternion=q))
+    X, zeta = alignment_under_vehicle(scene, t, channels, track)
+    n, m = zeta.shape
+    e0 = scene.contact.e_0
+    pts = np.empty((n, 2, m, 3), dtype=np.float32)
+    pts[..., 0] = X
+    pts[:, 0, :, 1] = e0 + magnify * zeta
+    pts[:, 1, :, 1] = -e0 + magnify * zeta
+    pts[..., 2] = 0.0
+    rec.send_columns("/scene3d/rails", indexes=times, columns=[
+        *rr.LineStrips3D.columns(strips=pts.reshape(n * 2, m, 3)).partition(np.full(n, 2)),
+        *rr.LineStrips3D.columns(radii=np.full(n, 0.05, dtype=np.float32), colors=np.tile(
+            np.array([*RAIL_COLOR, 255], dtype=np.uint8), (n, 1))),
+    ])
+    half = 0.5 * scene.contact.sigma
+    rec.send_columns("/plots/y_rel/flange_clearance", indexes=times,
+                     columns=rr.Scalars.columns(scalars=np.tile([half, -half], (n, 1))))
+
+
+def log_plots(rec, t: np.ndarray, channels: dict) -> None:
+    """The plotted scalars from the run's arrays (live); replay gets them from the lenses."""
+    import rerun as rr
+
+    if t.size == 0:
+        return
+    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))]
+    for entity, chans, _names, _colors in plot_entities():
+        rec.send_columns(entity, indexes=times,
+                         columns=rr.Scalars.columns(scalars=np.stack([channels[c] for c in chans], axis=1)))
+
+
+def replay_lenses(stream, channels: list[str]):
+    """Apply to rerun's MCAP import of a run log: the plotted fields become ``Scalars`` at the
+    entities of :func:`plot_entities` (the imported struct columns are kept as well)."""
+    from rerun.chunk import DeriveLens
+
+    type_of = {t.topic: t.type_name for t in scalar_topics(channels)}
+    by_topic: dict[str, list] = {}
+    for entity, chans, _names, _colors in plot_entities():
+        topic = "/" + split_channel(chans[0])[0]
+        fields = [split_channel(c)[1] for c in chans]
+        lens = DeriveLens(f"{type_of[topic]}:message", output_entity=entity).to_scalars(*fields)
+        by_topic.setdefault(topic, []).append(lens)
+    for topic, lenses in by_topic.items():
+        stream = stream.lenses(lenses, output_mode="forward_all", content=topic)
+    return stream

@@ -1,0 +1,160 @@
+"""Live view: a rerun viewer process on 127.0.0.1 and the sink that streams a run to it.
+
+:class:`ViewerServer` starts the rerun binary that ships in the rerun-sdk wheel in its own
+process group: ``--serve-web`` (gRPC proxy + embedded web viewer, both bound to 127.0.0.1 with
+``--bind``; ``rr.serve_web_viewer`` would bind 0.0.0.0) or, where a display exists and the web
+viewer is not asked for, the native viewer. :meth:`ViewerServer.stop` ends the whole process
+group; it is also registered with :mod:`atexit`.
+
+:class:`LiveSink` logs each chunk of output samples, decimated to ``output.log_rate``, with one
+``send_columns`` per entity; the SDK batches and sends in the background, so the simulation does
+not wait for the viewer.
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from urllib.parse import quote
+
+import numpy as np
+
+HOST = "127.0.0.1"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind((HOST, 0))
+        return s.getsockname()[1]
+
+
+def rerun_binary() -> str:
+    import rerun_cli
+
+    path = Path(rerun_cli.__file__).parent / "rerun"
+    return str(path) if path.is_file() else "rerun"
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or sys.platform in ("darwin", "win32")
+
+
+def _wait_listening(port: int, proc: subprocess.Popen, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the rerun viewer exited at start (code {proc.returncode})")
+        with socket.socket() as s:
+            if s.connect_ex((HOST, port)) == 0:
+                return
+        time.sleep(0.1)
+    raise RuntimeError(f"the rerun viewer did not listen on {HOST}:{port} within {timeout:g} s")
+
+
+class ViewerServer:
+    """A rerun viewer/server process bound to 127.0.0.1."""
+
+    def __init__(self, web: bool | None = None, grpc_port: int | None = None, web_port: int | None = None,
+                 files: list[str] | None = None, log_path: Path | None = None) -> None:
+        self.web = (not has_display()) if web is None else web
+        self.grpc_port = grpc_port or free_port()
+        self.web_port = (web_port or free_port()) if self.web else None
+        cmd = [rerun_binary(), "--bind", HOST, "--port", str(self.grpc_port)]
+        if self.web:
+            cmd += ["--serve-web", "--web-viewer-port", str(self.web_port), "--server-memory-limit", "1GB"]
+        else:
+            cmd += ["--expect-data-soon"]
+        cmd += list(files or [])
+        self._log = open(log_path, "ab") if log_path else subprocess.DEVNULL
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._log, stderr=self._log,
+                                     start_new_session=True)
+        atexit.register(self.stop)
+        try:
+            _wait_listening(self.web_port if self.web else self.grpc_port, self.proc, 20.0)
+            if self.web:
+                _wait_listening(self.grpc_port, self.proc, 20.0)
+        except Exception:
+            self.stop()
+            raise
+
+    @property
+    def proxy_url(self) -> str:
+        return f"rerun+http://{HOST}:{self.grpc_port}/proxy"
+
+    @property
+    def viewer_url(self) -> str | None:
+        if not self.web:
+            return None
+        return f"http://{HOST}:{self.web_port}/?url={quote(self.proxy_url, safe='')}"
+
+    def stop(self) -> None:
+        proc = getattr(self, "proc", None)
+        if proc is None or proc.poll() is not None:
+            return
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=5)
+        except ProcessLookupError:
+            pass
+        finally:
+            # the group may hold a child that outlived the leader
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            if hasattr(self._log, "close"):
+                self._log.close()
+            atexit.unregister(self.stop)
+
+
+class LiveSink:
+    """Streams a run to a rerun viewer while it simulates (``python -m mbsrail.run SCENE --live``)."""
+
+    def __init__(self, scene, model, magnify: float | None = None, web: bool | None = None,
+                 announce=print) -> None:
+        import rerun as rr
+
+        from .layout import APP_ID, DEFAULT_MAGNIFY, blueprint, log_static
+
+        self.scene, self.model = scene, model
+        self.magnify = DEFAULT_MAGNIFY if magnify is None else magnify
+        self.server = ViewerServer(web=web)
+        try:
+            self.rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
+            self.rec.set_sinks(rr.GrpcSink(url=self.server.proxy_url), default_blueprint=blueprint(self.magnify))
+            log_static(self.rec, scene, self.magnify, note="live run")
+        except Exception:
+            self.server.stop()
+            raise
+        if self.server.web:
+            announce(f"live view: open {self.server.viewer_url}", file=sys.stderr, flush=True)
+        else:
+            announce("live view: native rerun viewer", file=sys.stderr, flush=True)
+
+    def write(self, t: np.ndarray, channels: dict) -> None:
+        from ..sinks import keep_mask
+        from .layout import log_motion, log_plots
+
+        m = keep_mask(self.scene, t)
+        if not m.any():
+            return
+        ts = np.asarray(t)[m]
+        ch = {k: np.asarray(v)[m] for k, v in channels.items()}
+        log_plots(self.rec, ts, ch)
+        log_motion(self.rec, self.scene, ts, ch, self.magnify, track=self.model.track)
+
+    def close(self, summary: dict) -> None:
+        try:
+            self.rec.flush(timeout_sec=10.0)
+            self.rec.disconnect()
+        finally:
+            self.server.stop()

@@ -1,0 +1,138 @@
+"""``mbsrail replay logs/<run>/run.mcap [--web] [--rrd FILE] [--magnify K]``
+
+Opens a run log in the rerun viewer with the layout of the live view (:mod:`.recording.layout`):
+rerun's own MCAP import of the file, with lenses that turn the logged fields into plotted
+``Scalars``, plus the vehicle geometry and the magnified poses computed from the logged channels.
+
+- no option: the native viewer where a display exists, else the web viewer (as ``--web``)
+- ``--web``: serve rerun's embedded web viewer on 127.0.0.1, print its URL, run until Ctrl-C
+  (or ``--serve-seconds``)
+- ``--rrd FILE``: write a .rrd (with the layout) instead of viewing; with ``--web`` both
+
+A log whose writer was killed is salvaged: every complete chunk is read, and what was lost is
+said on stderr. Exit codes: 0 done, 2 no such file / not a run log.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+import uuid
+from pathlib import Path
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description="Open a run's MCAP log in the rerun viewer.")
+    p.add_argument("log", type=Path, help="logs/<run>/run.mcap (or the run folder)")
+    p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL")
+    p.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="write a .rrd with the layout")
+    p.add_argument("--magnify", type=float, default=None, help="magnification of lateral motion in the 3D view")
+    p.add_argument("--port", type=int, default=None, help="web viewer port (default: a free one)")
+    p.add_argument("--serve-seconds", type=float, default=None, help=argparse.SUPPRESS)
+    return p
+
+
+def load(path: Path):
+    """(LogData, Scene or None, alignment grid or None) of a run log."""
+    from .recording.mcap_log import read_log
+    from .scene import SceneError, scene_from_dict
+
+    log = read_log(path)
+    scene = track = None
+    if log.scene is not None:
+        try:
+            scene = scene_from_dict(log.scene, source=f"{path} (scene.yaml attachment)")
+        except SceneError:
+            # e.g. a measured alignment file that is not on this machine: drop it, keep the geometry
+            data = dict(log.scene)
+            data["track"] = {**data.get("track", {}), "irregularity": {"spectrum": "none"}}
+            scene = scene_from_dict(data)
+        else:
+            try:
+                from .model import build_model
+
+                track = build_model(scene).track
+            except Exception:  # the rails then follow the wheelsets' logged alignment
+                track = None
+    return log, scene, track
+
+
+def send(rec, path: Path, log, scene, track, magnify: float) -> None:
+    """Everything of one replay into a recording stream."""
+    import rerun as rr
+    from rerun.chunk import McapReader
+
+    from .recording.layout import log_motion, log_static, replay_lenses
+    from .results import channel_names
+
+    stream = McapReader(path, timeline_type="duration", recover=not log.salvage.complete).stream()
+    rr.send_chunks(replay_lenses(stream, channel_names()), recording=rec)
+    if scene is not None:
+        note = "" if log.salvage.complete else "**Salvaged log:** " + log.salvage.describe(log)
+        log_static(rec, scene, magnify, note=note)
+        log_motion(rec, scene, log.t, log.channels, magnify, track=track)
+
+
+def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
+    args = build_parser(prog).parse_args(argv)
+    path = args.log / "run.mcap" if args.log.is_dir() else args.log
+    if not path.is_file():
+        print(f"error: no such log '{path}'", file=sys.stderr)
+        return 2
+    import rerun as rr
+
+    from .recording.layout import APP_ID, DEFAULT_MAGNIFY, blueprint
+    from .recording.live import ViewerServer, has_display
+
+    try:
+        log, scene, track = load(path)
+    except Exception as exc:
+        print(f"error: '{path}' is not a readable run log: {exc}", file=sys.stderr)
+        return 2
+    print(log.salvage.describe(log), file=sys.stderr if not log.salvage.complete else sys.stdout, flush=True)
+    if scene is None:
+        print("warning: the log holds no scene: plots only, no 3D view", file=sys.stderr)
+    magnify = DEFAULT_MAGNIFY if args.magnify is None else args.magnify
+
+    view = args.web or args.rrd is None
+    web = args.web or not has_display()
+    server = None
+    rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
+    sinks = []
+    if args.rrd is not None:
+        args.rrd.parent.mkdir(parents=True, exist_ok=True)
+        sinks.append(rr.FileSink(str(args.rrd)))
+    old = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        if view:
+            server = ViewerServer(web=web, web_port=args.port)
+            sinks.append(rr.GrpcSink(url=server.proxy_url))
+        rec.set_sinks(*sinks, default_blueprint=blueprint(magnify))
+        send(rec, path, log, scene, track, magnify)
+        rec.flush(timeout_sec=60.0)
+        if args.rrd is not None:
+            print(f"wrote {args.rrd}", flush=True)
+        if server is not None:
+            if server.web:
+                print(f"replay: open {server.viewer_url}  (Ctrl-C to stop)", flush=True)
+            else:
+                print("replay: native rerun viewer (Ctrl-C or close the viewer to stop)", flush=True)
+            end = None if args.serve_seconds is None else time.monotonic() + args.serve_seconds
+            while (end is None or time.monotonic() < end) and server.proc.poll() is None:
+                time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        try:
+            rec.flush(timeout_sec=10.0)
+            rec.disconnect()
+        finally:
+            if server is not None:
+                server.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

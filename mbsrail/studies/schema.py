@@ -1,0 +1,316 @@
+"""Study files (``scenes/studies/*.yaml``): a strict schema, validated like scenes, and its
+expansion into (point, realisation) tasks.
+
+A study names a base scene, fixed overrides (``set``), one or more swept keys (a list of
+values, a linear range by ``num`` or ``step``, or a logarithmic range; several keys form a grid,
+or are zipped), the track realisations (``seeds``), the engine, an optional per-point integrator
+step rule and what to report. Every error is a :class:`StudyError` naming the file and key.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from ..scene import Scene, SceneError, apply_overrides, read_yaml, scene_dict, scene_from_dict, scene_hash
+
+FLOOR_POINTS = ("centre", "front", "rear")
+SEED_KEY = "track.irregularity.seed"
+
+
+class StudyError(SceneError):
+    """Invalid study input (exit code 2). The message names the file and the key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class Range(_Strict):
+    """``{start, stop, num}`` (linear or log, both ends included) or ``{start, stop, step}`` (linear)."""
+
+    start: float
+    stop: float
+    num: Annotated[int, Field(ge=2, le=100000)] | None = None
+    step: Annotated[float, Field(gt=0)] | None = None
+    scale: Literal["linear", "log"] = "linear"
+
+    @model_validator(mode="after")
+    def _check(self) -> "Range":
+        if (self.num is None) == (self.step is None):
+            raise ValueError("give exactly one of 'num' (number of values) or 'step' (linear spacing)")
+        if self.scale == "log":
+            if self.step is not None:
+                raise ValueError("a logarithmic range takes 'num', not 'step'")
+            if self.start <= 0 or self.stop <= 0:
+                raise ValueError(f"a logarithmic range needs start and stop > 0 (got {self.start}, {self.stop})")
+        if self.stop <= self.start:
+            raise ValueError(f"stop ({self.stop}) must be above start ({self.start})")
+        return self
+
+    def values(self) -> list[float]:
+        if self.step is not None:
+            n = int(math.floor((self.stop - self.start) / self.step * (1 + 1e-12) + 1e-9)) + 1
+            return [_tidy(self.start + i * self.step) for i in range(n)]
+        if self.scale == "log":
+            a, b = math.log10(self.start), math.log10(self.stop)
+            return [_tidy(10 ** (a + (b - a) * i / (self.num - 1))) for i in range(self.num)]
+        return [_tidy(self.start + (self.stop - self.start) * i / (self.num - 1)) for i in range(self.num)]
+
+
+def _tidy(x: float) -> float:
+    """Round away float noise (20 + 3*20 = 80.00000000000001) to 12 significant digits."""
+    return float(f"{x:.12g}")
+
+
+SweepValues = Annotated[list[Any], Field(min_length=1)]
+
+
+class StepRule(_Strict):
+    """Per-point RK4 step: the largest h = (1/output_rate)/n with h <= ``max`` and
+    h <= ``safety`` x the RK4 stability limit of the point's linearised model."""
+
+    auto: Literal[True] = True
+    max: Annotated[float, Field(gt=0)] = Field(0.0025, description="accuracy cap [s]")
+    safety: Annotated[float, Field(gt=0, le=1)] = Field(0.8, description="fraction of the RK4 stability limit")
+
+
+class Report(_Strict):
+    points: list[Literal["centre", "front", "rear"]] = Field(default_factory=lambda: list(FLOOR_POINTS), min_length=1)
+    confidence: Annotated[float, Field(gt=0.5, lt=1)] = 0.95
+    minimum: bool = Field(True, description="locate the RMS minimum along each swept key")
+    figure: bool = True
+    csv: bool = True
+    blocks: Annotated[int, Field(ge=2, le=50)] = Field(
+        4, description="time blocks of one run for the within-run CI (used when a point has one realisation)"
+    )
+    x_scale: Literal["auto", "linear", "log"] = Field("auto", description="auto: log for log ranges")
+    bootstrap: Annotated[int, Field(ge=100, le=100000)] = Field(2000, description="resamples for minimum CIs")
+
+
+class Study(_Strict):
+    schema_version: Literal[1] = 1
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: str = ""
+    base: str = Field(description="base scene file, relative to the study file")
+    set: dict[str, Any] = Field(default_factory=dict, description="fixed overrides, e.g. simulation.duration: 25")
+    sweep: Annotated[dict[str, SweepValues | Range], Field(min_length=1)]
+    combine: Literal["grid", "zip"] = "grid"
+    seeds: Annotated[int, Field(ge=1, le=100000)] | Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] = 1
+    seed_start: Annotated[int, Field(ge=0)] | None = Field(None, description="first seed; default the base scene's")
+    engine: Literal["reference", "exudyn"] | None = None
+    step: Annotated[float, Field(gt=0)] | StepRule | None = None
+    batch: Annotated[int, Field(ge=1, le=10000)] | Literal["auto"] = "auto"
+    report: Report = Field(default_factory=Report)
+
+    @field_validator("seeds")
+    @classmethod
+    def _unique(cls, v):
+        if isinstance(v, list) and len(set(v)) != len(v):
+            raise ValueError("seeds must be distinct")
+        return v
+
+
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Task:
+    task_id: str
+    point: int
+    seed: int
+    values: dict[str, Any]
+    scene: dict[str, Any] | None  # validated, fully resolved scene; None if the point is invalid
+    input_hash: str
+    error: str = ""  # non-empty: this point's overrides are invalid
+
+
+@dataclass
+class LoadedStudy:
+    study: Study
+    path: Path
+    base_scene: Scene
+    keys: list[str]
+    scales: dict[str, str]  # key -> linear | log (for figures and minima)
+    points: list[dict[str, Any]]
+    seeds: list[int]
+    tasks: list[Task] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.study.name
+
+    def spec_hash(self) -> str:
+        blob = json.dumps([(t.task_id, t.input_hash) for t in self.tasks]).encode()
+        return hashlib.sha256(blob).hexdigest()
+
+
+def _format(err: ValidationError, source: str) -> str:
+    lines = []
+    for e in err.errors():
+        loc = [str(x) for x in e["loc"] if not str(x).startswith(("function-", "list[", "Range", "StepRule"))]
+        # unions report one error per alternative; keep the message short and name the key
+        key = ".".join(loc) or "(top level)"
+        if e["type"] == "extra_forbidden":
+            lines.append(f"{source}: unknown key '{key}'")
+        else:
+            got = e.get("input")
+            got_s = "" if isinstance(got, (dict, list)) else f" (got {got!r})"
+            lines.append(f"{source}: {key}: {e['msg']}{got_s}")
+    seen: list[str] = []
+    for line in lines:
+        if line not in seen:
+            seen.append(line)
+    return "\n".join(seen)
+
+
+def _check_key(key: str, source: str) -> None:
+    """The dotted key must name a scene field (``vehicle.k_yc``), else exit 2 before running."""
+    cls: Any = Scene
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        fields = getattr(cls, "model_fields", None)
+        if fields is None:
+            if getattr(cls, "__origin__", None) is dict or cls is dict:  # free-form mapping (simulation.initial)
+                return
+            raise StudyError(f"{source}: sweep key '{key}': '{'.'.join(parts[:i])}' is a value, not a section")
+        if part not in fields:
+            where = ".".join(parts[:i]) or "the top level"
+            raise StudyError(f"{source}: sweep key '{key}': unknown key '{part}' in {where}; "
+                             f"accepted: {', '.join(sorted(fields))}")
+        ann = fields[part].annotation
+        sub = next((a for a in getattr(ann, "__args__", (ann,)) if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        cls = sub if sub is not None else ann
+    if getattr(cls, "model_fields", None) is not None:
+        raise StudyError(f"{source}: sweep key '{key}' is a section; sweep one of its values, e.g. '{key}.{next(iter(cls.model_fields))}'")
+
+
+def _fmt_value(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def load_study(path: str | Path, overrides: list[str] | None = None, seeds: int | None = None) -> LoadedStudy:
+    """Read, validate and expand a study file. ``overrides`` (``key=value``) change study keys,
+    e.g. ``seeds=5`` or ``set.simulation.duration=10``; ``seeds`` replaces the number of seeds."""
+    path = Path(path)
+    source = str(path)
+    try:
+        data = read_yaml(path)
+    except SceneError as exc:
+        raise StudyError(str(exc).replace("scene file", "study file")) from None
+    if not isinstance(data, dict):
+        raise StudyError(f"{source}: a study must be a YAML mapping")
+    if overrides:
+        data = _apply_study_overrides(data, overrides)
+    if seeds is not None:
+        data["seeds"] = seeds
+    try:
+        study = Study.model_validate(data)
+    except ValidationError as err:
+        raise StudyError(_format(err, source)) from None
+
+    base_path = (path.resolve().parent / study.base).resolve()
+    if not base_path.is_file():
+        raise StudyError(f"{source}: base: scene file '{study.base}' not found (looked at {base_path})")
+    base_raw = read_yaml(base_path)
+    fixed = dict(study.set)
+    if study.engine is not None:
+        fixed["simulation.engine"] = study.engine
+    if isinstance(study.step, float):
+        fixed["simulation.step"] = study.step
+    for key in list(fixed) + list(study.sweep):
+        if key.split(".")[0] in {"name", "schema_version"}:
+            raise StudyError(f"{source}: '{key}' cannot be overridden by a study")
+        _check_key(key, source)
+    if SEED_KEY in study.sweep or SEED_KEY in fixed:
+        raise StudyError(f"{source}: the seed is not swept or set directly: use 'seeds' (number or list) "
+                         f"and 'seed_start'")
+    try:
+        base = scene_from_dict(apply_overrides(base_raw, fixed), source=f"{source} (base {study.base} + set)",
+                               base_dir=base_path.parent)
+    except SceneError as exc:
+        raise StudyError(str(exc)) from None
+
+    keys = list(study.sweep)
+    axes: list[list[Any]] = []
+    scales: dict[str, str] = {}
+    for k in keys:
+        spec = study.sweep[k]
+        if isinstance(spec, Range):
+            axes.append(spec.values())
+            scales[k] = spec.scale
+        else:
+            axes.append(list(spec))
+            num = [v for v in spec if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            pos = len(num) == len(spec) and len(num) >= 3 and min(num) > 0
+            scales[k] = "log" if pos and max(num) / min(num) >= 20 else "linear"
+        if study.report.x_scale != "auto":
+            scales[k] = study.report.x_scale
+    if study.combine == "zip":
+        n = {len(a) for a in axes}
+        if len(n) != 1:
+            raise StudyError(f"{source}: combine: zip needs equally long sweeps (got {[len(a) for a in axes]})")
+        combos = list(zip(*axes))
+    else:
+        combos = list(itertools.product(*axes))
+    if len(combos) * (study.seeds if isinstance(study.seeds, int) else len(study.seeds)) > 1_000_000:
+        raise StudyError(f"{source}: more than a million runs; split the study")
+    points = [dict(zip(keys, c)) for c in combos]
+    if isinstance(study.seeds, list):
+        seed_list = list(study.seeds)
+    else:
+        s0 = study.seed_start if study.seed_start is not None else base.track.irregularity.seed
+        seed_list = list(range(s0, s0 + study.seeds))
+
+    loaded = LoadedStudy(study=study, path=path, base_scene=base, keys=keys, scales=scales, points=points,
+                         seeds=seed_list)
+    base_dict = scene_dict(base)
+    base_dict["name"] = study.name
+    for i, values in enumerate(points):
+        label = ", ".join(f"{k} = {_fmt_value(v)}" for k, v in values.items())
+        point_source = f"{source}: point {i} ({label})"
+        try:
+            point_dict = apply_overrides(base_dict, dict(values))
+            point_scene = scene_from_dict(point_dict, source=point_source)
+            error = ""
+        except SceneError as exc:
+            point_scene, error = None, str(exc)
+        for seed in seed_list:
+            tid = f"p{i:05d}-s{seed}"
+            if point_scene is None:
+                h = hashlib.sha256(json.dumps([error, seed], default=str).encode()).hexdigest()
+                loaded.tasks.append(Task(tid, i, seed, values, None, h, error))
+                continue
+            irr = point_scene.track.irregularity.model_copy(update={"seed": seed})
+            sc = point_scene.model_copy(update={"track": point_scene.track.model_copy(update={"irregularity": irr})})
+            loaded.tasks.append(Task(tid, i, seed, values, scene_dict(sc), scene_hash(sc)))
+    return loaded
+
+
+def _apply_study_overrides(data: dict, overrides: list[str]) -> dict:
+    """``--set`` for study files: ``seeds=3``, ``set.simulation.duration=10`` (the part after
+    ``set.`` is one scene key), ``report.figure=false``."""
+    out = dict(data)
+    for text in overrides:
+        if "=" not in text:
+            raise StudyError(f"--set {text!r}: expected KEY=VALUE, e.g. seeds=3 or set.simulation.duration=10")
+        key, _, raw = text.partition("=")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError as exc:
+            raise StudyError(f"--set {text!r}: value is not valid YAML ({exc})") from None
+        key = key.strip()
+        if key.startswith("set."):
+            out["set"] = {**(out.get("set") or {}), key[4:]: value}
+        elif key.startswith("report."):
+            out["report"] = {**(out.get("report") or {}), key[7:]: value}
+        else:
+            out[key] = value
+    return out

@@ -1,0 +1,202 @@
+"""What runs on a Dask worker: a batch of (point, realisation) runs -> one table row each.
+
+Kept free of Dask imports so it can be tested and profiled in-process. A run's failure never
+raises out of :func:`run_batch`: invalid input (``SceneError``, e.g. a step beyond the RK4 limit)
+gives status ``invalid``, any other exception status ``failed``, both with the message; a
+simulation that diverges or derails keeps its own status. Only a lost worker or a broken task
+(e.g. unpicklable) reaches Dask, which retries it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import time
+import traceback
+from collections import OrderedDict
+from typing import Any
+
+import numpy as np
+
+FLOOR_POINTS = ("centre", "front", "rear")
+_WARM: dict | None = None
+_TRACKS: "OrderedDict[str, tuple]" = OrderedDict()
+_TRACK_CACHE_SIZE = 8
+
+
+def _memo_alignment() -> None:
+    """Memoise :func:`mbsrail.model.build_alignment` in this worker process.
+
+    A study runs many points on the same track realisation (same irregularity keys, same track
+    length): synthesising 1000 cosines over ~1.4 km costs ~0.08 s, a third of a 25 s run at
+    2.5 ms. The grid depends only on ``track.irregularity`` and the track length, so it is
+    cached here by exactly those (LRU, 8 grids of ~0.3 MB). Process-local; the shared code
+    is untouched on disk and in every other process."""
+    from .. import model as M
+
+    orig = getattr(M, "build_alignment", None)
+    if orig is None or getattr(orig, "_mbsrail_study_memo", False):
+        return
+
+    def build_alignment(scene):
+        key = json.dumps([scene.track.irregularity.model_dump(mode="json"), M.track_length(scene)], sort_keys=True)
+        hit = _TRACKS.get(key)
+        if hit is None:
+            hit = orig(scene)
+            _TRACKS[key] = hit
+            while len(_TRACKS) > _TRACK_CACHE_SIZE:
+                _TRACKS.popitem(last=False)
+        else:
+            _TRACKS.move_to_end(key)
+        grid, info = hit
+        return grid, dict(info)
+
+    build_alignment._mbsrail_study_memo = True  # type: ignore[attr-defined]
+    M.build_alignment = build_alignment
+
+
+def warmup() -> dict:
+    """Import the engine and load its compiled (numba, cached on disk) code in this process; run
+    once per worker before any task so that no task pays for it. Returns timings used to size
+    batches: ``s_per_step`` (RK4 step incl. output) and ``fixed_s`` (model build + checks)."""
+    global _WARM
+    if _WARM is not None:
+        return _WARM
+    t0 = time.perf_counter()
+    from ..runner import execute
+    from ..scene import Scene
+
+    _memo_alignment()
+
+    base = Scene()
+    sim = base.simulation.model_copy(update={"duration": 1.0, "transient": 0.5})
+    scene = base.model_copy(update={"simulation": sim})
+    execute(scene)  # first call: loads / compiles the numba code
+    t1 = time.perf_counter()
+    reps = []
+    for _ in range(1):
+        ta = time.perf_counter()
+        _, _, summary = execute(scene)
+        reps.append((time.perf_counter() - ta, summary["wall_time_s"]))
+    total, sim_wall = min(reps)
+    n_steps = round(sim.duration / sim.step)
+    _WARM = {
+        "load_s": t1 - t0,
+        "s_per_step": sim_wall / n_steps,
+        "fixed_s": max(total - sim_wall, 0.0),
+        "pid": os.getpid(),
+    }
+    return _WARM
+
+
+def auto_step(model, rule: dict) -> float:
+    """Largest h = T_out / n (n = 1, 2, ...) with h <= rule['max'] and h <= safety x RK4 limit."""
+    from ..engines.reference import jacobian
+    from ..runner import rk4_stability_limit
+
+    eig = np.linalg.eigvals(jacobian(model))
+    limit = rk4_stability_limit(eig[eig.real <= 0])
+    t_out = 1.0 / model.scene.simulation.output_rate
+    h_max = min(float(rule["max"]), float(rule["safety"]) * limit)
+    n = max(1, math.ceil(t_out / h_max - 1e-9))
+    return t_out / n
+
+
+def block_se(a: np.ndarray, blocks: int) -> float:
+    """Standard error of the RMS of ``a`` from ``blocks`` contiguous blocks (batch means of the
+    mean square, delta method). NaN if too short."""
+    if a.size < 4 * blocks:
+        return float("nan")
+    ms = np.array([np.mean(np.square(b)) for b in np.array_split(a, blocks)])
+    rms = math.sqrt(float(np.mean(np.square(a))))
+    if rms == 0:
+        return 0.0
+    return float(np.std(ms, ddof=1) / math.sqrt(blocks) / (2.0 * rms))
+
+
+def empty_row(item: dict) -> dict[str, Any]:
+    row: dict[str, Any] = {"task_id": item["task_id"], "point": item["point"], "seed": item["seed"]}
+    row.update(item["values"])
+    row.update({
+        "status": "", "message": "", "critical_point": None,
+        **{f"rms_{p}": math.nan for p in FLOOR_POINTS},
+        **{f"rms_{p}_se_run": math.nan for p in FLOOR_POINTS},
+        **{f"max_abs_a_{p}": math.nan for p in FLOOR_POINTS},
+        "max_abs_Y_Q": math.nan, "max_flange_force_N": math.nan,
+        "step_s": math.nan, "simulated_s": math.nan, "run_time_s": math.nan, "task_time_s": math.nan,
+        "input_hash": item["input_hash"], "scene_hash": "", "engine": "", "worker": "",
+    })
+    return row
+
+
+def _f(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+def run_one(item: dict) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    row = empty_row(item)
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        if item.get("error"):
+            raise _Invalid(item["error"])
+        _memo_alignment()
+        from ..model import build_model
+        from ..runner import execute
+        from ..scene import SceneError, scene_from_dict, scene_hash
+
+        try:
+            scene = scene_from_dict(item["scene"], source=item.get("source", "study point"))
+            model = build_model(scene)
+            rule = item.get("step_rule")
+            if rule and scene.simulation.integrator == "rk4" and scene.simulation.engine == "reference":
+                h = auto_step(model, rule)
+                if h != scene.simulation.step:
+                    sim = scene.simulation.model_copy(update={"step": h})
+                    scene = scene.model_copy(update={"simulation": sim})
+                    import dataclasses
+
+                    model = dataclasses.replace(model, scene=scene)
+            _, result, summary = execute(scene, model=model)
+        except SceneError as exc:
+            raise _Invalid(str(exc)) from None
+        rms = summary.get("rms_lateral_acceleration") or {}
+        peak = summary.get("max_abs_lateral_acceleration") or {}
+        transient = scene.simulation.transient
+        m = result.t >= transient - 1e-12
+        blocks = int(item.get("blocks", 4))
+        for p in FLOOR_POINTS:
+            row[f"rms_{p}"] = _f(rms.get(p))
+            row[f"max_abs_a_{p}"] = _f(peak.get(p))
+            a = result.channels.get(f"floor/{p}/a_y")
+            row[f"rms_{p}_se_run"] = block_se(a[m], blocks) if a is not None else math.nan
+        row.update(
+            status=summary["status"], message=summary.get("message") or "",
+            critical_point=summary.get("critical_point"),
+            max_abs_Y_Q=_f(summary.get("max_abs_Y_Q")), max_flange_force_N=_f(summary.get("max_flange_force_N")),
+            step_s=scene.simulation.step, simulated_s=_f(summary.get("simulated_s")),
+            run_time_s=_f(summary.get("wall_time_s")), scene_hash=scene_hash(scene), engine=summary.get("engine", ""),
+        )
+    except _Invalid as exc:
+        row.update(status="invalid", message=str(exc))
+    except Exception as exc:  # noqa: BLE001 - recorded in the table, the study goes on
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f" (at {os.path.basename(tb[-1].filename)}:{tb[-1].lineno})" if tb else ""
+        row.update(status="failed", message=f"{type(exc).__name__}: {exc}{where}")
+    row["task_time_s"] = time.perf_counter() - t0
+    return row
+
+
+class _Invalid(Exception):
+    pass
+
+
+def run_batch(items: list[dict]) -> list[dict[str, Any]]:
+    """One Dask task: several short runs in a row (amortises the per-task overhead)."""
+    if _WARM is None:
+        try:
+            warmup()
+        except Exception:  # noqa: BLE001 - the runs themselves will report the problem
+            pass
+    return [run_one(it) for it in items]

@@ -1,0 +1,177 @@
+"""``python -m mbsrail.study STUDY.yaml [STUDY.yaml ...] [--scheduler tcp://HOST:PORT] [--workers N]
+[--out DIR] [--resume] [--seeds N] [--set KEY=VALUE] [--batch N|auto] [--quiet]``
+
+Runs parameter studies (``scenes/studies/*.yaml``) on Dask: every (point, realisation) is a run,
+on a LocalCluster with one single-threaded worker process per core by default, or on an
+existing cluster. Several study files share one cluster. Each study writes
+``logs/studies/<name>-<timestamp>/`` (or ``--out DIR``; ``DIR/<name>`` for several studies):
+``results.jsonl`` (the journal, appended per finished task), ``results.parquet`` / ``.csv``
+(one row per run), ``points.parquet`` / ``.csv`` (per point: mean, 95 % CI, critical point),
+``summary.json`` (minima with intervals, critical-point migration) and ``<name>.png``.
+
+Exit codes: 0 done (failed runs are recorded in the table and counted in the summary), 2 invalid
+input (one message, no traceback), 3 the study failed (no run succeeded, or the cluster could
+not be started or reached), 130 interrupted (finished runs are kept; continue with --resume).
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+EXIT_OK, EXIT_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description="Run mbsrail parameter studies on Dask.")
+    p.add_argument("studies", nargs="+", type=Path, help="study file(s), e.g. scenes/studies/speed.yaml")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
+                   help="use this running Dask cluster instead of starting a local one")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default logs/studies/<name>-<timestamp>; DIR/<name> for several studies)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted study: the --out folder, else the latest one of this study")
+    p.add_argument("--seeds", type=int, default=None, help="number of track realisations (overrides the file)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a study key: seeds=3, set.simulation.duration=10, report.figure=false")
+    p.add_argument("--batch", default="auto", help="runs per Dask task: a number or 'auto' (default)")
+    p.add_argument("--retries", type=int, default=2, help="Dask retries of a task that raises (default 2)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no result tables")
+    return p
+
+
+def _sigterm(signum, frame):  # noqa: ARG001
+    raise KeyboardInterrupt
+
+
+def print_report(run, execution) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console(stderr=False)
+    loaded, pts, summary = run.loaded, run.outputs["points"], run.outputs["summary"]
+    conf = int(round(loaded.study.report.confidence * 100))
+    tab = Table(title=f"study {loaded.name}: mean R.M.S. lateral floor acceleration [m/s²] ± {conf} % CI "
+                      f"({len(loaded.seeds)} realisation{'s' * (len(loaded.seeds) > 1)})")
+    for k in loaded.keys:
+        tab.add_column(k, justify="right")
+    for p in loaded.study.report.points:
+        tab.add_column(p, justify="right")
+    tab.add_column("critical")
+    tab.add_column("status")
+    for _, r in pts.iterrows():
+        cells = [f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in loaded.keys]
+        for p in loaded.study.report.points:
+            m, lo, hi = r[f"rms_{p}_mean"], r[f"rms_{p}_ci_low"], r[f"rms_{p}_ci_high"]
+            cells.append("-" if m != m else (f"{m:.4f} ± {(hi - lo) / 2:.4f}" if hi == hi else f"{m:.4f}"))
+        cells.append(str(r["critical_point"] or "-"))
+        cells.append(r["status"] if r["status"] == "ok" else f"{r['status']}: {str(r['message'])[:60]}")
+        tab.add_row(*cells)
+    con.print(tab)
+    for mig in summary["critical_point"]["migrations"]:
+        at = f" at ≈ {mig['at']:.4g}" if mig.get("at") is not None else ""
+        con.print(f"critical point migrates {mig['from']} → {mig['to']} between {mig['key']} = "
+                  f"{mig['between'][0]:g} and {mig['between'][1]:g}{at}")
+    for mn in summary.get("minima", []):
+        if mn.get("value") is None:
+            con.print(f"minimum of {mn['point']} along {mn['key']}: {mn.get('note')}")
+            continue
+        ci = (f" [{mn['ci_low']:.4g}, {mn['ci_high']:.4g}]" if mn.get("ci_low") is not None else "")
+        fixed = f" ({mn['fixed']})" if mn["fixed"] else ""
+        note = f"  [{mn['note']}]" if mn.get("note") else ""
+        con.print(f"minimum RMS {mn['point']:>6}: {mn['key']} = {mn['value']:.4g}{ci}{fixed}, "
+                  f"RMS {mn['rms_min']:.4f} m/s²{note}")
+    counts = summary["runs_by_status"]
+    con.print(f"runs: {summary['runs_done']}/{summary['runs_total']} " + ", ".join(f"{k} {v}" for k, v in counts.items())
+              + f"; folder {run.out_dir}")
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from .studies.schema import StudyError, load_study
+
+    batch: int | str = args.batch
+    if batch != "auto":
+        try:
+            batch = int(batch)
+            assert batch >= 1
+        except (ValueError, AssertionError):
+            print(f"error: --batch must be a positive number or 'auto' (got {args.batch!r})", file=sys.stderr)
+            return EXIT_INPUT
+    if args.workers is not None and args.workers < 1:
+        print("error: --workers must be at least 1", file=sys.stderr)
+        return EXIT_INPUT
+    if args.seeds is not None and args.seeds < 1:
+        print("error: --seeds must be at least 1", file=sys.stderr)
+        return EXIT_INPUT
+
+    from .studies import execute as X
+
+    runs = []
+    try:
+        loaded = [load_study(p, args.overrides, args.seeds) for p in args.studies]
+        names = [lo.name for lo in loaded]
+        if len(set(names)) != len(names):
+            raise StudyError(f"two study files have the same name ({', '.join(names)}); names must differ")
+        for lo in loaded:
+            out = args.out if (args.out is None or len(loaded) == 1) else args.out / lo.name
+            runs.append(X.prepare(lo, out, args.resume))
+    except StudyError as exc:
+        for r in runs:
+            r.journal.close()
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+    old = signal.signal(signal.SIGTERM, _sigterm)
+    client = cluster = None
+    execution = X.Execution()
+    t0 = time.perf_counter()
+    try:
+        if any(r.todo for r in runs):
+            try:
+                tc = time.perf_counter()
+                client, cluster = X.start_client(args.scheduler, args.workers)
+                t_cluster = time.perf_counter() - tc
+            except KeyboardInterrupt:
+                raise
+            except Exception as exc:  # noqa: BLE001
+                print(f"error: could not start or reach the Dask cluster: {exc}", file=sys.stderr)
+                for r in runs:
+                    X.finalise(r, "failed", figures=False)
+                return EXIT_FAILED
+            execution = X.execute_runs(runs, client, batch=batch, retries=args.retries, progress=not args.quiet)
+            execution.start_s += t_cluster
+    except KeyboardInterrupt:
+        execution.interrupted = True
+    finally:
+        X.stop_client(client, cluster)
+        signal.signal(signal.SIGTERM, old)
+    wall = time.perf_counter() - t0
+
+    status = "interrupted" if execution.interrupted else "complete"
+    code = EXIT_INTERRUPTED if execution.interrupted else EXIT_OK
+    for r in runs:
+        summary = X.finalise(r, status, figures=not args.no_figures)
+        summary_ok = summary["runs_by_status"].get("ok", 0)
+        if not args.quiet:
+            print_report(r, execution)
+        if not execution.interrupted and summary_ok == 0:
+            print(f"error: study {r.loaded.name}: no run succeeded "
+                  f"(first message: {r.outputs['points']['message'].iloc[0][:200]})", file=sys.stderr)
+            code = EXIT_FAILED
+    if not args.quiet:
+        print(f"{len(runs)} stud{'ies' if len(runs) > 1 else 'y'}, {sum(len(r.todo) for r in runs)} runs in "
+              f"{execution.n_tasks} Dask tasks on {execution.n_workers} workers: {wall:.1f} s wall "
+              f"(cluster + warm-up {execution.start_s:.1f} s)", file=sys.stderr)
+    if execution.interrupted:
+        print("interrupted: finished runs are kept; continue with --resume"
+              + (f" --out {runs[0].out_dir}" if len(runs) == 1 else ""), file=sys.stderr)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,167 @@
+#!/usr/bin/env python3
+"""Speed of mbsrail, measured against baselines run in this same process.
+
+    python tools/dev.py exec python tools/benchmark.py [--repeat 5] [--skip-exudyn] [--with-study]
+
+Reports medians (the machine has 2 shared cores) of:
+- the reference engine (numba RK4) on scenes/ref.yaml: the full model (Polach with spin, the
+  normal-force iteration, the flange force), real-time factor = simulated / wall time;
+- the baseline a user would otherwise write: the very same model imported as plain Python and
+  numpy (numba disabled at import) under ``scipy.integrate.solve_ivp`` (LSODA), and the ratio;
+- the Exudyn engine on the same scene (issue 3), if installed;
+- the MCAP/rerun log writer per logged sample (issue 4), if present;
+- optionally the five seed studies on Dask (issue 5).
+No timing is asserted anywhere in the tests: this script is where speed is measured.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+
+from mbsrail.model import build_model  # noqa: E402
+from mbsrail.scene import load_scene  # noqa: E402
+
+REF = ROOT / "scenes" / "ref.yaml"
+
+
+def import_plain_python():
+    """Import mbsrail's model and reference engine again with numba disabled (same source)."""
+    saved = {k: v for k, v in sys.modules.items() if k == "mbsrail" or k.startswith("mbsrail.")}
+    for k in saved:
+        del sys.modules[k]
+    numba.config.DISABLE_JIT = True
+    try:
+        model_mod = importlib.import_module("mbsrail.model")
+        ref_mod = importlib.import_module("mbsrail.engines.reference")
+        scene_mod = importlib.import_module("mbsrail.scene")
+    finally:
+        numba.config.DISABLE_JIT = False
+        for k in [k for k in sys.modules if k == "mbsrail" or k.startswith("mbsrail.")]:
+            del sys.modules[k]
+        sys.modules.update(saved)
+    return scene_mod, model_mod, ref_mod
+
+
+def median_rtf(fn, repeat: int) -> tuple[float, float]:
+    """(median RTF, median wall) of ``fn() -> (simulated s, wall s)``."""
+    runs = [fn() for _ in range(repeat)]
+    walls = [w for _, w in runs]
+    sim = runs[0][0]
+    return sim / statistics.median(walls), statistics.median(walls)
+
+
+def bench_reference(repeat: int) -> dict:
+    from mbsrail.engines import reference
+
+    scene = load_scene(REF)
+    model = build_model(scene)
+    reference.simulate(model)  # compile / load the cache
+
+    def once():
+        r = reference.simulate(model)
+        assert r.ok, r.message
+        return float(r.t[-1]), r.wall_time_s
+
+    rtf, wall = median_rtf(once, repeat)
+    return {"rtf": rtf, "wall_s": wall, "step_s": scene.simulation.step, "duration_s": scene.simulation.duration}
+
+
+def bench_baseline(repeat: int, duration: float) -> dict:
+    """The same right-hand side, plain Python/numpy, under solve_ivp LSODA (what a user writes)."""
+    from scipy.integrate import solve_ivp
+
+    scene_mod, model_mod, ref_mod = import_plain_python()
+    scene = scene_mod.load_scene(REF, [f"simulation.duration={duration}", "simulation.transient=0.5"])
+    model = model_mod.build_model(scene)
+    args = ref_mod._args(model)
+    xd, loads, zeta = np.empty(38), np.empty((4, 13)), np.empty(4)
+
+    def f(t, x):
+        ref_mod.rhs(t, x, *args, xd, loads, zeta)
+        return xd.copy()
+
+    def once():
+        t0 = time.perf_counter()
+        sol = solve_ivp(f, (0.0, duration), model.x0.copy(), method="LSODA", rtol=1e-6, atol=1e-9,
+                        max_step=scene.simulation.step)
+        assert sol.success, sol.message
+        return duration, time.perf_counter() - t0
+
+    rtf, wall = median_rtf(once, repeat)
+    return {"rtf": rtf, "wall_s": wall, "duration_s": duration, "method": "LSODA rtol 1e-6"}
+
+
+def bench_exudyn(repeat: int) -> dict | None:
+    try:
+        from mbsrail.engines import exudyn_engine
+    except ImportError as exc:
+        return {"skipped": f"Exudyn engine not available: {exc}"}
+    scene = load_scene(REF, ["simulation.engine=exudyn"])
+    model = build_model(scene)
+    exudyn_engine.simulate(model)
+
+    def once():
+        r = exudyn_engine.simulate(model)
+        assert r.ok, r.message
+        return float(r.t[-1]), r.wall_time_s
+
+    rtf, wall = median_rtf(once, repeat)
+    return {"rtf": rtf, "wall_s": wall, "step_s": scene.simulation.step}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--baseline-duration", type=float, default=2.0)
+    ap.add_argument("--skip-exudyn", action="store_true")
+    ap.add_argument("--with-study", action="store_true", help="also time the five seed studies on Dask")
+    args = ap.parse_args(argv)
+    rows = []
+    ref = bench_reference(args.repeat)
+    rows.append(("reference engine (numba RK4)", f"{ref['rtf']:.0f}x real time",
+                 f"{ref['duration_s']:g} s in {ref['wall_s'] * 1e3:.0f} ms, step {ref['step_s'] * 1e3:g} ms"))
+    base = bench_baseline(max(1, min(args.repeat, 3)), args.baseline_duration)
+    rows.append(("baseline: same RHS, plain numpy, solve_ivp", f"{base['rtf']:.2f}x real time",
+                 f"{base['duration_s']:g} s in {base['wall_s']:.1f} s ({base['method']})"))
+    rows.append(("  ratio reference / baseline", f"{ref['rtf'] / base['rtf']:.0f}x", ""))
+    if not args.skip_exudyn:
+        ex = bench_exudyn(max(1, min(args.repeat, 3)))
+        if ex and "rtf" in ex:
+            rows.append(("Exudyn engine", f"{ex['rtf']:.1f}x real time",
+                         f"step {ex['step_s'] * 1e3:g} ms; reference / Exudyn = {ref['rtf'] / ex['rtf']:.1f}"))
+        elif ex:
+            rows.append(("Exudyn engine", "-", ex["skipped"]))
+    try:
+        from bench_logging import bench_logging
+
+        lg = bench_logging()
+        rows.append(("MCAP log writer", f"{lg['us_per_sample']:.1f} us/sample",
+                     ", ".join(f"{k} {v:.3g}" for k, v in lg.items() if k != "us_per_sample")))
+    except ImportError:
+        rows.append(("MCAP log writer", "-", "tools/bench_logging.py not present"))
+    if args.with_study:
+        from bench_study import bench_study
+
+        st = bench_study()
+        rows.append(("five seed studies (Dask)", "", ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                                               for k, v in st.items())))
+    width = max(len(r[0]) for r in rows)
+    print(f"mbsrail benchmark: medians of {args.repeat} runs on {REF.name}")
+    for name, value, note in rows:
+        print(f"  {name:<{width}}  {value:>18}  {note}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
