@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import sys
 
 COMMANDS = {
@@ -23,7 +24,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         return 0
     module = importlib.import_module(COMMANDS[argv[0]][0])
-    return module.main(argv[1:], prog=f"mbsrail {argv[0]}")
+    accepts_prog = "prog" in inspect.signature(module.main).parameters
+    kwargs = {"prog": f"mbsrail {argv[0]}"} if accepts_prog else {}
+    return module.main(argv[1:], **kwargs)
 
 
 if __name__ == "__main__":

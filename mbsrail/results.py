@@ -113,6 +113,11 @@ def statistics(result: RunResult, transient: float) -> dict:
     r = {p: rms(ch[f"floor/{p}/a_y"][m]) for p in FLOOR_POINTS}
     out["rms_lateral_acceleration"] = r
     out["critical_point"] = max(r, key=lambda p: r[p])
+    if result.t.size > 1:
+        from .comfort import comfort_indices
+
+        fs = 1.0 / (result.t[1] - result.t[0])
+        out["comfort"] = {p: comfort_indices(ch[f"floor/{p}/a_y"][m], fs) for p in FLOOR_POINTS}
     out["max_abs_lateral_acceleration"] = {p: float(np.max(np.abs(ch[f"floor/{p}/a_y"][m]))) for p in FLOOR_POINTS}
     out["max_abs_y_rel"] = {f"wheelset{j}": float(np.max(np.abs(ch[f"wheelset{j}/y_rel"][m]))) for j in range(1, 5)}
     yq = np.concatenate([ch[f"wheelset{j}/wheel{k}/Y_Q"][m] for j in range(1, 5) for k in (1, 2)])

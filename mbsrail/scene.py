@@ -154,6 +154,11 @@ class Simulation(_Strict):
     integrator: Literal["rk4", "RK45", "DOP853", "LSODA", "Radau", "BDF"] = Field(
         "rk4", description="fixed-step RK4, or a scipy.integrate.solve_ivp method"
     )
+    exudyn_formulation: Literal["tree", "rigid"] = Field(
+        "tree",
+        description="Exudyn engine only: 'tree' (one kinematic tree, 21 minimal coordinates, 4th order) "
+        "or 'rigid' (rigid bodies with the unmodelled coordinates eliminated)",
+    )
     rtol: Pos = 1e-6
     atol: Pos = 1e-9
     max_flange_excess: Pos = Field(
