@@ -1,0 +1,116 @@
+"""Exudyn engine (issue 3): structure, linearisation and time-history cross-checks, failures.
+
+Tolerances are the issue's: eigenvalues within 1 % in frequency and 0.01 in damping ratio at
+100 and 200 km/h; floor RMS within 1 %, carbody/y correlation > 0.999 over >= 5 s; hunting
+limit cycle amplitude within 3 %, frequency within 1 %.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("exudyn")
+
+from mbsrail import crosscheck  # noqa: E402
+from mbsrail.engines import exudyn_engine as ee  # noqa: E402
+from mbsrail.engines import get_engine, reference  # noqa: E402
+from mbsrail.model import build_model  # noqa: E402
+from mbsrail.scene import Scene, scene_from_dict  # noqa: E402
+
+pytestmark = pytest.mark.exudyn
+
+EXUDYN_STEP = 0.005  # the step at which the cross-check tolerances are met (and measured)
+
+
+def _scene(**sim) -> Scene:
+    return scene_from_dict({"simulation": {"duration": 5.0, "transient": 1.0, **sim}})
+
+
+def test_engine_registered():
+    assert get_engine("exudyn") is ee
+
+
+def test_21_minimal_coordinates_no_constraints():
+    veh = ee.Vehicle(build_model(Scene()))
+    assert veh.mbs.systemData.ODE2Size() == 21
+    assert veh.mbs.systemData.AEsize() == 0
+
+
+def test_gravity_roll_stiffness_from_preloaded_springs():
+    """Independent analytic case: carbody roll stiffness of the element model, by hand,
+    2 (k_phic + 2 k_zc b_c^2) + 4 k_yc h_c^2 - m_c g h_c (the last term from the preloads)."""
+    m = build_model(Scene())
+    v = m.scene.vehicle
+    M, K, D = ee.linearize(m)
+    expected = 2 * (v.k_phic + 2 * v.k_zc * v.b_c**2) + 4 * v.k_yc * v.h_c**2 - v.m_c * v.g * v.h_c
+    assert K[2, 2] == pytest.approx(expected, rel=1e-6)
+    h12 = v.h_b1 + v.h_b2
+    bogie = (v.k_phic + 2 * v.k_zc * v.b_c**2 + 2 * v.k_yc * v.h_b2**2 + 4 * v.k_yb * v.h_b1**2
+             + 4 * v.k_zb * v.b_b**2 - v.g * (h12 * v.m_c / 2 + v.h_b1 * v.m_b))
+    assert K[5, 5] == pytest.approx(bogie, rel=1e-6)
+    assert M[0, 0] == pytest.approx(v.m_c)
+    assert M[20, 20] == pytest.approx(v.J_yw)
+
+
+def test_state_matrix_equals_reference_jacobian():
+    m = build_model(Scene())
+    A = ee.state_matrix(m)
+    J = reference.jacobian(m)
+    assert np.max(np.abs(A - J)) <= 1e-6 * np.max(np.abs(J))
+
+
+@pytest.mark.parametrize("speed", [100.0, 200.0])
+def test_eigenvalues(speed):
+    res = crosscheck.eigen_check(Scene(), speed)
+    assert np.all(res["df"] <= 0.01), res["df"].max()
+    assert np.all(res["dzeta"] <= 0.01), res["dzeta"].max()
+
+
+@pytest.mark.slow
+def test_time_history_crosscheck():
+    res = crosscheck.time_history_check(_scene(), exudyn_step=EXUDYN_STEP)
+    assert res["status"] == ("ok", "ok")
+    for p, (a, b, rel) in res["rms"].items():
+        assert rel <= 0.01, (p, a, b)
+    assert res["corr"] > 0.999
+
+
+@pytest.mark.slow
+def test_hunting_limit_cycle():
+    res = crosscheck.hunting_check(Scene(), 300.0, duration=6.0, window=3.0, exudyn_step=EXUDYN_STEP)
+    assert res["ok"], res
+
+
+def test_same_channels_and_times_as_reference():
+    s = scene_from_dict({"simulation": {"duration": 0.2, "transient": 0.1}})
+    r = reference.simulate(build_model(s))
+    e = ee.simulate(build_model(s))
+    assert e.status == "ok" and e.engine == "exudyn"
+    assert sorted(e.channels) == sorted(r.channels)
+    np.testing.assert_allclose(e.t, r.t, atol=1e-9)
+    np.testing.assert_allclose(e.channels["carbody/y"], r.channels["carbody/y"], atol=1e-8)
+
+
+def test_progress_and_chunks():
+    s = scene_from_dict({"simulation": {"duration": 0.3, "transient": 0.1}})
+    seen, rows = [], []
+    res = ee.simulate(build_model(s), progress=seen.append, on_chunk=lambda t, ch: rows.append(t.size),
+                      chunk_seconds=0.1)
+    assert seen == pytest.approx([0.1, 0.2, 0.3])
+    assert sum(rows) == res.t.size == 61
+
+
+def test_diverging_run_ends_like_reference():
+    s = scene_from_dict({"simulation": {"duration": 2.0, "transient": 0.5, "step": 0.02, "output_rate": 50}})
+    r = reference.simulate(build_model(s))
+    e = ee.simulate(build_model(s))
+    assert r.status != "ok"
+    assert (e.status, e.message) == (r.status, r.message)
+    assert e.t.size == r.t.size > 0  # partial results kept
+
+
+def test_unsupported_integrator_is_a_clear_failure():
+    s = scene_from_dict({"simulation": {"duration": 1.0, "transient": 0.5, "integrator": "LSODA"}})
+    e = ee.simulate(build_model(s))
+    assert e.status == "failed"
+    assert "integrator" in e.message and "Exudyn" in e.message
