@@ -134,6 +134,9 @@ def _main(argv: list[str] | None, prog: str) -> int:
     if result.status == "interrupted":
         print(f"interrupted: {result.message}; partial results in {run_dir}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    if result.status == "failed":  # the engine refused the scene before integrating
+        print(f"error: {result.message}", file=sys.stderr)
+        return EXIT_INPUT
     if not result.ok:
         print(f"error: {result.message}; results up to then are in {run_dir}", file=sys.stderr)
         return EXIT_FAILED

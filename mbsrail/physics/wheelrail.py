@@ -166,8 +166,12 @@ def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_
         inv_det = 1.0 / (r0 * (q1 * p2 - q2 * p1) + 2.0 * e0 * q1 * q2)
         N1n = (2.0 * (r0 * p2 + e0 * q2) * Q0 + q2 * cj) * inv_det  # eq. 3.21
         N2n = (-q1 * cj - 2.0 * (r0 * p1 - e0 * q1) * Q0) * inv_det
-        N1n = max(N1n, 0.0)  # a lifted wheel carries nothing
-        N2n = max(N2n, 0.0)
+        # a lifted wheel carries nothing: keep the vertical balance (3.4) on the other wheel and
+        # drop the roll equation (3.5), which no longer constrains a wheelset resting on one wheel
+        if N1n < 0.0:
+            N1n, N2n = 0.0, 2.0 * Q0 / q2
+        elif N2n < 0.0:
+            N1n, N2n = 2.0 * Q0 / q1, 0.0
         change = abs(N1n - N1) + abs(N2n - N2)
         N1, N2 = N1n, N2n
         # the iteration contracts geometrically: stop when the change, or the next change
