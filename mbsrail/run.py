@@ -25,6 +25,11 @@ def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser
     return p
 
 
+def _compiled_cache_present() -> bool:
+    """numba's on-disk cache of the reference engine (written by the first run)."""
+    return any((Path(__file__).parent / "engines" / "__pycache__").glob("reference.rk4_chunk*.nbi"))
+
+
 def _sigterm_to_interrupt(signum, frame):  # noqa: ARG001
     raise KeyboardInterrupt
 
@@ -74,6 +79,9 @@ def _main(argv: list[str] | None, prog: str) -> int:
 
     try:
         scene = load_scene(args.scene, args.overrides)
+        if not args.quiet and not _compiled_cache_present():
+            print("first run in this checkout: compiling the model (about 10-20 s, cached afterwards) ...",
+                  file=sys.stderr, flush=True)
         from .model import build_model
         from .runner import check_step, summarise
 
