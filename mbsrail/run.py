@@ -115,9 +115,13 @@ def _main(argv: list[str] | None, prog: str) -> int:
         if bar is not None:
             bar.update(t - bar.n)
 
+    sent = 0  # samples handed to the sinks; the rest reach them before they close
+
     def on_chunk(t, channels) -> None:
+        nonlocal sent
         for s in sinks:
             s.write(t, channels)
+        sent += t.size
 
     engine = get_engine(scene.simulation.engine)
     try:
@@ -131,6 +135,10 @@ def _main(argv: list[str] | None, prog: str) -> int:
         if bar is not None:
             bar.close()
     summary = summarise(scene, model, result, checks)
+    if sinks and result.t.size > sent:  # an interruption between computing and handing over a chunk
+        tail = {k: v[sent:] for k, v in result.channels.items()}
+        for s in sinks:
+            s.write(result.t[sent:], tail)
     for s in sinks:
         try:
             s.close(summary)

@@ -18,6 +18,23 @@ from pathlib import Path
 import numpy as np
 
 MCAP_NAME = "run.mcap"
+# per wheel: the creep forces X, Y, the vertical load Q and the flange force (N and Y/Q, which
+# follow from these, stay in the run's timeseries.parquet)
+LOGGED_WHEEL_QUANTITIES = ("X", "Y", "Q", "flange")
+
+
+def logged_channels() -> list[str]:
+    """The channels of the MCAP log: the 21 states, the floor accelerations, per wheelset the
+    alignment zeta, y - zeta and, per wheel, X/Y/Q and the flange force."""
+    from .results import channel_names
+
+    def logged(c: str) -> bool:
+        parts = c.split("/")
+        if len(parts) == 3 and parts[1].startswith("wheel"):  # wheelset<j>/wheel<k>/<quantity>
+            return parts[2] in LOGGED_WHEEL_QUANTITIES
+        return not c.endswith("/Y_sigma")
+
+    return [c for c in channel_names() if logged(c)]
 
 
 def decimation(scene) -> int:
@@ -31,14 +48,14 @@ def keep_mask(scene, t: np.ndarray) -> np.ndarray:
 
 
 def run_metadata(scene, every: int) -> dict[str, str]:
-    from .results import channel_names, unit_of
+    from .results import unit_of
     from .scene import provenance
 
     prov = provenance(scene)
     return {**{k: str(v) for k, v in prov.items()},
             "log_rate_hz": repr(scene.simulation.output_rate / every),
             "output_rate_hz": repr(scene.simulation.output_rate),
-            "units": json.dumps({c: unit_of(c) for c in channel_names()})}
+            "units": json.dumps({c: unit_of(c) for c in logged_channels()})}
 
 
 class McapSink:
@@ -46,13 +63,13 @@ class McapSink:
 
     def __init__(self, scene, path: Path, chunk_size: int | None = None) -> None:
         from .recording.mcap_log import DEFAULT_CHUNK_SIZE, McapLogWriter
-        from .results import channel_names, unit_of
+        from .results import unit_of
         from .scene import dump_scene
 
         self.scene = scene
         self.path = Path(path)
         self.every = decimation(scene)
-        self.channels = channel_names()
+        self.channels = logged_channels()
         self.samples = 0
         self.writer = McapLogWriter(
             self.path, self.channels, units={c: unit_of(c) for c in self.channels},
@@ -66,9 +83,11 @@ class McapSink:
         m = keep_mask(self.scene, t)
         if not m.any():
             return
-        n = int(m.sum())
-        nan = np.full(n, np.nan)
-        values: dict = {c: (channels[c][m] if c in channels else nan) for c in self.channels}
+        nan = np.full(m.size, np.nan)
+        # one (n, channels) matrix: a single mask, then column views
+        mat = np.stack([channels.get(c, nan) for c in self.channels], axis=1)[m]
+        n = mat.shape[0]
+        values: dict = dict(zip(self.channels, mat.T))
         values.update(poses(self.scene, values))
         self.writer.write(np.rint(np.asarray(t)[m] * 1e9).astype(np.int64), values)
         self.samples += n

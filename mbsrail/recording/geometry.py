@@ -52,19 +52,20 @@ def poses(scene, channels: dict, magnify: float = 1.0) -> dict[tuple[str, str], 
     ``magnify`` multiplies lateral displacement, roll and yaw (1 for the log; the viewer uses
     more, real motions being millimetres and milliradians)."""
     ref = reference_positions(scene)
+    ypa = np.array([body_angles(scene, channels, body) for body in BODIES])  # (7, 3, n)
+    n = ypa.shape[2]
+    half = 0.5 * magnify * ypa[:, 1:]  # (7, 2, n): phi/2, alpha/2
+    c, s = np.cos(half), np.sin(half)
+    cp, ca, sp, sa = c[:, 0], c[:, 1], s[:, 0], s[:, 1]
+    # q = q_z(alpha) * q_x(phi)
+    quat = {"qx": ca * sp, "qy": sa * sp, "qz": sa * cp, "qw": ca * cp}
+    ty = magnify * ypa[:, 0]
     out: dict[tuple[str, str], np.ndarray] = {}
-    for body in BODIES:
-        y, phi, alpha = body_angles(scene, channels, body)
-        n = y.shape[0]
+    for i, body in enumerate(BODIES):
         x0, z0 = ref[body]
-        half_a, half_p = 0.5 * magnify * alpha, 0.5 * magnify * phi
-        ca, sa, cp, sp = np.cos(half_a), np.sin(half_a), np.cos(half_p), np.sin(half_p)
         out[(body, "tx")] = np.full(n, x0)
-        out[(body, "ty")] = magnify * y
+        out[(body, "ty")] = ty[i]
         out[(body, "tz")] = np.full(n, z0)
-        # q = q_z(alpha) * q_x(phi)
-        out[(body, "qx")] = ca * sp
-        out[(body, "qy")] = sa * sp
-        out[(body, "qz")] = sa * cp
-        out[(body, "qw")] = ca * cp
+        for k, q in quat.items():
+            out[(body, k)] = q[i]
     return out

@@ -67,7 +67,7 @@ def blueprint(magnify: float = DEFAULT_MAGNIFY):
 
     view3d = rrb.Spatial3DView(
         origin="/scene3d", name=f"vehicle: lateral, roll and yaw ×{magnify:g}",
-        eye_controls=rrb.EyeControls3D(position=[22.0, -17.0, 9.0], look_target=[0.0, 0.0, 1.0], eye_up=[0, 0, 1]),
+        eye_controls=rrb.EyeControls3D(position=[17.0, -15.0, 3.0], look_target=[2.0, 0.0, 1.0], eye_up=[0, 0, 1]),
         background=(235, 235, 240))
     return rrb.Blueprint(
         rrb.Horizontal(

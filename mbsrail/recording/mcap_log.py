@@ -110,7 +110,7 @@ class McapLogWriter:
     def __init__(self, path: Path | str, channels: list[str], *, units: dict[str, str] | None = None,
                  metadata: dict[str, dict[str, str]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
-                 poses: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE, level: int = 3) -> None:
+                 poses: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE, level: int = 1) -> None:
         self.path = Path(path)
         self._f = open(self.path, "wb")
         self._rb = RecordBuilder()
@@ -198,9 +198,7 @@ class McapLogWriter:
         rows[:] = lay.template
         t8 = np.ascontiguousarray(t_ns, dtype="<u8").view(_U8).reshape(n, 8)
         rows[:, lay.time_cols] = np.tile(t8, lay.time_cols.size // 8)
-        vals = np.empty((n, len(lay.double_keys)), dtype="<f8")
-        for j, key in enumerate(lay.double_keys):
-            vals[:, j] = values[key]
+        vals = np.column_stack([values[key] for key in lay.double_keys]).astype("<f8", copy=False)
         rows[:, lay.double_cols] = vals.view(_U8).reshape(n, -1)
         if lay.varint_keys:
             sec, nsec = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
@@ -338,8 +336,10 @@ class Salvage:
             return f"complete log: {log.t.size} samples, {self.chunks} chunks"
         n, t_end = log.t.size, (float(log.t[-1]) if log.t.size else 0.0)
         text = (f"the writer did not finish this file ({self.error}). Recovered {n} samples "
-                f"(t = 0 .. {t_end:.2f} s) from {self.chunks} complete chunks; the last {self.bytes_unread} "
-                f"bytes (an incomplete chunk) are lost")
+                f"(t = 0 .. {t_end:.2f} s) from {self.chunks} complete chunks; lost: the samples after "
+                f"t = {t_end:.2f} s that were not yet in a written chunk (at most one chunk)")
+        if self.bytes_unread:
+            text += f", {self.bytes_unread} bytes of an incomplete record at the end"
         dur = (log.scene or {}).get("simulation", {}).get("duration")
         if dur is not None:
             text += f"; the scene was to run {dur:g} s"
