@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -155,9 +156,10 @@ class Simulation(_Strict):
         "rk4", description="fixed-step RK4, or a scipy.integrate.solve_ivp method"
     )
     exudyn_formulation: Literal["tree", "rigid"] = Field(
-        "tree",
-        description="Exudyn engine only: 'tree' (one kinematic tree, 21 minimal coordinates, 4th order) "
-        "or 'rigid' (rigid bodies with the unmodelled coordinates eliminated)",
+        "rigid",
+        description="Exudyn engine only: 'rigid' (rigid bodies and planar wheelsets, the unmodelled "
+        "coordinates locked by force-free constraints; about 20x faster) or 'tree' (one kinematic tree, "
+        "21 minimal coordinates, the exact reference). Both meet the cross-check tolerances at a 5 ms step",
     )
     rtol: Pos = 1e-6
     atol: Pos = 1e-9
@@ -180,6 +182,13 @@ class Simulation(_Strict):
             raise ValueError(
                 f"simulation.step ({self.step} s) must not exceed the output interval 1/simulation.output_rate "
                 f"({1 / self.output_rate:g} s)"
+            )
+        ratio = 1.0 / (self.step * self.output_rate)
+        if self.integrator == "rk4" and abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(
+                f"simulation.step ({self.step:g} s) must divide the output interval 1/simulation.output_rate "
+                f"({1 / self.output_rate:g} s) a whole number of times, e.g. step = "
+                f"{1 / (self.output_rate * math.ceil(ratio)):g} s"
             )
         return self
 

@@ -29,6 +29,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("studies", nargs="+", type=Path, help="study file(s), e.g. scenes/studies/speed.yaml")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                    help="use this running Dask cluster instead of starting a local one")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for --scheduler (default 10)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default logs/studies/<name>-<timestamp>; DIR/<name> for several studies)")
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
         if any(r.todo for r in runs):
             try:
                 tc = time.perf_counter()
-                client, cluster = X.start_client(args.scheduler, args.workers)
+                client, cluster = X.start_client(args.scheduler, args.workers, args.connect_timeout)
                 t_cluster = time.perf_counter() - tc
             except KeyboardInterrupt:
                 raise
@@ -143,7 +145,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
                 for r in runs:
                     X.finalise(r, "failed", figures=False)
                 return EXIT_FAILED
-            execution = X.execute_runs(runs, client, batch=batch, retries=args.retries, progress=not args.quiet)
+            def done_early(run) -> None:  # a study complete while others still run: write it now
+                X.finalise(run, "complete", figures=not args.no_figures)
+
+            execution = X.execute_runs(runs, client, batch=batch, retries=args.retries, progress=not args.quiet,
+                                       on_study_done=done_early)
             execution.start_s += t_cluster
     except KeyboardInterrupt:
         execution.interrupted = True
@@ -152,10 +158,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
         signal.signal(signal.SIGTERM, old)
     wall = time.perf_counter() - t0
 
+    t_fin = time.perf_counter()
     status = "interrupted" if execution.interrupted else "complete"
     code = EXIT_INTERRUPTED if execution.interrupted else EXIT_OK
     for r in runs:
-        summary = X.finalise(r, status, figures=not args.no_figures)
+        summary = r.outputs.get("summary") or X.finalise(r, status, figures=not args.no_figures)
         summary_ok = summary["runs_by_status"].get("ok", 0)
         if not args.quiet:
             print_report(r, execution)
@@ -163,10 +170,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
             print(f"error: study {r.loaded.name}: no run succeeded "
                   f"(first message: {r.outputs['points']['message'].iloc[0][:200]})", file=sys.stderr)
             code = EXIT_FAILED
+    t_fin = time.perf_counter() - t_fin
     if not args.quiet:
         print(f"{len(runs)} stud{'ies' if len(runs) > 1 else 'y'}, {sum(len(r.todo) for r in runs)} runs in "
               f"{execution.n_tasks} Dask tasks on {execution.n_workers} workers: {wall:.1f} s wall "
-              f"(cluster + warm-up {execution.start_s:.1f} s)", file=sys.stderr)
+              f"(cluster + warm-up {execution.start_s:.1f} s), tables and figures {t_fin:.1f} s", file=sys.stderr)
     if execution.interrupted:
         print("interrupted: finished runs are kept; continue with --resume"
               + (f" --out {runs[0].out_dir}" if len(runs) == 1 else ""), file=sys.stderr)

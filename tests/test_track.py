@@ -111,7 +111,7 @@ def test_generated_spectrum_shape(realisation):
 
 
 def test_grid_matches_direct_cosine_sum(realisation, rng):
-    """The grid (phasor rotation) and its Hermite lookup against eq. 2.1 summed directly."""
+    """The grid (FFT synthesis) and its Hermite lookup against eq. 2.1 summed directly."""
     h, grid = realisation
     x = rng.uniform(0.05, 19990.0, 300)
     z0, z1, z2 = cosine_sum(h, x)

@@ -7,8 +7,8 @@ Seed eqs 2.1-2.4 with errata (DOMAIN.md sec. 1.4, 8):
 - eq. 2.2: zeta = 0 for x <= 0 (an optional cosine fade-in softens the step at x = 0).
 
 The sum of cosines is evaluated once per run on a uniform grid (value, slope and curvature,
-exactly), and the engines interpolate it with cubic Hermite polynomials: O(1) per call instead
-of O(N), with a relative error of about (Omega_max dx)^4 / 384.
+exactly, by one inverse FFT each), and the engines interpolate it with cubic Hermite polynomials:
+O(1) per call instead of O(N), with a relative error of about (Omega_max dx)^4 / 384.
 """
 from __future__ import annotations
 
@@ -69,28 +69,6 @@ def harmonics(A: float, wavelength_min: float, wavelength_max: float, n: int, se
     return Harmonics(omega, amp, phase)
 
 
-@njit
-def _synthesise(omega, amp, phase, dx, n_points, out0, out1, out2):
-    """zeta, zeta', zeta'' of the sum of cosines at x_n = n dx, by phasor rotation (exact
-    restart every 512 points keeps the rounding drift below 1e-13)."""
-    for k in range(omega.size):
-        w = omega[k]
-        z_amp = amp[k]
-        cr = math.cos(w * dx)
-        sr = math.sin(w * dx)
-        c = 0.0
-        s = 0.0
-        for n in range(n_points):
-            if n % 512 == 0:
-                arg = w * n * dx + phase[k]
-                c = math.cos(arg)
-                s = math.sin(arg)
-            out0[n] += z_amp * c
-            out1[n] -= z_amp * w * s
-            out2[n] -= z_amp * w * w * c
-            c, s = c * cr - s * sr, s * cr + c * sr
-
-
 class AlignmentGrid(NamedTuple):
     """zeta, zeta', zeta'' on x_n = n dx, n = 0 .. len-1 (zero for x <= 0 is applied on lookup)."""
 
@@ -105,10 +83,33 @@ class AlignmentGrid(NamedTuple):
 
 
 def grid_from_harmonics(h: Harmonics, length: float, dx: float) -> AlignmentGrid:
-    n = int(math.ceil(length / dx)) + 2
-    z0, z1, z2 = np.zeros(n), np.zeros(n), np.zeros(n)
-    _synthesise(h.omega, h.amplitude, h.phase, dx, n, z0, z1, z2)
-    return AlignmentGrid(z0, z1, z2, dx)
+    """Sample the sum of cosines (and its two derivatives) on a grid no coarser than ``dx``.
+
+    Equally spaced wavenumbers make the sum an inverse FFT: with Omega_k = Omega_0 + k dOmega and
+    x_n = n dx', dx' = 2 pi / (dOmega M), zeta(x_n) = Re[exp(i Omega_0 x_n) sum_k c_k exp(2 pi i k n / M)],
+    c_k = Z_k exp(i phi_k). M points cover one period of the realisation; exact to rounding.
+    """
+    n_need = int(math.ceil(length / dx)) + 2
+    if h.omega.size < 2:  # a single cosine: evaluate directly
+        x = np.arange(n_need) * dx
+        arg = np.outer(x, h.omega) + h.phase
+        za = h.amplitude
+        return AlignmentGrid((za * np.cos(arg)).sum(1), (-za * h.omega * np.sin(arg)).sum(1),
+                             (-za * h.omega**2 * np.cos(arg)).sum(1), dx)
+    d_omega = float(h.omega[1] - h.omega[0])
+    m = max(int(math.ceil(2 * np.pi / (d_omega * dx))), h.omega.size)
+    dxp = 2 * np.pi / (d_omega * m)
+    c = h.amplitude * np.exp(1j * h.phase)
+    n_need = int(math.ceil(length / dxp)) + 2
+    idx = np.arange(n_need)
+    base = np.exp(1j * h.omega[0] * idx * dxp)  # the sum itself has period m (longer runs repeat it)
+    out = []
+    for factor in (1.0, 1j * h.omega, -(h.omega**2)):
+        coef = np.zeros(m, dtype=complex)
+        coef[: h.omega.size] = c * factor
+        out.append((base * (np.fft.ifft(coef) * m)[idx % m]).real)
+    z0, z1, z2 = out
+    return AlignmentGrid(z0, z1, z2, dxp)
 
 
 def grid_from_samples(x: np.ndarray, y: np.ndarray, length: float, dx: float) -> AlignmentGrid:

@@ -30,7 +30,8 @@ from .schema import FLOOR_POINTS, LoadedStudy, StudyError
 
 JOURNAL, TABLE_PQ, TABLE_CSV = "results.jsonl", "results.parquet", "results.csv"
 POINTS_PQ, POINTS_CSV, SUMMARY, META = "points.parquet", "points.csv", "summary.json", "study.json"
-TARGET_TASK_S = 0.3  # batch short runs up to about this much work per task
+TARGET_TASK_S = 0.2  # batch short runs up to about this much work per task (Dask costs ~3 ms a task)
+TASKS_PER_WORKER = 8  # but keep at least this many tasks per worker, for load balance
 
 
 def columns(loaded: LoadedStudy) -> list[str]:
@@ -186,7 +187,7 @@ def _estimate(item: dict, timing: dict | None) -> float:
 
 def make_batches(runs: list[StudyRun], n_workers: int, batch: int | str, timing: dict | None) -> list[tuple]:
     """[(study index, [items]), ...], longest first; ``batch`` 'auto' packs runs up to
-    TARGET_TASK_S per task while leaving >= 4 tasks per worker for load balance."""
+    TARGET_TASK_S per task while leaving >= TASKS_PER_WORKER tasks per worker for load balance."""
     out = []
     for si, r in enumerate(runs):
         items = [_item(r.loaded, t) for t in r.todo]
@@ -196,7 +197,7 @@ def make_batches(runs: list[StudyRun], n_workers: int, batch: int | str, timing:
             mean = sum(est) / len(est) if est else 1.0
             b = max(1, int(TARGET_TASK_S // max(mean, 1e-6)))
             total_runs = sum(len(x.todo) for x in runs)
-            b = max(1, min(b, total_runs // max(4 * n_workers, 1)))
+            b = max(1, min(b, total_runs // max(TASKS_PER_WORKER * n_workers, 1)))
         order = sorted(range(len(items)), key=lambda i: -est[i])
         for k in range(0, len(order), int(b)):
             chunk = [items[i] for i in order[k:k + int(b)]]
@@ -215,7 +216,7 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def start_client(scheduler: str | None, workers: int | None):
+def start_client(scheduler: str | None, workers: int | None, timeout_s: float = 10.0):
     """(client, cluster or None). A LocalCluster has one single-threaded worker process per core,
     everything bound to 127.0.0.1 and no dashboard."""
     import dask
@@ -225,13 +226,13 @@ def start_client(scheduler: str | None, workers: int | None):
                      "distributed.scheduler.allowed-failures": 3})
     if scheduler:
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError) as exc:
             raise ConnectionError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         return client, None
     n = workers or default_workers()
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, scheduler_port=0, silence_logs=logging.ERROR)
+                           dashboard_address=None, scheduler_port=0, silence_logs=logging.CRITICAL)
     try:
         client = Client(cluster)
     except Exception:
@@ -261,14 +262,32 @@ class Execution:
     batch_sizes: list = field(default_factory=list)
 
 
+def _preload_in_background() -> None:
+    """Import the figure and statistics modules (matplotlib ~1.4 s) while the workers run, so
+    that writing the results right after the last run does not wait for it."""
+    import threading
+
+    def load():
+        try:
+            from . import figures, stats  # noqa: F401
+        except Exception:  # noqa: BLE001 - finalise imports them again and reports
+            pass
+
+    threading.Thread(target=load, name="mbsrail-preload", daemon=True).start()
+
+
 def execute_runs(runs: list[StudyRun], client, batch: int | str = "auto", retries: int = 2,
-                 progress: bool = True, on_rows: Callable[[StudyRun, list], None] | None = None) -> Execution:
-    """Submit every planned run of ``runs`` on ``client`` and journal rows as tasks finish.
-    Returns with ``interrupted`` set on Ctrl-C (remaining tasks cancelled)."""
+                 progress: bool = True, on_rows: Callable[[StudyRun, list], None] | None = None,
+                 on_study_done: Callable[[StudyRun], None] | None = None) -> Execution:
+    """Submit every planned run of ``runs`` on ``client`` and journal rows as tasks finish;
+    ``on_study_done(run)`` is called as soon as a study's last run is in (tables and figures are
+    then written while the other studies still run). Returns with ``interrupted`` set on Ctrl-C
+    (remaining tasks cancelled)."""
     from distributed import as_completed
 
     ex = Execution()
     t0 = time.perf_counter()
+    _preload_in_background()
     warm = client.run(W.warmup)  # loads the numba code once per worker, outside every task
     ex.warmup = warm
     ex.n_workers = len(warm)
@@ -293,6 +312,7 @@ def execute_runs(runs: list[StudyRun], client, batch: int | str = "auto", retrie
                    " {postfix} [{elapsed}<{remaining}]")
         bar.set_postfix_str(f"failed {failed}")
     futures = {}
+    left = {si: len(r.todo) for si, r in enumerate(runs)}
     try:
         for k, (si, chunk) in enumerate(batches):
             fut = client.submit(W.run_batch, chunk, key=f"mbsrail-study-{runs[si].loaded.name}-{k}-{os.getpid()}"
@@ -322,6 +342,9 @@ def execute_runs(runs: list[StudyRun], client, batch: int | str = "auto", retrie
                 failed += sum(r["status"] != "ok" for r in rows)
                 bar.set_postfix_str(f"failed {failed}", refresh=False)
                 bar.update(len(rows))
+            left[si] -= len(chunk)
+            if left[si] == 0 and on_study_done is not None and futures:
+                on_study_done(run)
     except KeyboardInterrupt:
         ex.interrupted = True
         try:

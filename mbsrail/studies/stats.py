@@ -10,8 +10,9 @@ Confidence intervals (default 95 %), Student t:
 
 Minimum: the grid point with the smallest mean and the parabola through it and its two
 neighbours (in log10 x for logarithmic sweeps); the vertex is the interpolated minimiser. Its
-uncertainty is a percentile interval over resampled curves: with >= 5 realisations a bootstrap
-over the seeds (the same seeds at every point, so their correlation along the curve is kept),
+uncertainty is a percentile interval over resampled curves: with >= 3 realisations a Gaussian
+multiplier bootstrap over the seeds (the same seeds at every point, so the correlation of the
+errors along the curve is kept; scaled by t(n-1)/z),
 otherwise normal/Student-t draws from each point's standard error. A minimum on the first or last
 grid point is reported as ``at_boundary`` (the sweep does not bracket it).
 """
@@ -22,7 +23,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
+from scipy.special import ndtri, stdtrit  # (scipy.stats costs ~1.8 s to import)
 
 from .schema import FLOOR_POINTS, LoadedStudy
 
@@ -30,7 +31,7 @@ OK = "ok"
 
 
 def _t(conf: float, dof: float) -> float:
-    return float(sps.t.ppf(0.5 + conf / 2.0, dof)) if dof >= 1 else math.nan
+    return float(stdtrit(dof, 0.5 + conf / 2.0)) if dof >= 1 else math.nan
 
 
 def point_table(rows: pd.DataFrame, loaded: LoadedStudy) -> pd.DataFrame:
@@ -160,7 +161,7 @@ def minima(rows: pd.DataFrame, pts: pd.DataFrame, loaded: LoadedStudy, rng_seed:
                 dof = sub["ci_dof"].to_numpy(dtype=float)[good]
                 us, ys, at_b = _vertex(u, yy[None, :])
                 draws, method = _draws(rows, loaded, [i for i, g in zip(idx, good) if g], p, yy, se, dof,
-                                       rep.bootstrap, rng)
+                                       rep.bootstrap, rng, conf)
                 lo = hi = None
                 p_b = None
                 if draws is not None:
@@ -179,15 +180,22 @@ def minima(rows: pd.DataFrame, pts: pd.DataFrame, loaded: LoadedStudy, rng_seed:
     return out
 
 
-def _draws(rows, loaded, idx, p, y, se, dof, B, rng):
+def _draws(rows, loaded, idx, p, y, se, dof, B, rng, conf=0.95):
     """(B, n) resampled mean curves, and the method used."""
     ok = rows[(rows["status"] == OK) & rows["point"].isin(idx)]
     mat = ok.pivot_table(index="point", columns="seed", values=f"rms_{p}", aggfunc="first")
     mat = mat.reindex(index=idx)
-    if mat.shape[1] >= 5 and not mat.isna().any().any():
+    if mat.shape[1] >= 3 and not mat.isna().any().any():
+        # Gaussian multiplier bootstrap over the seeds: curves ybar + sum_s g_s (R_s - ybar) / sqrt(n (n-1))
+        # have exactly the sample covariance / n of the mean curve (the same track at every point makes
+        # the errors along the curve correlated); scaled by t(n-1)/z for the estimated covariance.
         R = mat.to_numpy(dtype=float)  # (n points, n seeds)
-        k = rng.integers(0, R.shape[1], size=(B, R.shape[1]))
-        return R[:, k].mean(axis=2).T, f"bootstrap over {R.shape[1]} seeds"
+        n = R.shape[1]
+        ybar = R.mean(axis=1)
+        dev = R - ybar[:, None]
+        g = rng.standard_normal((B, n))
+        c = _t(conf, n - 1) / float(ndtri(0.5 + conf / 2))
+        return ybar[None, :] + c * (g @ dev.T) / math.sqrt(n * (n - 1)), f"multiplier bootstrap over {n} seeds"
     if not np.all(np.isfinite(se)) or not np.all(dof >= 1):
         return None, "no uncertainty estimate"
     z = rng.standard_t(np.maximum(dof, 1)[None, :], size=(B, len(y)))

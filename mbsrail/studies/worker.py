@@ -8,52 +8,17 @@ simulation that diverges or derails keeps its own status. Only a lost worker or 
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import socket
 import time
 import traceback
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 
 FLOOR_POINTS = ("centre", "front", "rear")
 _WARM: dict | None = None
-_TRACKS: "OrderedDict[str, tuple]" = OrderedDict()
-_TRACK_CACHE_SIZE = 8
-
-
-def _memo_alignment() -> None:
-    """Memoise :func:`mbsrail.model.build_alignment` in this worker process.
-
-    A study runs many points on the same track realisation (same irregularity keys, same track
-    length): synthesising 1000 cosines over ~1.4 km costs ~0.08 s, a third of a 25 s run at
-    2.5 ms. The grid depends only on ``track.irregularity`` and the track length, so it is
-    cached here by exactly those (LRU, 8 grids of ~0.3 MB). Process-local; the shared code
-    is untouched on disk and in every other process."""
-    from .. import model as M
-
-    orig = getattr(M, "build_alignment", None)
-    if orig is None or getattr(orig, "_mbsrail_study_memo", False):
-        return
-
-    def build_alignment(scene):
-        key = json.dumps([scene.track.irregularity.model_dump(mode="json"), M.track_length(scene)], sort_keys=True)
-        hit = _TRACKS.get(key)
-        if hit is None:
-            hit = orig(scene)
-            _TRACKS[key] = hit
-            while len(_TRACKS) > _TRACK_CACHE_SIZE:
-                _TRACKS.popitem(last=False)
-        else:
-            _TRACKS.move_to_end(key)
-        grid, info = hit
-        return grid, dict(info)
-
-    build_alignment._mbsrail_study_memo = True  # type: ignore[attr-defined]
-    M.build_alignment = build_alignment
 
 
 def warmup() -> dict:
@@ -66,8 +31,6 @@ def warmup() -> dict:
     t0 = time.perf_counter()
     from ..runner import execute
     from ..scene import Scene
-
-    _memo_alignment()
 
     base = Scene()
     sim = base.simulation.model_copy(update={"duration": 1.0, "transient": 0.5})
@@ -141,7 +104,6 @@ def run_one(item: dict) -> dict[str, Any]:
     try:
         if item.get("error"):
             raise _Invalid(item["error"])
-        _memo_alignment()
         from ..model import build_model
         from ..runner import execute
         from ..scene import SceneError, scene_from_dict, scene_hash

@@ -1,0 +1,20 @@
+# Seed study: vehicle.k_yb (N/m, per element) from 1.0e6 to 5.0e7 primary-lateral-stiffness at 200 km/h,
+# logarithmic, to locate the value minimising the RMS lateral floor accelerations.
+schema_version: 1
+name: k_yb
+description: N/m k_yb = 1.0e6..5.0e7 primary-lateral-stiffness at 200 km/h
+base: ../ref.yaml
+set:
+  track.speed_kmh: 200.0
+  simulation.duration: 25.0
+  simulation.transient: 5.0
+sweep:
+  vehicle.k_yb: {start: 1.0e6, stop: 5.0e7, num: 11, scale: log}
+seeds: 1
+engine: reference
+step: {auto: true, max: 0.0025, safety: 0.8}
+report:
+  points: [centre, front, rear]
+  confidence: 0.95
+  minimum: true
+  figure: true

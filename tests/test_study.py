@@ -1,0 +1,302 @@
+"""Parameter studies on Dask (issue 5): end to end on a local cluster, resume after an interrupt,
+failing points, worker-count independence, worker loss, invalid study files, statistics."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mbsrail.study import main
+from mbsrail.studies import execute as X
+from mbsrail.studies import stats
+from mbsrail.studies.schema import StudyError, load_study
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = ROOT / "scenes" / "studies" / "tiny.yaml"
+SEED_STUDIES = ["speed", "k_yc", "c_yc", "k_yb", "c_yb"]
+# columns that legitimately differ between executions of the same study
+VOLATILE = ["run_time_s", "task_time_s", "worker"]
+
+
+def _table(d: Path) -> pd.DataFrame:
+    return pd.read_parquet(d / "results.parquet").drop(columns=VOLATILE)
+
+
+def _study_file(tmp_path: Path, name: str, body: str) -> Path:
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(f"schema_version: 1\nname: {name}\nbase: {ROOT / 'scenes' / 'ref.yaml'}\n" + body)
+    return p
+
+
+@pytest.fixture(scope="module")
+def tiny_two_workers(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("study") / "tiny2"
+    assert main([str(TINY), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    return out
+
+
+def test_small_study_end_to_end(tiny_two_workers):
+    d = tiny_two_workers
+    for f in ["results.parquet", "results.csv", "results.jsonl", "points.parquet", "points.csv", "summary.json",
+              "study.json", "tiny.png"]:
+        assert (d / f).is_file(), f
+    rows = pd.read_parquet(d / "results.parquet")
+    assert len(rows) == 6 and set(rows["status"]) == {"ok"}
+    assert list(rows[["point", "seed"]].itertuples(index=False, name=None)) == [
+        (0, 1), (0, 2), (1, 1), (1, 2), (2, 1), (2, 2)]
+    for col in ["vehicle.c_yc", "seed", "rms_centre", "rms_front", "rms_rear", "critical_point", "max_abs_a_front",
+                "max_abs_Y_Q", "max_flange_force_N", "status", "message", "run_time_s"]:
+        assert col in rows.columns, col
+    assert (rows[["rms_centre", "rms_front", "rms_rear"]] > 0).all().all()
+    csv = pd.read_csv(d / "results.csv")
+    assert len(csv) == 6
+    np.testing.assert_allclose(csv["rms_front"], rows["rms_front"], rtol=1e-12)
+    pts = pd.read_parquet(d / "points.parquet")
+    assert len(pts) == 3 and (pts["n_ok"] == 2).all()
+    for p in ["centre", "front", "rear"]:
+        m = rows.groupby("point")[f"rms_{p}"].mean().to_numpy()
+        np.testing.assert_allclose(pts[f"rms_{p}_mean"], m, rtol=1e-12)
+        assert (pts[f"rms_{p}_ci_low"] < pts[f"rms_{p}_mean"]).all()
+        assert (pts[f"rms_{p}_ci_high"] > pts[f"rms_{p}_mean"]).all()
+    summary = json.loads((d / "summary.json").read_text())
+    assert summary["runs_by_status"] == {"ok": 6}
+    assert {m["point"] for m in summary["minima"]} == {"centre", "front", "rear"}
+    assert summary["critical_point"]["by_point"] == pts["critical_point"].tolist()
+
+
+def test_same_seeds_same_results_for_any_worker_count(tiny_two_workers, tmp_path):
+    out = tmp_path / "tiny1"
+    assert main([str(TINY), "--out", str(out), "--workers", "1", "--batch", "4", "--quiet", "--no-figures"]) == 0
+    pd.testing.assert_frame_equal(_table(out), _table(tiny_two_workers))
+
+
+def test_failing_point_is_recorded_and_the_others_finish(tmp_path):
+    study = _study_file(tmp_path, "bad_point", """
+set: {simulation.duration: 2.0, simulation.transient: 1.0, simulation.step: 0.0025}
+sweep:
+  vehicle.c_yc: [5000.0, -1.0, 20000.0]
+  track.speed_kmh: [200.0, 40.0]
+""")
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    rows = pd.read_parquet(out / "results.parquet")
+    assert len(rows) == 6
+    bad = rows[rows["vehicle.c_yc"] < 0]
+    assert set(bad["status"]) == {"invalid"}
+    assert all("c_yc" in m and "greater than or equal to 0" in m for m in bad["message"])
+    # a step beyond the RK4 limit at 40 km/h: caught on the worker, recorded with the engine's message
+    slow = rows[(rows["vehicle.c_yc"] > 0) & (rows["track.speed_kmh"] == 40.0)]
+    assert set(slow["status"]) == {"invalid"} and all("RK4 stability limit" in m for m in slow["message"])
+    good = rows[(rows["vehicle.c_yc"] > 0) & (rows["track.speed_kmh"] == 200.0)]
+    assert set(good["status"]) == {"ok"} and len(good) == 2
+    pts = pd.read_parquet(out / "points.parquet")
+    assert pts["status"].tolist().count("failed") == 4
+
+
+def test_interrupted_study_resumes_to_the_same_table(tiny_two_workers, tmp_path):
+    out = tmp_path / "resumed"
+    # longer runs, one per task, one worker: an interrupt lands mid-study
+    cmd = [sys.executable, "-m", "mbsrail.study", str(TINY), "--out", str(out), "--workers", "1", "--batch", "1",
+           "--set", "set.simulation.duration=12.0", "--set", "seeds=3", "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "results.jsonl"
+    deadline = time.time() + 90
+    while time.time() < deadline:
+        if journal.exists() and len(journal.read_text().splitlines()) >= 2:
+            break
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    before = journal.read_text().splitlines()
+    assert 2 <= len(before) < 9
+    partial = pd.read_parquet(out / "results.parquet")  # a readable table of what finished
+    assert len(partial) == len(before)
+
+    rc = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert rc.returncode == 0, rc.stderr
+    after = journal.read_text().splitlines()
+    assert after[:len(before)] == before  # nothing finished was lost or recomputed
+    assert len(after) == 9 and len({json.loads(x)["task_id"] for x in after}) == 9
+
+    ref = tmp_path / "straight"
+    assert main([str(TINY), "--out", str(ref), "--workers", "2", "--quiet", "--no-figures",
+                 "--set", "set.simulation.duration=12.0", "--set", "seeds=3"]) == 0
+    pd.testing.assert_frame_equal(_table(out), _table(ref))
+    # resuming a complete study submits nothing and leaves the table alone
+    assert main([str(TINY), "--out", str(out), "--resume", "--quiet", "--no-figures",
+                 "--set", "set.simulation.duration=12.0", "--set", "seeds=3"]) == 0
+    assert journal.read_text().splitlines() == after
+    # a changed definition is refused
+    assert main([str(TINY), "--out", str(out), "--resume", "--quiet",
+                 "--set", "set.simulation.duration=11.0", "--set", "seeds=3"]) == 2
+
+
+def test_lost_worker_tasks_are_retried(tmp_path):
+    loaded = load_study(TINY, ["set.simulation.duration=6.0"])
+    run = X.prepare(loaded, tmp_path / "lost", resume=False)
+    client, cluster = X.start_client(None, 2)
+    pids = client.run(os.getpid)
+    killed = []
+
+    def kill_a_busy_worker(r, rows):
+        if killed:
+            return
+        busy = [w for w, tasks in client.processing().items() if tasks]
+        if busy:
+            killed.append(busy[0])
+            os.kill(pids[busy[0]], signal.SIGKILL)  # the worker process dies mid-task
+
+    try:
+        ex = X.execute_runs([run], client, batch=1, progress=False, on_rows=kill_a_busy_worker)
+    finally:
+        X.stop_client(client, cluster)
+    assert killed and not ex.interrupted
+    X.finalise(run, "complete", figures=False)
+    rows = run.outputs["rows"]
+    assert len(rows) == 6 and set(rows["status"]) == {"ok"}, rows[["status", "message"]]
+
+
+@pytest.mark.parametrize("body, expect", [
+    ("sweep: {vehicle.k_yx: [1.0, 2.0]}\n", "unknown key 'k_yx'"),
+    ("sweep: {vehicle.k_yc: {start: 5.0, stop: 1.0, num: 3}}\n", "stop (1.0) must be above start"),
+    ("sweep: {vehicle.k_yc: {start: 1.0, stop: 5.0, step: 1.0, scale: log}}\n", "takes 'num', not 'step'"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nseeds: 0\n", "seeds"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nreport: {points: [middle]}\n", "report.points"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nbogus: 1\n", "unknown key 'bogus'"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nset: {simulation.duration: -1}\n", "simulation.duration"),
+    ("sweep: {track.irregularity.seed: [1, 2]}\n", "use 'seeds'"),
+    ("sweep: {}\n", "sweep"),
+])
+def test_invalid_study_file_exit_2(tmp_path, capsys, body, expect):
+    study = _study_file(tmp_path, "broken", body)
+    assert main([str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and expect in err, err
+    assert "Traceback" not in err
+
+
+def test_invalid_study_cli_exit_2_without_traceback(tmp_path):
+    study = _study_file(tmp_path, "broken", "sweep: {vehicle.k_yc: {start: 1.0, stop: 2.0}}\n")
+    r = subprocess.run([sys.executable, "-m", "mbsrail.study", str(study)], cwd=ROOT, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "exactly one of 'num'" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "mbsrail.study", str(tmp_path / "missing.yaml")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "not found" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_seed_studies_are_valid_and_as_specified():
+    d = ROOT / "scenes" / "studies"
+    speed = load_study(d / "speed.yaml")
+    assert [p["track.speed_kmh"] for p in speed.points] == [float(v) for v in range(20, 201, 20)]
+    ranges = {"k_yc": (1e4, 5e5), "c_yc": (1e3, 1e5), "k_yb": (1e6, 5e7), "c_yb": (1e3, 1e5)}
+    for name, (lo, hi) in ranges.items():
+        s = load_study(d / f"{name}.yaml")
+        xs = [p[f"vehicle.{name}"] for p in s.points]
+        assert xs[0] == pytest.approx(lo) and xs[-1] == pytest.approx(hi) and len(xs) >= 9
+        assert np.allclose(np.diff(np.log(xs)), np.log(xs[1] / xs[0]))  # logarithmic
+        assert s.scales[f"vehicle.{name}"] == "log" and s.base_scene.track.speed_kmh == 200.0
+        sc = s.tasks[0].scene
+        assert sc["simulation"]["duration"] - sc["simulation"]["transient"] == pytest.approx(20.0)
+
+
+def test_expansion_grid_zip_seeds_and_ranges(tmp_path):
+    s = load_study(_study_file(tmp_path, "grid", """
+sweep:
+  track.speed_kmh: {start: 100, stop: 200, step: 50}
+  vehicle.k_yc: {start: 1.0e4, stop: 1.0e6, num: 3, scale: log}
+seeds: 2
+seed_start: 7
+"""))
+    assert len(s.points) == 9 and s.seeds == [7, 8] and len(s.tasks) == 18
+    assert s.points[1] == {"track.speed_kmh": 100.0, "vehicle.k_yc": 1e5}
+    assert {t.scene["track"]["irregularity"]["seed"] for t in s.tasks} == {7, 8}
+    z = load_study(_study_file(tmp_path, "zip", "combine: zip\nsweep: {vehicle.k_yc: [1.0, 2.0], vehicle.c_yc: [3.0, 4.0]}\n"))
+    assert z.points == [{"vehicle.k_yc": 1.0, "vehicle.c_yc": 3.0}, {"vehicle.k_yc": 2.0, "vehicle.c_yc": 4.0}]
+    with pytest.raises(StudyError, match="zip needs equally long"):
+        load_study(_study_file(tmp_path, "zip2", "combine: zip\nsweep: {vehicle.k_yc: [1.0], vehicle.c_yc: [3.0, 4.0]}\n"))
+
+
+def test_parabolic_minimum_and_its_interval():
+    u = np.linspace(0.0, 4.0, 9)
+    y = 0.3 + 0.1 * (u - 1.7) ** 2
+    us, ys, at_b = stats._vertex(u, y[None, :])
+    assert us[0] == pytest.approx(1.7) and ys[0] == pytest.approx(0.3) and not at_b[0]
+    us, _, at_b = stats._vertex(u, (u * 0.1)[None, :])
+    assert us[0] == 0.0 and at_b[0]
+    # a synthetic log study: RMS = a + b (log10 x - log10 x0)^2 + noise over 6 seeds
+    rng = np.random.default_rng(2)  # (a 95 % interval misses the truth for 1 noise draw in 20, e.g. seed 1)
+
+    class L:  # the attributes stats.minima uses
+        keys = ["vehicle.c_yc"]
+        scales = {"vehicle.c_yc": "log"}
+        points = [{"vehicle.c_yc": float(x)} for x in np.logspace(3, 5, 9)]
+        seeds = list(range(1, 7))
+        name = "synthetic"
+
+        class study:
+            class report:
+                points = ["centre"]
+                confidence = 0.95
+                blocks = 4
+                bootstrap = 2000
+                minimum = True
+            description = ""
+
+    rows = []
+    for i, p in enumerate(L.points):
+        for s in L.seeds:
+            r = 0.1 + 0.02 * (np.log10(p["vehicle.c_yc"]) - np.log10(8000.0)) ** 2 + rng.normal(0, 0.0005)
+            rows.append({"point": i, "seed": s, "status": "ok", "message": "", "critical_point": "centre",
+                         "rms_centre": r, "rms_front": r / 2, "rms_rear": r / 3,
+                         "rms_centre_se_run": np.nan, "rms_front_se_run": np.nan, "rms_rear_se_run": np.nan})
+    rows = pd.DataFrame(rows)
+    pts = stats.point_table(rows, L)
+    assert (pts["ci_dof"] == 5).all()
+    sd = rows.groupby("point")["rms_centre"].std(ddof=1).to_numpy()
+    hw = (pts["rms_centre_ci_high"] - pts["rms_centre_mean"]).to_numpy()
+    np.testing.assert_allclose(hw, 2.5706 * sd / np.sqrt(6), rtol=1e-4)  # Student t(5), 95 %
+    (mn,) = stats.minima(rows, pts, L)
+    assert "bootstrap" in mn["ci_method"] and not mn["at_boundary"]
+    assert mn["ci_low"] < 8000.0 < mn["ci_high"] and mn["value"] == pytest.approx(8000.0, rel=0.25)
+
+
+def test_critical_point_migration():
+    class L:
+        keys = ["track.speed_kmh"]
+        scales = {"track.speed_kmh": "linear"}
+        points = [{"track.speed_kmh": v} for v in (100.0, 150.0, 200.0)]
+
+    pts = pd.DataFrame({"point": [0, 1, 2], "critical_point": ["rear", "rear", "front"],
+                        "rms_front_mean": [0.1, 0.2, 0.4], "rms_rear_mean": [0.2, 0.3, 0.3],
+                        "rms_centre_mean": [0.05, 0.05, 0.05]})
+    (m,) = stats.migrations(pts, L)
+    assert (m["from"], m["to"], m["between"]) == ("rear", "front", [150.0, 200.0])
+    assert m["at"] == pytest.approx(175.0)
+
+
+def test_existing_cluster_by_address_is_used_and_left_running(tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        out = tmp_path / "ext"
+        assert main([str(TINY), "--scheduler", cluster.scheduler_address, "--out", str(out), "--quiet",
+                     "--no-figures", "--set", "seeds=1"]) == 0
+        rows = pd.read_parquet(out / "results.parquet")
+        assert len(rows) == 3 and set(rows["status"]) == {"ok"} and rows["worker"].nunique() == 1
+        with Client(cluster.scheduler_address) as c:  # still up for its other users
+            assert len(c.scheduler_info()["workers"]) == 1
+    assert main([str(TINY), "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1", "--out", str(tmp_path / "x"), "--quiet"]) == 3
