@@ -341,7 +341,8 @@ def scene_dict(scene: Scene) -> dict[str, Any]:
 
 
 def dump_scene(scene: Scene) -> str:
-    return yaml.safe_dump(scene_dict(scene), sort_keys=False)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when present: ~10x faster
+    return yaml.dump(scene_dict(scene), Dumper=dumper, sort_keys=False)
 
 
 def scene_hash(scene: Scene) -> str:

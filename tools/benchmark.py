@@ -145,21 +145,29 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from bench_logging import bench_logging
 
-        lg = bench_logging()
-        rows.append(("MCAP log writer", f"{lg['us_per_sample']:.1f} us/sample",
-                     ", ".join(f"{k} {v:.3g}" for k, v in lg.items() if k != "us_per_sample")))
+        lg = bench_logging(repeats=max(1, min(args.repeat, 3)))
+        rows.append(("MCAP log writer", f"{lg['mcap_us_per_logged_sample']:.1f} us/sample",
+                     f"{lg['logged_samples']} samples at {lg['log_rate_hz']:g} Hz, {lg['channels']} channels, "
+                     f"{lg['mcap_bytes_per_logged_sample']:.0f} B/sample; live rerun sink "
+                     f"{lg['live_us_per_logged_sample']:.0f} us/sample"))
     except ImportError:
         rows.append(("MCAP log writer", "-", "tools/bench_logging.py not present"))
     if args.with_study:
+        import json
+
         from bench_study import bench_study
 
         st = bench_study()
-        rows.append(("five seed studies (Dask)", "", ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
-                                                               for k, v in st.items())))
+        rows.append(("studies on Dask (details below)", "", ""))
+        study_text = json.dumps(st, indent=2, default=float)
+    else:
+        study_text = ""
     width = max(len(r[0]) for r in rows)
     print(f"mbsrail benchmark: medians of {args.repeat} runs on {REF.name}")
     for name, value, note in rows:
         print(f"  {name:<{width}}  {value:>18}  {note}")
+    if study_text:
+        print(study_text)
     return 0
 
 

@@ -110,7 +110,7 @@ class McapLogWriter:
     def __init__(self, path: Path | str, channels: list[str], *, units: dict[str, str] | None = None,
                  metadata: dict[str, dict[str, str]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
-                 poses: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE, level: int = 1) -> None:
+                 poses: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE, level: int = -3) -> None:
         self.path = Path(path)
         self._f = open(self.path, "wb")
         self._rb = RecordBuilder()
