@@ -9,7 +9,9 @@ Three checks, tolerances as the issue states them (not to be loosened):
 - above the critical speed (default 300 km/h; linear critical speed of the reference vehicle is
   between 250 and 300 km/h), from wheelset1/y = 3 mm on the design alignment: both engines reach a
   hunting limit cycle of the same amplitude (3 %) and frequency (1 %).
-The reference engine always runs at its scene step; the Exudyn engine at ``--exudyn-step``.
+The reference engine always runs at its scene step; the Exudyn engine at ``--exudyn-step``, in
+the formulation the scene selects (``simulation.exudyn_formulation``: 'tree' or 'rigid', e.g.
+``--set simulation.exudyn_formulation=tree``); every check runs the same for both.
 """
 from __future__ import annotations
 
@@ -64,7 +66,8 @@ def eigen_check(scene: Scene, speed_kmh: float) -> dict:
     fr, zr = modal(ref)
     df = np.abs(fe - fr) / np.maximum(fr, 1e-12)
     dz = np.abs(ze - zr)
-    return {"speed_kmh": speed_kmh, "exudyn": ex, "reference": ref, "f_exudyn": fe, "f_reference": fr,
+    return {"speed_kmh": speed_kmh, "formulation": scene.simulation.exudyn_formulation, "exudyn": ex,
+            "reference": ref, "f_exudyn": fe, "f_reference": fr,
             "zeta_exudyn": ze, "zeta_reference": zr, "df": df, "dzeta": dz,
             "ok": bool(np.all(df <= FREQ_TOL) and np.all(dz <= DAMP_TOL))}
 
@@ -82,7 +85,8 @@ def time_history_check(scene: Scene, exudyn_step: float | None = None) -> dict:
     if scene.simulation.duration < MIN_DURATION:
         scene = with_changes(scene, {"simulation.duration": MIN_DURATION})
     r, e = _run_both(scene, exudyn_step)
-    out: dict = {"status": (r.status, e.status), "rtf_exudyn": scene.simulation.duration / max(e.wall_time_s, 1e-9),
+    out: dict = {"formulation": scene.simulation.exudyn_formulation, "status": (r.status, e.status),
+                 "rtf_exudyn": scene.simulation.duration / max(e.wall_time_s, 1e-9),
                  "rtf_reference": scene.simulation.duration / max(r.wall_time_s, 1e-9), "rms": {}}
     if not (r.ok and e.ok) or r.t.size != e.t.size:
         out["ok"] = False
@@ -119,7 +123,8 @@ def hunting_check(scene: Scene, speed_kmh: float = 300.0, duration: float = 6.0,
         "simulation.initial": {"wheelset1/y": 0.003},
     })
     r, e = _run_both(s, exudyn_step)
-    out: dict = {"speed_kmh": speed_kmh, "status": (r.status, e.status)}
+    out: dict = {"speed_kmh": speed_kmh, "formulation": scene.simulation.exudyn_formulation,
+                 "status": (r.status, e.status)}
     if not (r.ok and e.ok):
         out["ok"] = False
         out["message"] = f"reference: {r.status} {r.message}; exudyn: {e.status} {e.message}"
@@ -190,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     checks = {c.strip() for c in args.checks.split(",") if c.strip()}
+    step = args.exudyn_step if args.exudyn_step is not None else scene.simulation.step
+    print(f"Exudyn formulation '{scene.simulation.exudyn_formulation}', step {step:g} s")
     ok = True
     if "eig" in checks:
         for v in (float(x) for x in args.speeds.split(",")):

@@ -1,80 +1,94 @@
 """The Exudyn engine: the seed's vehicle (sec. 2, eqs 3.1-3.3) as an Exudyn multibody system.
 
-This is the only module that imports Exudyn. The wheel/rail loads are those of the reference
-engine (:mod:`mbsrail.physics.wheelrail`, called through :mod:`._exudyn_loads`); everything else
-comes from Exudyn: inertia, the suspension elements, gravity, the integrator and the sensors.
+Only this module and its ``_exudyn_*`` helpers import Exudyn. The wheel/rail loads are those of the
+reference engine (:mod:`mbsrail.physics.wheelrail`, called through :mod:`._exudyn_loads`);
+everything else comes from Exudyn: inertia, the suspension elements, gravity, the integrator
+(explicit RK44 at ``simulation.step``) and the sensors.
 
-Formulation: one ``ObjectKinematicTree`` (minimal coordinates), measured and chosen because
-- it has exactly the seed's 21 DOFs and no constraints: 7 rigid bodies, each a chain of three
-  joints from ground, carbody/bogies [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll)] and
-  wheelsets [PrismaticY (y), RevoluteZ (yaw), RevoluteY (spin)]; the DOFs the seed does not model
-  (x, z, pitch; wheelset roll and bounce, which are kinematic in the seed) are simply absent, so
-  Exudyn's explicit RK44 keeps its 4th order (EXUDYN.md: CoordinateConstraints with eliminated
-  constraints drop it to 1st order; rigid bodies + constraints would also need 42 coordinates);
-- the wheelsets really spin: the spin joint turns at V/r0 + omega (a Tait-Bryan node would lock
-  at 90 deg of spin), and the contact law receives omega = theta' - V/r0;
-- one ``forceUserFunction`` for the whole tree gives all four wheelsets' loads in one call into
-  numba (EXUDYN.md: per-wheelset Python load functions ran at RTF 0.2).
+Two formulations, selected by ``simulation.exudyn_formulation``; they share the vehicle geometry
+and elements (:func:`._exudyn_common.layout`), the wheel/rail kernel, the chunked run, the outputs
+and failure handling, and the linearisation (all in the common 21-coordinate tree layout):
 
-Suspension: spring-damper connectors (``CartesianSpringDamper``, global frame) between markers at
-the real attachment points, per element as in :class:`mbsrail.scene.Vehicle`:
-- primary, per axle box (8): at axle height, +-b_b, on the wheelset's axis; k_xb, k_yb, k_zb,
-  c_xb, c_yb, c_zb;
-- secondary, per side of each bogie (4): in the secondary plane (h_c below the carbody CoM, h_b2
-  above the bogie CoM) at +-b_c; k_xc, k_yc, k_zc, anti-yaw damper c_xc, vertical damper c_zc;
-- the secondary lateral damper c_yc, one per bogie on the centre line (2);
-- the anti-roll bar k_phic, a torsion spring on the relative roll of carbody and bogie (a
-  ``CoordinateSpringDamper`` between the two roll joints) (2).
+'rigid' (default; :mod:`._exudyn_rigid`): ordinary rigid bodies, chosen for speed.
+- carbody and bogies: ``ObjectRigidBody`` on ``NodeRigidBodyRxyz`` at their CoMs (roll, pitch,
+  yaw = rotation coordinates 3/4/5), x, z and pitch locked by CoordinateConstraints to ground;
+- wheelsets: planar ``ObjectRigidBody2D`` [x, y, yaw] (mass m_w, J_zw), x locked: the seed's
+  wheelset roll and bounce are kinematic, so they are absent rather than constrained;
+- spin: a separate coordinate per wheelset (``NodePoint2D`` + ``ObjectMassPoint2D`` of "mass"
+  J_yw, two wheelsets per node), the spin angle turning at V/r0 + omega, driven by M_spin; the
+  rigid bodies do not spin (an Rxyz pitch angle locks at 90 deg);
+- 34 coordinates, 13 constraints, 21 DOFs. Gravity on the 3D bodies and the spring preloads hold
+  every locked coordinate in static equilibrium, so no constraint carries a first-order force.
+  Measured: Exudyn's explicit solver eliminates CoordinateConstraints by resetting the locked
+  coordinates around the stages, which loses RK44's 4th order in proportion to the force they
+  carry. With 7 Rxyz bodies and the wheelset roll and z locked (42 + 4 coordinates, 25
+  constraints, rotating-spring reactions on the wheelset roll) the carbody/y error against the
+  reference fell only linearly with h (119 / 57 / 22 um at 5 / 2.5 / 1 ms; correlation 0.99966 at
+  5 ms, front floor RMS 0.28 % off); with the force-free constraints it is 0.5 um at 5 ms
+  (correlation 0.99999998, floor RMS within 3e-5), as accurate as the tree;
+- wheel/rail: one ``ObjectGenericODE2`` over the wheelset, bogie and spin nodes (no mass, only a
+  ``forceUserFunction``) calls the numba kernel once per right-hand side for all four wheelsets;
+- cost (5 ms, reference scene, medians of 3, 2 shared cores): RTF ~22 (tree: 1.3). Per RHS
+  ~41 us: ~33 us inside Exudyn (7 bodies, 16 Cartesian connectors, mass matrix, 13 constraints,
+  sensors), ~9 us wheel/rail (about 4 us numba, 4 us turning Exudyn's lists into arrays). The
+  kernel is called through its compiled entry point (:func:`._exudyn_common.compiled_entry`):
+  numba's dispatcher spent another ~4 us per call resolving the 12 argument types. Tried and
+  rejected: ``computeMassMatrixInversePerBody`` (~10 us less per RHS) is not implemented for
+  ``ObjectGenericODE2`` nor ``ObjectRotationalMass1D``; other linear solvers were slower; per-
+  wheelset Python loads, a PreStep (first order) and stiff penalty springs were excluded.
+
+'tree' (:mod:`._exudyn_tree`): one ``ObjectKinematicTree`` with the 21 DOFs as minimal
+coordinates, the exact reference among the Exudyn models: 7 chains of three joints from ground,
+carbody/bogies [PrismaticY, RevoluteZ, RevoluteX], wheelsets [PrismaticY, RevoluteZ, RevoluteY
+(real spin at V/r0 + omega)], no constraints, 4th order; one tree ``forceUserFunction`` for the
+wheel/rail loads. Connectors on tree markers are slow (~44 us per evaluation on this 21-link tree,
+~9 us on 3-link trees, ~2 us between ObjectRigidBody markers): RTF 1.3 at 5 ms (0.27 at 1 ms).
+
+Both meet the cross-check tolerances at h = 5 ms, the largest step the 200 Hz output allows
+(:mod:`mbsrail.crosscheck`; numbers in tests/test_exudyn.py and the module's CLI).
+
+Suspension (both): spring-damper connectors (``CartesianSpringDamper``, global frame) between
+markers at the real attachment points (:func:`._exudyn_common.layout`): primary per axle box (8),
+secondary per side of each bogie (4), the secondary lateral damper per bogie (2), and the anti-roll
+bar k_phic as a ``CoordinateSpringDamper`` on the relative roll of carbody and bogie (2).
 
 Terms the seed writes by hand:
 - gravitational roll stiffness (-m_c g h_c phi_c in 3.1, -g (h_12 m_c/2 + h_b1 m_b) phi_b in
   3.2): from the multibody model. The vertical elements carry their static preload (the weight
-  above them) as a constant global-vertical force pair at the attachment points, so a rolled body
-  sees the load at its displaced attachment point; gravity acts on every link (it passes through
-  the roll axes, since the seed's bodies roll about their CoMs).
+  above them) as the vertical spring's offset, a force pair at the attachment points, so a rolled
+  body sees the load at its displaced attachment point; gravity acts at the CoMs (through the roll
+  axes, since the seed's bodies roll about their CoMs).
 - gyroscopic moments: explicit, documented loads. The seed's wheelset roll is kinematic,
   phi_w = sigma_roll (y - zeta), not a DOF, so real rotation cannot produce J_yw (V/r0) phi_w'
   (3.3b) or J_yw (V/r0) alpha_w' (3.5). Both come from :func:`wheelset_loads`: the first as part of
-  M_z, the second inside the normal-force equation. The spinning links are axisymmetric
-  (inertia diag(J_zw, J_yw, J_zw)), so the tree adds no spurious spin/yaw coupling; J_xw enters
-  only through the normal-force equation, as in the seed.
+  M_z, the second inside the normal-force equation. The tree's spinning links are axisymmetric
+  (inertia diag(J_zw, J_yw, J_zw)) and the rigid formulation's wheelsets do not spin, so neither
+  adds a spurious spin/yaw coupling; J_xw enters only through the normal-force equation, as in the
+  seed.
 
-Measured (2 shared cores, reference scene at 200 km/h, full Polach wheel/rail model):
-- cross-check tolerances are met at h = 5 ms (the largest step the 200 Hz output allows): floor RMS
-  within 3e-5, carbody/y correlation 0.99999999 against the reference at 1 ms; eigenvalues agree
-  to 1e-8; hunting limit cycle at 300 km/h within 0.4 % (amplitude) and 0.02 % (frequency);
-- RTF 1.2 at 5 ms (0.27 at 1 ms): below the issue's goal of 20. The cost is not the wheel/rail
-  callback (14 us per call, one per stage) but Exudyn's connectors on kinematic-tree markers:
-  ~44 us per connector evaluation on this 21-link tree (16 connectors: ~0.7 ms per stage),
-  ~9 us on 3-link trees, ~2 us between ObjectRigidBody markers. Rigid bodies would need 42
-  coordinates with 21 eliminated CoordinateConstraints (1st order in h, EXUDYN.md; with
-  eliminateConstraints=False the explicit solver ignores them) and an Rxyz spin angle that locks
-  at 90 deg; the tree is kept for exactness (4th order, real spin, 21 DOFs).
-
-Floor accelerations come from ``SensorKinematicTree`` acceleration sensors on the carbody link.
-Runs proceed in chunks of ``chunk_seconds`` (progress, live output, Ctrl-C, divergence checks)
-with the state carried over between ``SolveDynamic`` calls.
+Floor accelerations come from Exudyn acceleration sensors on the carbody (``SensorKinematicTree`` /
+``SensorBody``, end-of-step accelerations). Runs proceed in chunks of ``chunk_seconds`` (progress,
+live output, Ctrl-C, divergence checks) with the state carried over between ``SolveDynamic`` calls.
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
-import exudyn as exu
 import numpy as np
-from exudyn import itemInterface as ei
-from exudyn.solver import SolveDynamic
 
 from ..model import N_STATE, Model
 from ..results import RunResult, build_channels, floor_points
 from . import reference
-from ._exudyn_loads import N_LOAD, N_TREE, TREE_OF_Q, TREE_SPIN, loads_history, tree_wheelrail_forces
+from ._exudyn_common import ExudynVehicle, load_args
+from ._exudyn_loads import N_LOAD, N_TREE, TREE_OF_Q, TREE_SPIN, alignment_history, loads_history
+from ._exudyn_rigid import RigidVehicle
+from ._exudyn_tree import TreeVehicle
 
 ENGINE = "exudyn"
 NQ = 17
-BODY_CARBODY, BODY_BOGIE1, BODY_BOGIE2 = 0, 1, 2
-LINK_CARBODY = 2  # the carbody's roll link carries its mass, markers and floor sensors
+FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}
+Vehicle = TreeVehicle  # the exact reference among the Exudyn models
 
 
 class UnsupportedScene(Exception):
@@ -90,140 +104,18 @@ def check_supported(model: Model) -> None:
         )
 
 
-class Vehicle:
-    """The assembled Exudyn system of one model, with the handles the engine needs."""
-
-    def __init__(self, model: Model):
-        self.model = model
-        v, cc, g = model.scene.vehicle, model.contact, model.track
-        self.V = model.V
-        self.SC = exu.SystemContainer()
-        self.mbs = mbs = self.SC.AddSystem()
-        self.t_shift = 0.0  # linearisation evaluates at t < 0, i.e. on the design alignment
-        self._f = np.zeros(N_TREE)
-        self._loads = np.zeros((4, N_LOAD))
-        self._zeta = np.zeros(4)
-        self.load_args = (model.V, cc, g.z0, g.z1, g.z2, g.dx, model.offsets, v.k_yb, v.c_yb, v.h_b1, v.a_b)
-
-        # heights above rail of the CoMs: wheelset axle r0, bogie r0 + h_b1, carbody + h_b2 + h_c
-        z_w = cc.r0
-        z_b = z_w + v.h_b1
-        z_c = z_b + v.h_b2 + v.h_c
-        x_bogie = (v.a_c, -v.a_c)
-        x_ws = (v.a_c + v.a_b, v.a_c - v.a_b, -v.a_c + v.a_b, -v.a_c - v.a_b)
-        J = exu.JointType
-        bodies = [([0.0, 0.0, z_c], J.RevoluteX, v.m_c, np.diag([v.J_xc, v.J_zc, v.J_zc]))]
-        bodies += [([x, 0.0, z_b], J.RevoluteX, v.m_b, np.diag([v.J_xb, v.J_zb, v.J_zb])) for x in x_bogie]
-        bodies += [([x, 0.0, z_w], J.RevoluteY, v.m_w, np.diag([v.J_zw, v.J_yw, v.J_zw])) for x in x_ws]
-        types, parents, offsets, inertias, masses = [], [], [], [], []
-        for base, last, m, inertia in bodies:
-            k = len(types)
-            types += [J.PrismaticY, J.RevoluteZ, last]
-            parents += [-1, k, k + 1]
-            offsets += [base, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-            inertias += [np.zeros((3, 3)), np.zeros((3, 3)), inertia]
-            masses += [0.0, 0.0, m]
-        q0 = np.zeros(N_TREE)
-        qt0 = np.zeros(N_TREE)
-        q0[TREE_OF_Q] = model.x0[:NQ]
-        qt0[TREE_OF_Q] = model.x0[NQ:2 * NQ]
-        qt0[TREE_SPIN] = self.V / cc.r0 + model.x0[2 * NQ:]
-        self.node = mbs.AddNode(ei.NodeGenericODE2(
-            referenceCoordinates=[0.0] * N_TREE, initialCoordinates=list(q0), initialCoordinates_t=list(qt0),
-            numberOfODE2Coordinates=N_TREE))
-        self.tree = mbs.AddObject(ei.ObjectKinematicTree(
-            nodeNumber=self.node, gravity=[0.0, 0.0, -v.g], jointTypes=types, linkParents=parents,
-            jointTransformations=exu.Matrix3DList([np.eye(3)] * N_TREE), jointOffsets=exu.Vector3DList(offsets),
-            linkInertiasCOM=exu.Matrix3DList(inertias), linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * N_TREE),
-            linkMasses=masses, forceUserFunction=self._wheelrail,
-            visualization=ei.VObjectKinematicTree(show=False)))
-
-        def marker(body, local):
-            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=3 * body + 2,
-                                                             localPosition=list(local)))
-
-        def element(m0, m1, k, c, preload=0.0):
-            """Spring-damper from marker m0 (lower body) to m1; ``preload`` [N] pushes m1 up, m0 down.
-            The preload is the vertical spring's offset (a separate force pair only if k_z = 0:
-            loads on tree markers cost as much as a connector)."""
-            offset = [0.0, 0.0, preload / k[2] if k[2] > 0.0 else 0.0]
-            mbs.AddObject(ei.ObjectConnectorCartesianSpringDamper(
-                markerNumbers=[m0, m1], stiffness=list(k), damping=list(c), offset=offset,
-                visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
-            if preload != 0.0 and k[2] <= 0.0:
-                mbs.AddLoad(ei.LoadForceVector(markerNumber=m1, loadVector=[0.0, 0.0, preload]))
-                mbs.AddLoad(ei.LoadForceVector(markerNumber=m0, loadVector=[0.0, 0.0, -preload]))
-
-        # static loads per element: the weight of everything above it
-        q_sec = v.m_c * v.g / 4.0
-        q_pri = (v.m_c / 2.0 + v.m_b) * v.g / 4.0
-        for i in range(2):
-            b = 1 + i
-            for side in (1.0, -1.0):
-                element(marker(b, [0.0, side * v.b_c, v.h_b2]), marker(BODY_CARBODY, [x_bogie[i], side * v.b_c, -v.h_c]),
-                        (v.k_xc, v.k_yc, v.k_zc), (v.c_xc, 0.0, v.c_zc), q_sec)
-            element(marker(b, [0.0, 0.0, v.h_b2]), marker(BODY_CARBODY, [x_bogie[i], 0.0, -v.h_c]),
-                    (0.0, 0.0, 0.0), (0.0, v.c_yc, 0.0))
-            if v.k_phic > 0.0:
-                mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=2))
-                mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=3 * b + 2))
-                mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
-                    markerNumbers=[mb, mc], stiffness=v.k_phic, damping=0.0,
-                    visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
-            for jj in range(2):
-                w = 3 + 2 * i + jj
-                dxw = x_ws[2 * i + jj] - x_bogie[i]
-                for side in (1.0, -1.0):
-                    element(marker(w, [0.0, side * v.b_b, 0.0]), marker(b, [dxw, side * v.b_b, -v.h_b1]),
-                            (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), q_pri)
-
-        h_floor = model.scene.output.floor_height
-        self.floor = {
-            p: mbs.AddSensor(ei.SensorKinematicTree(objectNumber=self.tree, linkNumber=LINK_CARBODY,
-                                                    localPosition=[xp, 0.0, h_floor], storeInternal=True, writeToFile=False,
-                                                    outputVariableType=exu.OutputVariableType.Acceleration))
-            for p, xp in floor_points(model.scene).items()
-        }
-        self.s_q = mbs.AddSensor(ei.SensorNode(nodeNumber=self.node, storeInternal=True, writeToFile=False,
-                                               outputVariableType=exu.OutputVariableType.Coordinates))
-        self.s_qt = mbs.AddSensor(ei.SensorNode(nodeNumber=self.node, storeInternal=True, writeToFile=False,
-                                                outputVariableType=exu.OutputVariableType.Coordinates_t))
-        mbs.Assemble()
-
-    def _wheelrail(self, mbs, t, itemNumber, q, q_t):
-        tree_wheelrail_forces(t + self.t_shift, np.asarray(q), np.asarray(q_t), *self.load_args,
-                              self._f, self._loads, self._zeta)
-        return self._f
-
-    def settings(self, t0: float, n_steps: int) -> exu.SimulationSettings:
-        sim = self.model.scene.simulation
-        s = exu.SimulationSettings()
-        ti = s.timeIntegration
-        ti.startTime = t0
-        ti.endTime = t0 + n_steps * sim.step
-        ti.numberOfSteps = n_steps
-        ti.verboseMode = 0
-        ti.explicit.computeEndOfStepAccelerations = True  # the floor sensors need them
-        s.solution.file.write = False
-        s.solution.sensors.writePeriod = 1.0 / sim.output_rate
-        s.show.computationTime = False
-        s.show.statistics = False
-        return s
-
-    def run(self, t0: float, n_steps: int) -> dict[str, np.ndarray]:
-        """Integrate n_steps from t0 (the state of the previous call); the sensor samples."""
-        SolveDynamic(self.mbs, self.settings(t0, n_steps), solverType=exu.DynamicSolverType.RK44,
-                     updateInitialValues=True, storeSolver=False)
-        get = self.mbs.GetSensorStoredData
-        out = {"q": get(self.s_q), "qt": get(self.s_qt)}
-        out.update({p: get(s) for p, s in self.floor.items()})
-        return out
+def build_vehicle(model: Model, formulation: str | None = None) -> ExudynVehicle:
+    """The assembled Exudyn system of the formulation the scene selects (or ``formulation``)."""
+    return FORMULATIONS[formulation or model.scene.simulation.exudyn_formulation](model)
 
 
-def linearize(model: Model, x: np.ndarray | None = None, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exudyn's linearised M, K, D in the tree's 21 coordinates about centred running (default)
-    or the state ``x`` (reference layout), wheelsets spinning at V/r0 + omega, on the track's
-    design alignment (t < 0).
+def linearize(model: Model, x: np.ndarray | None = None, eps: float = 1e-7,
+              formulation: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exudyn's linearised M, K, D in the 21 tree-layout coordinates (see :mod:`._exudyn_loads`)
+    about centred running (default) or the state ``x`` (reference layout), wheelsets spinning at
+    V/r0 + omega, on the track's design alignment (t < 0). For the rigid formulation these are
+    its 21 independent coordinates (the constrained ones stay fixed, their rows and columns are
+    dropped).
 
     M is Exudyn's mass matrix; K = -d f/d q and D = -d f/d q' are central differences of Exudyn's
     own ODE2 right-hand side f (inertia, connectors, loads, the wheel/rail user function), with the
@@ -232,36 +124,9 @@ def linearize(model: Model, x: np.ndarray | None = None, eps: float = 1e-7) -> t
     preloads' -m_c g h_c and -g (h_12 m_c/2 + h_b1 m_b) roll terms (its K is too stiff by 433.6
     kN m/rad in carbody roll), though Exudyn's nonlinear equations contain them.
     """
-    veh = Vehicle(model if x is None else _with_initial(model, x))
+    veh = build_vehicle(model if x is None else _with_initial(model, x), formulation)
     veh.t_shift = -1.0 - 10.0 * model.offsets[-1] / model.V
-    mbs = veh.mbs
-    solver = exu.MainSolverExplicit()
-    s = veh.settings(0.0, 1)
-    s.timeIntegration.solverType = exu.DynamicSolverType.RK44
-    solver.InitializeSolver(mbs, s)
-    cur = exu.ConfigurationType.Current
-    q0 = np.array(mbs.systemData.GetODE2Coordinates(cur))
-    v0 = np.array(mbs.systemData.GetODE2Coordinates_t(cur))
-
-    def f(q, v):
-        mbs.systemData.SetODE2Coordinates(list(q), cur)
-        mbs.systemData.SetODE2Coordinates_t(list(v), cur)
-        solver.ComputeODE2RHS(mbs)
-        return np.array(solver.GetSystemResidual())
-
-    K = np.empty((N_TREE, N_TREE))
-    D = np.empty((N_TREE, N_TREE))
-    for i in range(N_TREE):
-        e = np.zeros(N_TREE)
-        e[i] = eps * max(1.0, abs(q0[i]))
-        K[:, i] = -(f(q0 + e, v0) - f(q0 - e, v0)) / (2 * e[i])
-        e[i] = eps * max(1.0, abs(v0[i]))
-        D[:, i] = -(f(q0, v0 + e) - f(q0, v0 - e)) / (2 * e[i])
-    mbs.systemData.SetODE2Coordinates(list(q0), cur)
-    mbs.systemData.SetODE2Coordinates_t(list(v0), cur)
-    solver.ComputeMassMatrix(mbs)
-    M = np.array(solver.GetSystemMassMatrix())
-    return M, K, D
+    return veh.linearize(eps)
 
 
 def _with_initial(model: Model, x: np.ndarray) -> Model:
@@ -270,10 +135,10 @@ def _with_initial(model: Model, x: np.ndarray) -> Model:
     return replace(model, x0=np.asarray(x, dtype=float))
 
 
-def state_matrix(model: Model) -> np.ndarray:
+def state_matrix(model: Model, formulation: str | None = None) -> np.ndarray:
     """The linearised first-order system in the reference engine's 38 states [q, q', omega]:
     the spin angles are dropped (nothing depends on them, their K columns are zero)."""
-    M, K, D = linearize(model)
+    M, K, D = linearize(model, formulation=formulation)
     Minv = np.linalg.inv(M)
     A_q = -Minv @ K
     A_v = -Minv @ D
@@ -293,7 +158,7 @@ def _to_result(model: Model, samples: dict, status: str, message: str, wall: flo
     n = t.size
     loads = np.zeros((n, 4, N_LOAD))
     zeta = np.zeros((n, 4))
-    veh_args = _load_args(model)
+    veh_args = load_args(model)
     if n:
         loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
                       *veh_args, loads, zeta)
@@ -304,22 +169,16 @@ def _to_result(model: Model, samples: dict, status: str, message: str, wall: flo
     return RunResult(t=t, channels=channels, status=status, message=message, wall_time_s=wall, engine=ENGINE)
 
 
-def _load_args(model: Model) -> tuple:
-    v, g = model.scene.vehicle, model.track
-    return (model.V, model.contact, g.z0, g.z1, g.z2, g.dx, model.offsets, v.k_yb, v.c_yb, v.h_b1, v.a_b)
-
-
 def _first_failure(model: Model, samples: dict) -> tuple[int, int]:
     """(row, status) of the first non-finite or derailed sample, (-1, OK) if none."""
     q = samples["q"][:, 1:]
     bad = ~np.all(np.isfinite(q), axis=1) | ~np.all(np.isfinite(samples["qt"][:, 1:]), axis=1)
     for p in floor_points(model.scene):
         bad |= ~np.all(np.isfinite(samples[p][:, 1:]), axis=1)
-    t = samples["q"][:, 0]
+    t = np.ascontiguousarray(samples["q"][:, 0])
     zeta = np.zeros((t.size, 4))
-    for r in range(t.size):
-        for j in range(4):
-            zeta[r, j] = _zeta(model, t[r], j)
+    g = model.track
+    alignment_history(t, model.V, g.z0, g.z1, g.z2, g.dx, model.offsets, zeta)
     excess = np.abs(q[:, TREE_OF_Q[9:17:2]] - zeta) > reference._derail_bound(model)
     first = None
     status = reference.STATUS_OK
@@ -330,13 +189,6 @@ def _first_failure(model: Model, samples: dict) -> tuple[int, int]:
         if first is None or r < first:
             first, status = r, reference.STATUS_DERAIL + int(np.argmax(excess[r]))
     return (-1, status) if first is None else (first, status)
-
-
-def _zeta(model: Model, t: float, j: int) -> float:
-    from ..physics.track import alignment_at
-
-    g = model.track
-    return alignment_at(model.V * t - model.offsets[j], g.z0, g.z1, g.z2, g.dx)[0]
 
 
 def _concat(parts: list[dict]) -> dict:
@@ -361,7 +213,7 @@ def simulate(
     every = max(1, int(round(1.0 / (sim.output_rate * h))))
     n_steps = int(round(sim.duration / h))
     chunk = max(every, int(round(chunk_seconds / h)) // every * every)
-    veh = Vehicle(model)
+    veh = build_vehicle(model)
     parts: list[dict] = []
     done, state, message = 0, "ok", ""
     t_wall = time.perf_counter()
@@ -404,5 +256,5 @@ def simulate(
         samples.update({p: np.zeros((0, 4)) for p in floor_points(model.scene)})
     res = _to_result(model, samples, state, message, wall)
     res.info["steps"] = done
-    res.info["formulation"] = "ObjectKinematicTree, 21 minimal coordinates, RK44"
+    res.info["formulation"] = f"{veh.formulation}: {veh.description}"
     return res

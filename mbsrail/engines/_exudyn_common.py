@@ -1,0 +1,226 @@
+"""What both Exudyn formulations share: the vehicle's geometry and suspension elements (one
+definition, seed sec. 2 and :class:`mbsrail.scene.Vehicle`), the solver settings, the chunked
+run with sensor read-out in the common tree layout, and the linearisation of Exudyn's own ODE2
+right-hand side. Each formulation (:mod:`._exudyn_tree`, :mod:`._exudyn_rigid`) only builds its
+bodies, markers and wheel/rail user function.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import exudyn as exu
+import numpy as np
+from exudyn import itemInterface as ei
+from exudyn.solver import SolveDynamic
+
+from ..model import Model
+from ._exudyn_loads import N_LOAD, N_TREE, TREE_OF_Q
+
+NQ = 17
+BODY_CARBODY, BODY_BOGIE1, BODY_BOGIE2 = 0, 1, 2  # bodies 3..6: wheelsets 1..4
+
+
+@dataclass(frozen=True)
+class Element:
+    """A spring-damper from a point of body b0 (the lower one) to a point of body b1; local
+    positions relative to the bodies' CoMs in body axes. ``preload`` [N] pushes b1 up, b0 down
+    (the weight carried), applied as the vertical spring's offset preload / k_z."""
+
+    b0: int
+    local0: tuple[float, float, float]
+    b1: int
+    local1: tuple[float, float, float]
+    k: tuple[float, float, float]
+    c: tuple[float, float, float]
+    preload: float = 0.0
+
+    @property
+    def offset(self) -> list[float]:
+        return [0.0, 0.0, self.preload / self.k[2] if self.k[2] > 0.0 else 0.0]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """CoM positions (x forward, z above rail), masses and principal inertias (J_x, J_y, J_z) of
+    the 7 bodies [carbody, bogie 1 (front, +a_c), bogie 2, wheelsets 1..4 (front to rear)], the 16
+    spring-damper elements and the anti-roll bars (bogie, carbody) of stiffness k_phic."""
+
+    com: tuple[tuple[float, float, float], ...]
+    mass: tuple[float, ...]
+    inertia: tuple[tuple[float, float, float], ...]
+    elements: tuple[Element, ...]
+    roll_bars: tuple[tuple[int, int], ...]
+    k_phic: float
+
+
+def layout(model: Model) -> Layout:
+    """The seed's vehicle as bodies and elements, per element as in :class:`mbsrail.scene.Vehicle`:
+    - primary, per axle box (8): at axle height, +-b_b, on the wheelset's axis; k_xb, k_yb, k_zb,
+      c_xb, c_yb, c_zb, preload (m_c/2 + m_b) g / 4;
+    - secondary, per side of each bogie (4): in the secondary plane (h_c below the carbody CoM,
+      h_b2 above the bogie CoM) at +-b_c; k_xc, k_yc, k_zc, anti-yaw damper c_xc, vertical damper
+      c_zc, preload m_c g / 4;
+    - the secondary lateral damper c_yc, one per bogie on the centre line (2);
+    - the anti-roll bar k_phic on the relative roll of carbody and bogie (2).
+    Wheelset inertia is (J_xw, J_yw, J_zw); the formulations decide where J_yw (spin) goes."""
+    v, cc = model.scene.vehicle, model.contact
+    z_w = cc.r0
+    z_b = z_w + v.h_b1
+    z_c = z_b + v.h_b2 + v.h_c
+    x_bogie = (v.a_c, -v.a_c)
+    x_ws = (v.a_c + v.a_b, v.a_c - v.a_b, -v.a_c + v.a_b, -v.a_c - v.a_b)
+    com = ((0.0, 0.0, z_c),) + tuple((x, 0.0, z_b) for x in x_bogie) + tuple((x, 0.0, z_w) for x in x_ws)
+    mass = (v.m_c, v.m_b, v.m_b) + (v.m_w,) * 4
+    inertia = (((v.J_xc, v.J_zc, v.J_zc), (v.J_xb, v.J_zb, v.J_zb), (v.J_xb, v.J_zb, v.J_zb))
+               + ((v.J_xw, v.J_yw, v.J_zw),) * 4)
+    q_sec = v.m_c * v.g / 4.0
+    q_pri = (v.m_c / 2.0 + v.m_b) * v.g / 4.0
+    el: list[Element] = []
+    for i in range(2):
+        b = 1 + i
+        for side in (1.0, -1.0):
+            el.append(Element(b, (0.0, side * v.b_c, v.h_b2), BODY_CARBODY, (x_bogie[i], side * v.b_c, -v.h_c),
+                              (v.k_xc, v.k_yc, v.k_zc), (v.c_xc, 0.0, v.c_zc), q_sec))
+        el.append(Element(b, (0.0, 0.0, v.h_b2), BODY_CARBODY, (x_bogie[i], 0.0, -v.h_c),
+                          (0.0, 0.0, 0.0), (0.0, v.c_yc, 0.0)))
+        for jj in range(2):
+            w = 3 + 2 * i + jj
+            dxw = x_ws[2 * i + jj] - x_bogie[i]
+            for side in (1.0, -1.0):
+                el.append(Element(w, (0.0, side * v.b_b, 0.0), b, (dxw, side * v.b_b, -v.h_b1),
+                                  (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), q_pri))
+    bars = ((1, BODY_CARBODY), (2, BODY_CARBODY)) if v.k_phic > 0.0 else ()
+    return Layout(com, mass, inertia, tuple(el), bars, v.k_phic)
+
+
+def load_args(model: Model) -> tuple:
+    """The per-scene constant arguments of the wheel/rail kernels of :mod:`._exudyn_loads`
+    (after t, q, q' and the index table; before the outputs f, loads, zeta)."""
+    v, g = model.scene.vehicle, model.track
+    return (model.V, model.contact, g.z0, g.z1, g.z2, g.dx, model.offsets, v.k_yb, v.c_yb, v.h_b1, v.a_b)
+
+
+def tree_initial(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """Initial (q, q') in the tree layout: the reference state, the spin angles turning at V/r0 + omega."""
+    from ._exudyn_loads import TREE_SPIN
+
+    q0 = np.zeros(N_TREE)
+    qt0 = np.zeros(N_TREE)
+    q0[TREE_OF_Q] = model.x0[:NQ]
+    qt0[TREE_OF_Q] = model.x0[NQ:2 * NQ]
+    qt0[TREE_SPIN] = model.V / model.contact.r0 + model.x0[2 * NQ:]
+    return q0, qt0
+
+
+def compiled_entry(dispatcher, *args):
+    """The compiled entry point of a numba dispatcher for these argument types (compiling or
+    loading it now), else the dispatcher itself (also when numba is disabled). Measured here: a
+    dispatcher call with the 12 wheel/rail arguments (a 29-field NamedTuple among them) spends
+    about 4 us resolving types, as much as the wheel/rail arithmetic of all four wheelsets."""
+    overloads = getattr(dispatcher, "overloads", None)
+    if overloads is None:
+        return dispatcher
+    dispatcher(*args)
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return overloads[sig].entry_point
+    except (KeyError, AttributeError):
+        return dispatcher
+
+
+class ExudynVehicle:
+    """Base of an assembled Exudyn system. A formulation sets ``tree_index`` (the global ODE2
+    index of each of the 21 tree-layout coordinates), ``floor`` (point -> acceleration sensor)
+    and implements :meth:`_states` (sensor samples -> [t, q_tree], [t, q'_tree])."""
+
+    formulation = ""
+    description = ""
+
+    def __init__(self, model: Model):
+        self.model = model
+        self.V = model.V
+        self.SC = exu.SystemContainer()
+        self.mbs = self.SC.AddSystem()
+        self.t_shift = 0.0  # linearisation evaluates at t < 0, i.e. on the design alignment
+        self.load_args = load_args(model)
+        self._loads = np.zeros((4, N_LOAD))
+        self._zeta = np.zeros(4)
+        self.tree_index = np.arange(N_TREE)
+        self.floor: dict[str, int] = {}
+
+    def sensor(self, **kw) -> int:
+        """An internally stored sensor of type ``kind`` (an ``exudyn.itemInterface`` class name)."""
+        kind = kw.pop("kind")
+        return self.mbs.AddSensor(getattr(ei, kind)(storeInternal=True, writeToFile=False, **kw))
+
+    def settings(self, t0: float, n_steps: int) -> exu.SimulationSettings:
+        sim = self.model.scene.simulation
+        s = exu.SimulationSettings()
+        ti = s.timeIntegration
+        ti.startTime = t0
+        ti.endTime = t0 + n_steps * sim.step
+        ti.numberOfSteps = n_steps
+        ti.verboseMode = 0
+        ti.explicit.computeEndOfStepAccelerations = True  # the floor sensors need them
+        s.solution.file.write = False
+        s.solution.sensors.writePeriod = 1.0 / sim.output_rate
+        s.show.computationTime = False
+        s.show.statistics = False
+        self.tune(s)
+        return s
+
+    def tune(self, s: exu.SimulationSettings) -> None:
+        """Formulation-specific solver settings."""
+
+    def _states(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def run(self, t0: float, n_steps: int) -> dict[str, np.ndarray]:
+        """Integrate n_steps from t0 (the state of the previous call); the sensor samples as
+        {"q": [t, q_tree], "qt": [t, q'_tree], floor point: [t, a_x, a_y, a_z]}."""
+        SolveDynamic(self.mbs, self.settings(t0, n_steps), solverType=exu.DynamicSolverType.RK44,
+                     updateInitialValues=True, storeSolver=False)
+        q, qt = self._states()
+        out = {"q": q, "qt": qt}
+        out.update({p: self.mbs.GetSensorStoredData(s) for p, s in self.floor.items()})
+        return out
+
+    def explicit_solver(self) -> exu.MainSolverExplicit:
+        """Exudyn's RK44 solver initialised on this system, for evaluating its right-hand side."""
+        solver = exu.MainSolverExplicit()
+        s = self.settings(0.0, 1)
+        s.timeIntegration.solverType = exu.DynamicSolverType.RK44
+        solver.InitializeSolver(self.mbs, s)
+        return solver
+
+    def linearize(self, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M, K = -df/dq, D = -df/dq' in the 21 tree-layout coordinates (central differences of
+        Exudyn's ODE2 right-hand side f; M from Exudyn's mass matrix). Constrained coordinates
+        stay at their values: their rows and columns are dropped."""
+        mbs = self.mbs
+        solver = self.explicit_solver()
+        cur = exu.ConfigurationType.Current
+        q0 = np.array(mbs.systemData.GetODE2Coordinates(cur))
+        v0 = np.array(mbs.systemData.GetODE2Coordinates_t(cur))
+        idx = self.tree_index
+
+        def f(q, v):
+            mbs.systemData.SetODE2Coordinates(list(q), cur)
+            mbs.systemData.SetODE2Coordinates_t(list(v), cur)
+            solver.ComputeODE2RHS(mbs)
+            return np.array(solver.GetSystemResidual())[idx]
+
+        n = idx.size
+        K = np.empty((n, n))
+        D = np.empty((n, n))
+        for col, i in enumerate(idx):
+            e = np.zeros(q0.size)
+            e[i] = eps * max(1.0, abs(q0[i]))
+            K[:, col] = -(f(q0 + e, v0) - f(q0 - e, v0)) / (2 * e[i])
+            e[i] = eps * max(1.0, abs(v0[i]))
+            D[:, col] = -(f(q0, v0 + e) - f(q0, v0 - e)) / (2 * e[i])
+        mbs.systemData.SetODE2Coordinates(list(q0), cur)
+        mbs.systemData.SetODE2Coordinates_t(list(v0), cur)
+        solver.ComputeMassMatrix(mbs)
+        M = np.array(solver.GetSystemMassMatrix())[np.ix_(idx, idx)]
+        return M, K, D

@@ -1,0 +1,91 @@
+"""The Exudyn engine's kinematic-tree formulation (``simulation.exudyn_formulation: tree``): one
+``ObjectKinematicTree`` with the seed's 21 DOFs as minimal coordinates, the exact reference among
+the Exudyn models (4th order, real wheelset spin). Design notes and measurements:
+:mod:`mbsrail.engines.exudyn_engine`.
+"""
+from __future__ import annotations
+
+import exudyn as exu
+import numpy as np
+from exudyn import itemInterface as ei
+
+from ..model import Model
+from ..results import floor_points
+from ._exudyn_common import ExudynVehicle, compiled_entry, layout, tree_initial
+from ._exudyn_loads import N_TREE, tree_wheelrail_forces
+
+LINK_CARBODY = 2  # the carbody's roll link carries its mass, markers and floor sensors
+
+
+class TreeVehicle(ExudynVehicle):
+    """The assembled kinematic-tree system of one model. Per body a chain of three joints from
+    ground: carbody/bogies [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll)], wheelsets
+    [PrismaticY (y), RevoluteZ (yaw), RevoluteY (spin)]; the tree's coordinates are the common
+    tree layout itself."""
+
+    formulation = "tree"
+    description = "ObjectKinematicTree, 21 minimal coordinates, RK44"
+
+    def __init__(self, model: Model):
+        super().__init__(model)
+        mbs = self.mbs
+        v = model.scene.vehicle
+        lay = layout(model)
+        self._f = np.zeros(N_TREE)
+        self._args = self.load_args + (self._f, self._loads, self._zeta)
+        self._kernel = compiled_entry(tree_wheelrail_forces, 0.0, self._f.copy(), self._f.copy(), *self._args)
+        J = exu.JointType
+        types, parents, offsets, inertias, masses = [], [], [], [], []
+        for b in range(7):
+            k = len(types)
+            Jx, Jy, Jz = lay.inertia[b]
+            if b >= 3:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
+                Jx = Jz
+            types += [J.PrismaticY, J.RevoluteZ, J.RevoluteY if b >= 3 else J.RevoluteX]
+            parents += [-1, k, k + 1]
+            offsets += [list(lay.com[b]), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+            inertias += [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
+            masses += [0.0, 0.0, lay.mass[b]]
+        q0, qt0 = tree_initial(model)
+        self.node = mbs.AddNode(ei.NodeGenericODE2(
+            referenceCoordinates=[0.0] * N_TREE, initialCoordinates=list(q0), initialCoordinates_t=list(qt0),
+            numberOfODE2Coordinates=N_TREE))
+        self.tree = mbs.AddObject(ei.ObjectKinematicTree(
+            nodeNumber=self.node, gravity=[0.0, 0.0, -v.g], jointTypes=types, linkParents=parents,
+            jointTransformations=exu.Matrix3DList([np.eye(3)] * N_TREE), jointOffsets=exu.Vector3DList(offsets),
+            linkInertiasCOM=exu.Matrix3DList(inertias), linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * N_TREE),
+            linkMasses=masses, forceUserFunction=self._wheelrail,
+            visualization=ei.VObjectKinematicTree(show=False)))
+
+        def marker(body, local):
+            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=3 * body + 2,
+                                                             localPosition=list(local)))
+
+        for e in lay.elements:
+            # the preload is the vertical spring's offset (a separate force pair would cost as much
+            # as a connector on tree markers); elements without k_z carry none
+            mbs.AddObject(ei.ObjectConnectorCartesianSpringDamper(
+                markerNumbers=[marker(e.b0, e.local0), marker(e.b1, e.local1)], stiffness=list(e.k),
+                damping=list(e.c), offset=e.offset, visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
+        for b, c in lay.roll_bars:
+            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=3 * b + 2))
+            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=3 * c + 2))
+            mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
+                markerNumbers=[mb, mc], stiffness=lay.k_phic, damping=0.0,
+                visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
+
+        h_floor = model.scene.output.floor_height
+        ovt = exu.OutputVariableType
+        self.floor = {p: self.sensor(kind="SensorKinematicTree", objectNumber=self.tree, linkNumber=LINK_CARBODY,
+                                     localPosition=[xp, 0.0, h_floor], outputVariableType=ovt.Acceleration)
+                      for p, xp in floor_points(model.scene).items()}
+        self.s_q = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates)
+        self.s_qt = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates_t)
+        mbs.Assemble()
+
+    def _wheelrail(self, mbs, t, itemNumber, q, q_t):
+        self._kernel(t + self.t_shift, np.asarray(q), np.asarray(q_t), *self._args)
+        return self._f
+
+    def _states(self):
+        return self.mbs.GetSensorStoredData(self.s_q), self.mbs.GetSensorStoredData(self.s_qt)
