@@ -57,11 +57,16 @@ track:
     harmonics: 1000
     seed: 1
 simulation:
-  engine: reference
+  # the design's primary model: rigid bodies and spring-damper connectors in Exudyn, cross-checked
+  # against the hand-coded reference engine (`mbsrail crosscheck scenes/ref.yaml`); studies and
+  # `--set simulation.engine=reference` use the reference engine (about 15x faster)
+  engine: exudyn
+  exudyn_formulation: rigid
   duration: 25.0
   transient: 5.0
-  step: 0.0025     # s, fixed-step RK4; the stability limit here is 8.9 ms, and halving the step
-                   # changes the floor RMS by < 1e-4 relative (tests/test_dynamics.py)
+  step: 0.005      # s, fixed-step RK4; the stability limit here is 8.9 ms, halving the step changes
+                   # the floor RMS by < 1e-5 relative (tests/test_dynamics.py) and the engines agree
+                   # to 1e-5 at this step (tests/test_exudyn.py)
   output_rate: 200.0
 output:
   floor_height: -0.96

@@ -15,7 +15,8 @@ REF = Path(__file__).resolve().parent.parent / "scenes" / "ref.yaml"
 
 def _scene(**over):
     base = scene_dict(load_scene(REF))
-    return scene_from_dict(apply_overrides(base, {"simulation.duration": 4.0, "simulation.transient": 1.0, **over}))
+    return scene_from_dict(apply_overrides(base, {"simulation.duration": 4.0, "simulation.transient": 1.0,
+                                              "simulation.engine": "reference", **over}))
 
 
 def test_rk4_agrees_with_lsoda():

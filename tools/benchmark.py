@@ -61,10 +61,10 @@ def median_rtf(fn, repeat: int) -> tuple[float, float]:
     return sim / statistics.median(walls), statistics.median(walls)
 
 
-def bench_reference(repeat: int) -> dict:
+def bench_reference(repeat: int, step: float | None = None) -> dict:
     from mbsrail.engines import reference
 
-    scene = load_scene(REF)
+    scene = load_scene(REF, ["simulation.engine=reference"] + ([f"simulation.step={step}"] if step else []))
     model = build_model(scene)
     reference.simulate(model)  # compile / load the cache
 
@@ -107,7 +107,7 @@ def bench_exudyn(repeat: int) -> dict | None:
         from mbsrail.engines import exudyn_engine
     except ImportError as exc:
         return {"skipped": f"Exudyn engine not available: {exc}"}
-    scene = load_scene(REF, ["simulation.engine=exudyn"])
+    scene = load_scene(REF, ["simulation.engine=exudyn"])  # ref.yaml's step: the cross-checked one
     model = build_model(scene)
     exudyn_engine.simulate(model)
 
@@ -117,7 +117,8 @@ def bench_exudyn(repeat: int) -> dict | None:
         return float(r.t[-1]), r.wall_time_s
 
     rtf, wall = median_rtf(once, repeat)
-    return {"rtf": rtf, "wall_s": wall, "step_s": scene.simulation.step}
+    return {"rtf": rtf, "wall_s": wall, "step_s": scene.simulation.step,
+            "formulation": scene.simulation.exudyn_formulation}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,7 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     ref = bench_reference(args.repeat)
     rows.append(("reference engine (numba RK4)", f"{ref['rtf']:.0f}x real time",
-                 f"{ref['duration_s']:g} s in {ref['wall_s'] * 1e3:.0f} ms, step {ref['step_s'] * 1e3:g} ms"))
+                 f"{ref['duration_s']:g} s in {ref['wall_s'] * 1e3:.0f} ms, step {ref['step_s'] * 1e3:g} ms (ref.yaml)"))
+    half = bench_reference(args.repeat, step=ref["step_s"] / 2)
+    rows.append(("  at half the step", f"{half['rtf']:.0f}x real time",
+                 f"step {half['step_s'] * 1e3:g} ms"))
     base = bench_baseline(max(1, min(args.repeat, 3)), args.baseline_duration)
     rows.append(("baseline: same RHS, plain numpy, solve_ivp", f"{base['rtf']:.2f}x real time",
                  f"{base['duration_s']:g} s in {base['wall_s']:.1f} s ({base['method']})"))
@@ -138,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_exudyn:
         ex = bench_exudyn(max(1, min(args.repeat, 3)))
         if ex and "rtf" in ex:
-            rows.append(("Exudyn engine", f"{ex['rtf']:.1f}x real time",
+            rows.append((f"Exudyn engine ({ex['formulation']})", f"{ex['rtf']:.1f}x real time",
                          f"step {ex['step_s'] * 1e3:g} ms; reference / Exudyn = {ref['rtf'] / ex['rtf']:.1f}"))
         elif ex:
             rows.append(("Exudyn engine", "-", ex["skipped"]))

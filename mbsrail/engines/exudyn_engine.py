@@ -152,7 +152,11 @@ def state_matrix(model: Model, formulation: str | None = None) -> np.ndarray:
 
 
 def _to_result(model: Model, samples: dict, status: str, message: str, wall: float) -> RunResult:
-    t = samples["q"][:, 0]
+    # Exudyn's sensor times accumulate step by step; put them on the exact output grid, the
+    # reference engine's k * (1 / output_rate), so both engines' time columns are identical
+    sim = model.scene.simulation
+    dt_out = max(1, int(round(1.0 / (sim.output_rate * sim.step)))) * sim.step
+    t = np.rint(samples["q"][:, 0] / dt_out) * dt_out
     q_tree = samples["q"][:, 1:]
     qt_tree = samples["qt"][:, 1:]
     n = t.size
