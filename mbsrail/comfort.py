@@ -69,6 +69,8 @@ def comfort_indices(a: np.ndarray, fs: float) -> dict:
     cc = continuous_comfort(a, fs)
     return {
         "wd_rms": wd_rms(a, fs),
+        # EN 12299 takes the 95th percentile of 60 windows (5 min); fewer windows say less
         "continuous_comfort_p95": float(np.percentile(cc, 95)) if cc.size else None,
+        "continuous_comfort_windows": int(cc.size),
         "sperling_wz": sperling_wz(a, fs),
     }

@@ -101,6 +101,9 @@ def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
         "C11": C11, "C22": C22, "C23": C23,
         "f11_N": G * a0 * b0 * C11, "f22_N": G * a0 * b0 * C22, "f23_Nm": G * (a0 * b0) ** 1.5 * C23,
         "klingel_wavelength_m": 2 * math.pi * math.sqrt(c.r_0 * c.e_0 / gamma_e),
+        "eps_r_rad_per_m": cc.eps_r, "eps_w_rad_per_m": cc.eps_w, "roll_per_lateral_rad_per_m": cc.sigma_roll,
+        "lambda": cc.lam, "K_S": cc.K_S,
+        "gravitational_stiffness_N_per_m": 2 * Q0 * cc.eps_r,
     }
     return cc, derived
 
@@ -120,11 +123,13 @@ def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
         except ValueError as exc:
             raise SceneError(
                 f"track.irregularity.file '{irr.file}': expected two numeric CSV columns "
-                f"(position m, lateral deviation m): {exc}"
+                f"(position m, lateral deviation m; header lines start with #): {exc}"
             ) from None
         if data.shape[1] < 2 or data.shape[0] < 4:
             raise SceneError(f"track.irregularity.file '{irr.file}': need >= 4 rows of 'position, deviation'")
         x, y = data[:, 0], data[:, 1]
+        if not (np.isfinite(x).all() and np.isfinite(y).all()):
+            raise SceneError(f"track.irregularity.file '{irr.file}': contains NaN or infinite values")
         if np.any(np.diff(x) <= 0):
             raise SceneError(f"track.irregularity.file '{irr.file}': positions must increase strictly")
         if x[0] > 0 or x[-1] < L:

@@ -17,25 +17,27 @@ from .scene import Scene, dump_scene, provenance
 TIMESERIES = "timeseries.parquet"
 
 
-def new_run_dir(scene: Scene, root: Path | str = "logs") -> Path:
-    """``logs/<scene name>-<UTC timestamp>`` (suffixed if it exists)."""
+def new_run_dir(name: str, root: Path | str = "logs") -> Path:
+    """A new folder ``<root>/<name>-<UTC timestamp>`` (suffixed -2, -3 ... if it exists)."""
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", scene.name) or "run"
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "run"
     base = Path(root) / f"{safe}-{stamp}"
     path, n = base, 1
-    while path.exists():
-        n += 1
-        path = base.with_name(f"{base.name}-{n}")
-    path.mkdir(parents=True)
-    return path
+    while True:
+        try:
+            path.mkdir(parents=True)
+            return path
+        except FileExistsError:
+            n += 1
+            path = base.with_name(f"{base.name}-{n}")
 
 
-def _clean(obj):
-    """JSON-safe: numpy scalars to Python, NaN/inf to null."""
+def json_safe(obj):
+    """JSON-safe copy: numpy scalars to Python, NaN/inf to null, keys to strings."""
     if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
+        return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
         return f if math.isfinite(f) else None
@@ -70,6 +72,9 @@ def write_run(run_dir: Path, scene: Scene, result: RunResult, summary: dict) -> 
 
         paths["figure"] = run_dir / "floor_acceleration.png"
         floor_figure(paths["figure"], scene, result, summary)
-    summary = dict(summary, files={k: p.name for k, p in paths.items()})
-    paths["summary"].write_text(json.dumps(_clean(summary), indent=2))
+    files = {k: p.name for k, p in paths.items()}
+    if (run_dir / "run.mcap").exists():
+        files["log"] = "run.mcap"
+    summary = dict(summary, files=files)
+    paths["summary"].write_text(json.dumps(json_safe(summary), indent=2))
     return paths

@@ -37,9 +37,11 @@ def floor_figure(path: Path, scene, result: RunResult, summary: dict) -> None:
                    f"seed {scene.track.irregularity.seed}" + ("" if result.ok else f"  [{result.status}]"))
     ax_t.legend(loc="upper right", fontsize=8)
     ax_t.grid(alpha=0.3)
-    ax_f.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]", xlim=(0, min(30.0, 0.5 / (t[1] - t[0]))),
+    ax_f.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]", xlim=(0, min(20.0, 0.5 / (t[1] - t[0]))),
              title="spectra after the transient (Welch)")
     if ax_f.lines:
+        peak = max(float(np.max(line.get_ydata())) for line in ax_f.lines)
+        ax_f.set_ylim(peak * 1e-8, peak * 3)  # eight decades below the peak: the rest is round-off
         ax_f.legend(fontsize=8)
     ax_f.grid(alpha=0.3, which="both")
     fig.savefig(path, dpi=110)

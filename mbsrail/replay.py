@@ -91,6 +91,9 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
         print(f"error: '{path}' is not a readable run log: {exc}", file=sys.stderr)
         return 2
     print(log.salvage.describe(log), file=sys.stderr if not log.salvage.complete else sys.stdout, flush=True)
+    if log.t.size == 0 and scene is None:
+        print(f"error: '{path}' holds nothing to replay (no samples, no scene)", file=sys.stderr)
+        return 2
     if scene is None:
         print("warning: the log holds no scene: plots only, no 3D view", file=sys.stderr)
     magnify = DEFAULT_MAGNIFY if args.magnify is None else args.magnify
@@ -109,7 +112,11 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
             server = ViewerServer(web=web, web_port=args.port)
             sinks.append(rr.GrpcSink(url=server.proxy_url))
         rec.set_sinks(*sinks, default_blueprint=blueprint(magnify))
-        send(rec, path, log, scene, track, magnify)
+        try:
+            send(rec, path, log, scene, track, magnify)
+        except (ValueError, OSError, RuntimeError) as exc:  # rerun's MCAP import refused the file
+            print(f"error: rerun could not import '{path}': {exc}", file=sys.stderr)
+            return 2
         rec.flush(timeout_sec=60.0)
         if args.rrd is not None:
             print(f"wrote {args.rrd}", flush=True)

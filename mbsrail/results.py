@@ -35,7 +35,8 @@ def floor_points(scene) -> dict[str, float]:
 
 def floor_acceleration(qdd: np.ndarray, x_p: float, h_floor: float) -> np.ndarray:
     """Lateral acceleration of a carbody point at x_p ahead of, h_floor above the CoM:
-    y'' + x_p alpha'' - h_floor phi'' (seed sign convention; DOMAIN.md sec. 6.3)."""
+    y'' + x_p alpha'' - h_floor phi'' (seed sign convention; DOMAIN.md sec. 6.3), in the track
+    frame. Like the seed, it leaves out the g phi_c that a carbody-fixed accelerometer would add."""
     return qdd[:, YC] + x_p * qdd[:, AC] - h_floor * qdd[:, PC]
 
 

@@ -60,6 +60,8 @@ def print_table(summary: dict, run_dir: Path) -> None:
         extra.append(f"{summary['simulated_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
                      f"({summary['real_time_factor']:.0f}x real time)")
     con.print("  ".join(extra))
+    for w in summary.get("warnings", []):
+        con.print(f"[yellow]warning:[/yellow] {w}")
     con.print(f"status: {summary['status']}" + (f" — {summary['message']}" if summary["message"] else ""))
     con.print(f"run folder: {run_dir}")
 
@@ -67,35 +69,43 @@ def print_table(summary: dict, run_dir: Path) -> None:
 def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
     try:
         return _main(argv, prog)
-    except KeyboardInterrupt:  # before the simulation started: nothing computed yet
+    except KeyboardInterrupt:  # only reachable before the simulation started: nothing computed yet
         print("interrupted before the simulation started", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _hold_signals() -> None:
+    """From the end of the simulation until the run folder is written, Ctrl-C and SIGTERM wait:
+    the results are complete and writing them takes a moment."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _main(argv: list[str] | None, prog: str) -> int:
     args = build_parser(prog).parse_args(argv)
     from .output import new_run_dir, write_run
+    from .runner import prepare, summarise
     from .scene import SceneError, load_scene
+    from .sinks import make_sinks
 
     try:
         scene = load_scene(args.scene, args.overrides)
         if not args.quiet and not _compiled_cache_present():
             print("first run in this checkout: compiling the model (about 10-20 s, cached afterwards) ...",
                   file=sys.stderr, flush=True)
-        from .model import build_model
-        from .runner import check_step, summarise
-
-        model = build_model(scene)
-        checks = check_step(model)
+        model, checks = prepare(scene)
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-
-    from .engines import get_engine
-    from .sinks import make_sinks
-
-    run_dir = args.out if args.out is not None else new_run_dir(scene)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+            run_dir = args.out
+        else:
+            run_dir = new_run_dir(scene.name)
+    except OSError as exc:
+        print(f"error: --out: cannot create the run folder: {exc}", file=sys.stderr)
+        return EXIT_INPUT
     try:
         sinks = make_sinks(scene, model, run_dir, live=args.live)
     except SceneError as exc:
@@ -123,15 +133,17 @@ def _main(argv: list[str] | None, prog: str) -> int:
             s.write(t, channels)
         sent += t.size
 
-    engine = get_engine(scene.simulation.engine)
+    from .engines import get_engine
+
     try:
-        result = engine.simulate(model, progress=progress, on_chunk=on_chunk if sinks else None)
-    except SceneError as exc:  # an engine that cannot run this scene says so before it starts
-        if bar is not None:
-            bar.close()
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        result = get_engine(scene.simulation.engine).simulate(
+            model, progress=progress, on_chunk=on_chunk if sinks else None)
+    except BaseException:  # an engine's own error, or Ctrl-C while it starts: stop the sinks' servers
+        for s in sinks:
+            s.close({"status": "failed", "message": "the engine did not start"})
+        raise
     finally:
+        _hold_signals()
         if bar is not None:
             bar.close()
     summary = summarise(scene, model, result, checks)

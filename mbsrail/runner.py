@@ -1,7 +1,8 @@
 """One run, without I/O: scene -> model -> engine -> result and summary.
 
-The run command, the studies and the cross-check all go through :func:`execute`, so every run
-is checked and summarised the same way.
+The run command (:func:`prepare` then :func:`run_model`, with its sinks in between) and the
+studies (:func:`execute`) go through the same steps, so every run is checked and summarised the
+same way.
 """
 from __future__ import annotations
 
@@ -45,17 +46,32 @@ def check_step(model: Model) -> dict:
     h_max = rk4_stability_limit(eig[eig.real <= 0])
     info = {"rk4_step_limit_s": h_max, "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig)))}
     if sim.integrator == "rk4" and sim.step > h_max:
+        t_out = 1.0 / sim.output_rate
+        suggest = t_out / math.ceil(t_out / (0.8 * h_max))  # divides the output interval, 20 % margin
         raise SceneError(
             f"simulation.step = {sim.step:g} s is beyond the RK4 stability limit of this scene "
             f"({h_max * 1e3:.2f} ms at {model.scene.track.speed_kmh:g} km/h; fastest eigenvalue "
-            f"|lambda| = {info['max_abs_eigenvalue_1_s']:.0f} 1/s). Use simulation.step <= {0.8 * h_max:.4f}."
+            f"|lambda| = {info['max_abs_eigenvalue_1_s']:.0f} 1/s). Use e.g. simulation.step = {suggest:.6g}."
         )
     return info
 
 
+def warnings(scene: Scene, summary: dict) -> list[str]:
+    """Plain-language flags on a run that finished: flange contact, derailment quotient."""
+    out = []
+    yq = summary.get("max_abs_Y_Q")
+    if yq is not None and yq > scene.output.y_q_limit:
+        out.append(f"max |Y/Q| = {yq:.2f} exceeds output.y_q_limit = {scene.output.y_q_limit:g}: flange climbing risk")
+    fl = summary.get("max_flange_force_N")
+    if fl:
+        out.append(f"flange contact after the transient: a wheelset used up the clearance sigma/2 "
+                   f"(max flange force {fl / 1e3:.2f} kN)")
+    return out
+
+
 def summarise(scene: Scene, model: Model, result: RunResult, extra: dict | None = None) -> dict:
     sim = scene.simulation
-    simulated = float(result.t[-1]) if result.t.size else 0.0
+    simulated = round(float(result.t[-1]), 9) if result.t.size else 0.0
     summary = {
         "status": result.status,
         "message": result.message,
@@ -69,10 +85,29 @@ def summarise(scene: Scene, model: Model, result: RunResult, extra: dict | None 
         **statistics(result, sim.transient),
         "derived": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in model.derived.items()},
     }
+    summary["warnings"] = warnings(scene, summary)
     if extra:
         summary["checks"] = extra
     summary["engine_info"] = result.info
     return summary
+
+
+def prepare(scene: Scene, model: Model | None = None) -> tuple[Model, dict]:
+    """Build the model and check the step. Raises :class:`SceneError` for invalid input."""
+    model = model or build_model(scene)
+    return model, check_step(model)
+
+
+def run_model(
+    model: Model,
+    checks: dict,
+    progress: Callable[[float], None] | None = None,
+    on_chunk: Callable[[np.ndarray, dict], None] | None = None,
+) -> tuple[RunResult, dict]:
+    """Simulate a prepared model with its scene's engine; the result and its summary."""
+    engine = get_engine(model.scene.simulation.engine)
+    result = engine.simulate(model, progress=progress, on_chunk=on_chunk)
+    return result, summarise(model.scene, model, result, checks)
 
 
 def execute(
@@ -82,8 +117,6 @@ def execute(
     model: Model | None = None,
 ) -> tuple[Model, RunResult, dict]:
     """Build, check and simulate ``scene``. Raises :class:`SceneError` for invalid input."""
-    model = model or build_model(scene)
-    checks = check_step(model)
-    engine = get_engine(scene.simulation.engine)
-    result = engine.simulate(model, progress=progress, on_chunk=on_chunk)
-    return model, result, summarise(scene, model, result, checks)
+    model, checks = prepare(scene, model)
+    result, summary = run_model(model, checks, progress, on_chunk)
+    return model, result, summary

@@ -199,6 +199,9 @@ class Output(_Strict):
         description="height of the three floor points above the carbody CoM [m]. Default: floor "
         "1.25 m above rail, CoM at r_0 + h_b1 + h_b2 + h_c = 2.21 m above rail",
     )
+    y_q_limit: Pos = Field(
+        0.8, description="derailment quotient |Y/Q| above which the run warns (EN 14363's limit 0.8)"
+    )
     figure: bool = Field(True, description="write the PNG figure of the floor accelerations")
     mcap: bool = Field(True, description="write logs/<run>/run.mcap")
     log_rate: Pos = Field(100.0, description="sample rate of the MCAP log / live view [Hz]")
@@ -237,22 +240,43 @@ def _accepted_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | 
     return sorted(fields) if fields else None
 
 
-def _format_errors(err: ValidationError, source: str) -> str:
-    lines = []
+def _is_tag(part: Any) -> bool:
+    """pydantic's names for union branches and validators, e.g. 'constrained-float',
+    "literal['derived']", 'function-after[...]': not keys the user wrote."""
+    return isinstance(part, str) and ("[" in part or part.startswith(("function-", "constrained-")))
+
+
+def _format_errors(err: ValidationError, source: str, sources: dict[str, str] | None = None) -> str:
+    """One line per key: 'SOURCE: key: what is wrong (got value)'. The alternatives of a union
+    (e.g. a number or 'derived') are merged; ``sources`` maps override keys to their --set text,
+    so an error caused on the command line names the command line, not the file."""
+    merged: dict[str, list[str]] = {}
+    got_of: dict[str, Any] = {}
+    lines: list[str] = []
+
+    def where(key: str) -> str:
+        for k, text in (sources or {}).items():
+            if key == k or key.startswith(k + ".") or k.startswith(key + "."):
+                return f"--set {text}"
+        return source
+
     for e in err.errors():
-        loc = tuple(x for x in e["loc"] if not (isinstance(x, str) and x.startswith("function-")))
+        loc = tuple(x for x in e["loc"] if not _is_tag(x))
         key = ".".join(str(x) for x in loc) or "(top level)"
         if e["type"] == "extra_forbidden":
             acc = _accepted_keys(Scene, loc)
             hint = f"; accepted here: {', '.join(acc)}" if acc else ""
-            lines.append(f"{source}: unknown key '{key}'{hint}")
+            lines.append(f"{where(key)}: unknown key '{key}'{hint}")
+        elif e["type"] == "value_error":  # a cross-field check: its message names the keys
+            lines.append(f"{where(key)}: {e['msg'].removeprefix('Value error, ')}")
         else:
-            got = e.get("input")
-            if e["type"] == "value_error":  # a cross-field check: its message names the keys
-                lines.append(f"{source}: {e['msg'].removeprefix('Value error, ')}")
-                continue
-            got_s = "" if isinstance(got, dict) else f" (got {got!r})"
-            lines.append(f"{source}: {key}: {e['msg']}{got_s}")
+            merged.setdefault(key, []).append(e["msg"])
+            got_of[key] = e.get("input")
+    for key, msgs in merged.items():
+        got = got_of[key]
+        got_s = "" if isinstance(got, dict) else f" (got {got!r})"
+        text = msgs[0] if len(msgs) == 1 else "either " + ", or ".join(dict.fromkeys(msgs))
+        lines.append(f"{where(key)}: {key}: {text}{got_s}")
     return "\n".join(lines)
 
 
@@ -292,7 +316,9 @@ def apply_overrides(data: dict[str, Any], overrides: list[str] | dict[str, Any])
     return out
 
 
-def scene_from_dict(data: Any, source: str = "scene", base_dir: Path | None = None) -> Scene:
+def scene_from_dict(
+    data: Any, source: str = "scene", base_dir: Path | None = None, sources: dict[str, str] | None = None
+) -> Scene:
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -300,7 +326,7 @@ def scene_from_dict(data: Any, source: str = "scene", base_dir: Path | None = No
     try:
         scene = Scene.model_validate(data)
     except ValidationError as err:
-        raise SceneError(_format_errors(err, source)) from None
+        raise SceneError(_format_errors(err, source, sources)) from None
     irr = scene.track.irregularity
     if irr.file is not None:
         p = Path(irr.file)
@@ -330,9 +356,12 @@ def load_scene(path: str | Path, overrides: list[str] | dict[str, Any] | None = 
     data = read_yaml(path)
     if not isinstance(data, dict):
         raise SceneError(f"{path}: a scene must be a YAML mapping")
+    sources = None
     if overrides:
         data = apply_overrides(data, overrides)
-    return scene_from_dict(data, source=str(path), base_dir=Path(path).resolve().parent)
+        if isinstance(overrides, list):
+            sources = {".".join(parse_override(o)[0]): o for o in overrides}
+    return scene_from_dict(data, source=str(path), base_dir=Path(path).resolve().parent, sources=sources)
 
 
 def scene_dict(scene: Scene) -> dict[str, Any]:

@@ -93,12 +93,12 @@ class McapSink:
         self.samples += n
 
     def close(self, summary: dict) -> None:
-        from .output import _clean
+        from .output import json_safe
 
         result = {k: str(summary.get(k, "")) for k in ("status", "message", "simulated_s", "wall_time_s")}
         self.writer.finish(metadata={"result": result},
                            attachments=[("summary.json", "application/json",
-                                         json.dumps(_clean(summary), indent=2).encode())])
+                                         json.dumps(json_safe(summary), indent=2).encode())])
 
 
 def make_sinks(scene, model, run_dir: Path, live: bool = False) -> list:

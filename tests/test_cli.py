@@ -119,10 +119,16 @@ def test_measured_alignment_file(tmp_path):
     assert p.returncode == 2 and "covers" in p.stderr
 
 
-def test_derailment_stops_with_when_and_where_and_keeps_results(tmp_path):
+ENGINES = [["--set", "simulation.engine=reference"], ["--set", "simulation.engine=exudyn"],
+           ["--set", "simulation.engine=reference", "--set", "simulation.integrator=RK45"]]
+ENGINE_IDS = ["reference", "exudyn", "reference-RK45"]
+
+
+@pytest.mark.parametrize("engine", ENGINES, ids=ENGINE_IDS)
+def test_derailment_stops_with_when_and_where_and_keeps_results(tmp_path, engine):
     """A rail far too soft to hold the flange lets a hunting wheelset run off: exit 3."""
     out = tmp_path / "run"
-    p = run_cli(REF, "--quiet", "--out", str(out), "--set", "track.speed_kmh=400", "--set", "contact.k_yr=1e4",
+    p = run_cli(REF, *engine, "--quiet", "--out", str(out), "--set", "track.speed_kmh=400", "--set", "contact.k_yr=1e4",
                 "--set", "simulation.initial={wheelset1/y: 0.005}", "--set", "track.irregularity.spectrum=none",
                 "--set", "simulation.duration=20", "--set", "simulation.transient=1")
     assert p.returncode == 3, (p.returncode, p.stderr)
@@ -133,9 +139,10 @@ def test_derailment_stops_with_when_and_where_and_keeps_results(tmp_path):
     assert t.size > 10 and np.all(np.isfinite(ch["carbody/y"]))
 
 
-def test_sigterm_keeps_what_was_computed(tmp_path):
+@pytest.mark.parametrize("engine", ENGINES, ids=ENGINE_IDS)
+def test_sigterm_keeps_what_was_computed(tmp_path, engine):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "mbsrail.run", REF, "--quiet", "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "mbsrail.run", REF, *engine, "--quiet", "--out", str(out),
                              "--set", "track.irregularity.spectrum=none", "--set", "simulation.duration=3000",
                              "--set", "simulation.initial={wheelset1/y: 0.002}"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -149,8 +156,9 @@ def test_sigterm_keeps_what_was_computed(tmp_path):
     assert proc.returncode == 130, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
-    t, _ = read_timeseries(out / "timeseries.parquet")
-    assert 0 < t[-1] < 3000
+    t, ch = read_timeseries(out / "timeseries.parquet")
+    assert 0 < t[-1] < 3000 and np.all(np.isfinite(ch["carbody/y"]))
+    assert (out / "run.mcap").read_bytes()[-8:] == b"\x89MCAP0\r\n"  # the log was finished properly
 
 
 def test_console_script_dispatches():
@@ -164,3 +172,23 @@ def test_console_script_dispatches():
     env = dict(os.environ)
     p = subprocess.run([str(exe), "run", "missing.yaml"], capture_output=True, text=True, env=env)
     assert p.returncode == 2 and "not found" in p.stderr
+
+
+def test_errors_from_the_command_line_name_the_override(tmp_path):
+    p = run_cli(REF, "--set", "track.speed_kmh=-1", "--quiet")
+    assert p.returncode == 2 and "--set track.speed_kmh=-1" in p.stderr
+    p = run_cli(REF, "--set", "contact.gamma_e=derivd", "--quiet")
+    assert p.returncode == 2 and "'derived'" in p.stderr and "constrained" not in p.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    p = run_cli(REF, "--quiet", "--out", str(blocker / "run"))
+    assert p.returncode == 2 and "--out" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_alignment_file_with_nan_is_refused(tmp_path):
+    x = np.arange(0.0, 2000.0, 0.5)
+    y = np.zeros_like(x)
+    y[10] = np.nan
+    np.savetxt(tmp_path / "bad.csv", np.column_stack([x, y]), delimiter=",")
+    p = run_cli(REF, "--quiet", "--set", f"track.irregularity.file={tmp_path / 'bad.csv'}")
+    assert p.returncode == 2 and "NaN" in p.stderr and "Traceback" not in p.stderr

@@ -3,10 +3,28 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import signal
 
 from mbsrail.comfort import comfort_indices, sperling_lateral_gain, sperling_wz, wd_gain, wd_rms
 
 FS = 200.0
+
+# EN 12299 W_d, DOMAIN.md sec. 5.1 table (row "Wd"), written out here independently of
+# mbsrail.comfort: f1 0.4, f2 100, f3 = f4 = 2 Hz, Q1 0.71, Q2 0.63 (K = 1, no H_s).
+_W1, _W2, _W3, _W4 = (2 * np.pi * f for f in (0.4, 100.0, 2.0, 2.0))
+_Q1, _Q2 = 0.71, 0.63
+# each section as (numerator, denominator) polynomials in s, highest power first
+_HH = ([1.0, 0.0, 0.0], [1.0, _W1 / _Q1, _W1**2])                # s^2/(s^2 + w1 s/Q1 + w1^2)
+_HL = ([_W2**2], [1.0, _W2 / _Q1, _W2**2])                       # w2^2/(s^2 + w2 s/Q1 + w2^2)
+_HT = ([1.0 / _W3, 1.0], [1.0 / _W4**2, 1.0 / (_Q2 * _W4), 1.0])  # (1 + s/w3)/(1 + s/(Q2 w4) + s^2/w4^2)
+WD_B = np.polymul(np.polymul(_HH[0], _HL[0]), _HT[0])
+WD_A = np.polymul(np.polymul(_HH[1], _HL[1]), _HT[1])
+
+
+def wd_reference(f) -> np.ndarray:
+    """|W_d(j 2 pi f)| from the polynomial product, evaluated by scipy.signal.freqs."""
+    _, h = signal.freqs(WD_B, WD_A, worN=2 * np.pi * np.atleast_1d(np.asarray(f, dtype=float)))
+    return np.abs(h)
 
 
 def sine(f0: float, amp: float, seconds: float = 20.0) -> np.ndarray:
@@ -14,21 +32,29 @@ def sine(f0: float, amp: float, seconds: float = 20.0) -> np.ndarray:
     return amp * np.sin(2 * np.pi * f0 * t)
 
 
-def test_wd_gain_shape():
-    # flat (gain ~1) between the band limit and the a-v transition, then -20 dB/decade
-    assert wd_gain(np.array([1.0]))[0] == pytest.approx(1.0, abs=0.12)
-    g10, g20 = wd_gain(np.array([10.0, 20.0]))
-    assert g10 / g20 == pytest.approx(2.0, rel=0.05)
-    assert wd_gain(np.array([0.05]))[0] < 0.02  # high-pass below 0.4 Hz
-    # at f3 = f4 the transition section alone is |(1 + j)/(j/Q2)| = Q2 sqrt(2); band limits ~1
-    assert wd_gain(np.array([2.0]))[0] == pytest.approx(0.63 * np.sqrt(2), rel=0.02)
+def test_reference_filter_limits():
+    """The test's own W_d against hand-derived values: at f3 = f4 the transition section alone is
+    |(1 + j)/(j/Q2)| = Q2 sqrt(2), and H_h, H_l are within 0.2 % of 1 at 2 Hz; high-pass below
+    0.4 Hz (-40 dB/decade); above f4 the a-v transition falls at -20 dB/decade."""
+    assert WD_A.size == 7 and WD_B.size == 4  # 6th-order denominator, s^2 * const * (1 + s/w3)
+    assert wd_reference(2.0)[0] == pytest.approx(_Q2 * np.sqrt(2), rel=2e-3)
+    g10, g20 = wd_reference([10.0, 20.0])
+    assert g10 / g20 == pytest.approx(2.0, rel=0.02)
+    g_lo = wd_reference([0.02, 0.04])
+    assert g_lo[1] / g_lo[0] == pytest.approx(4.0, rel=0.01)
+
+
+@pytest.mark.parametrize("f", [0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
+def test_wd_gain_matches_the_en12299_table(f):
+    assert wd_gain(np.array([f]))[0] == pytest.approx(wd_reference(f)[0], rel=1e-6)
 
 
 @pytest.mark.parametrize("f0", [0.8, 1.5, 4.0, 8.0])
 def test_weighted_rms_of_a_sine(f0):
+    """A whole number of periods in 20 s, so the sine sits on an FFT bin: rms = |W_d| amp/sqrt 2."""
     amp = 0.3
-    expect = wd_gain(np.array([f0]))[0] * amp / np.sqrt(2)
-    assert wd_rms(sine(f0, amp), FS) == pytest.approx(expect, rel=1e-3)
+    expect = wd_reference(f0)[0] * amp / np.sqrt(2)
+    assert wd_rms(sine(f0, amp), FS) == pytest.approx(expect, rel=1e-9)
 
 
 @pytest.mark.parametrize("f0", [1.0, 2.0, 4.0, 8.0])

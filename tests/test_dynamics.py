@@ -18,6 +18,7 @@ from scipy.optimize import brentq
 from mbsrail.engines import reference
 from mbsrail.model import build_model
 from mbsrail.physics import track
+from mbsrail.physics.polach import polach_creep
 from mbsrail.physics.suspension import DOF_NAMES
 from mbsrail.physics.wheelrail import wheelset_loads
 from mbsrail.results import statistics
@@ -149,7 +150,11 @@ def test_normal_forces_sum_to_2q0(run, tol):
 def test_contact_balance_equations(make_model, rng):
     """At random states on the irregular track: the engine's accelerations and loads satisfy
     seed eq. 3.3 (lateral, yaw with the gyroscopic term, spin), eq. 3.4, eq. 3.5 with E8
-    (r0 (Y1 + Y2 - Y_sigma)) and the small-angle eq. 3.6, with geometry from DOMAIN sec. 7."""
+    (r0 (Y1 + Y2 - Y_sigma)) and the small-angle eq. 3.6, with geometry from DOMAIN sec. 7.
+    For eq. 3.6 the creep forces are rebuilt here from the state: creepages from seed eqs 3.7,
+    3.9, 3.12, 3.13 written out below, the engine's normal forces N and Hertz semi-axes
+    a, b = (ca, cb) N^(1/3), and the creep law ``polach_creep`` (checked against Kalker in
+    test_contact), so a wrong creepage, contact angle or resolution of T_y shows up."""
     model = make_model({"simulation.duration": 2.0, "simulation.transient": 0.5, "contact.normal_force_tol": 1e-12})
     v, V = model.scene.vehicle, model.V
     irr = model.scene.track.irregularity
@@ -158,6 +163,14 @@ def test_contact_balance_equations(make_model, rng):
     eps_r = (E0 + RHO_W * GAMMA0) / ((RHO_W - RHO_R) * den)  # 5.325 rad/m
     sig = GAMMA0 / den  # roll per lateral displacement, 0.0677
     assert eps_r == pytest.approx(5.325, abs=1e-3) and sig == pytest.approx(0.0677, abs=1e-4)
+    eps_w = (E0 + RHO_R * GAMMA0) / ((RHO_W - RHO_R) * den)  # eq. 3.13, 5.257 rad/m
+    lam = R0 * GAMMA0 / den  # eq. 3.9, 0.0311
+    assert eps_w == pytest.approx(5.257, abs=1e-3) and lam == pytest.approx(0.0311, abs=1e-4)
+    # the material, Hertz and Kalker constants of the creep law are the model's (verified in
+    # test_contact against DOMAIN secs 2-3); K_S per E7 from a/b = ca/cb
+    cc = model.contact
+    assert cc.gamma_e == GAMMA_E and cc.spin == 1.0 and cc.linear == 0.0
+    K_S = 1.0 + 6.3 * (1.0 - math.exp(-cc.ca / cc.cb))
     offsets = (0.0, 2 * v.a_b, 2 * v.a_c, 2 * v.a_c + 2 * v.a_b)
     flange_states = 0
     for trial in range(20):
@@ -208,12 +221,24 @@ def test_contact_balance_equations(make_model, rng):
                    - 2 * v.b_b**2 * (v.c_zb * qd[ipb] + v.k_zb * q[ipb]))
             rhs = R0 * (Y1 + Y2 - Y_s) + E0 * (Q1 - Q2)
             assert lhs == pytest.approx(rhs, rel=1e-6, abs=1e-6 * Q0)
-            # eq. 3.6, small angles: Y = T_y -+ N gamma_r, Q = N +- T_y gamma_r
-            for k, (Yk, Qk, Nk) in enumerate(((Y1, Q1, N1), (Y2, Q2, N2))):
+            # eq. 3.6, small angles: X = T_x, Y = T_y -+ N gamma_r, Q = N +- T_y gamma_r, with
+            # T_x, T_y from creepages computed here (upper sign: wheel 1, +y side)
+            omega = x[2 * NQ + j]
+            alpha, alphad = q[ia], qd[ia]
+            for k, (Xk, Yk, Qk, Nk) in enumerate(((X1, Y1, Q1, N1), (X2, Y2, Q2, N2))):
                 s = 1.0 if k == 0 else -1.0
-                g_r = GAMMA0 + s * eps_r * u
-                T_y = s * (Qk - Nk) / g_r
-                assert Yk == pytest.approx(T_y - s * Nk * g_r, rel=1e-6, abs=1e-6 * Q0)
+                g_r = GAMMA0 + s * eps_r * u  # eq. 3.7
+                g_w = GAMMA0 + s * eps_w * u  # eq. 3.13
+                nu_x = -s * u * GAMMA_E / R0 - omega * R0 / V - s * E0 * alphad / V  # eq. 3.9
+                nu_y = ((1 + lam) * qd[iy] - lam * zd) / V - alpha  # eq. 3.9
+                nu_s = alphad / V - s * (1 / R0 + omega / V) * g_w  # eq. 3.12
+                n3 = np.cbrt(Nk)
+                T_x, T_y = polach_creep(nu_x, nu_y, nu_s, Nk, cc.ca * n3, cc.cb * n3, cc.mu, cc.G,
+                                        cc.C11, cc.C22, cc.C23, K_S)
+                scale = 1e-9 * (abs(T_y) + Nk * abs(g_r)) + 1e-6
+                assert Xk == pytest.approx(T_x, rel=1e-9, abs=1e-6), (trial, j, k)
+                assert Yk == pytest.approx(T_y - s * Nk * g_r, rel=0, abs=scale), (trial, j, k)
+                assert Qk == pytest.approx(Nk + s * T_y * g_r, rel=1e-12, abs=1e-6), (trial, j, k)
     assert flange_states >= 5  # the E8 flange term was exercised
 
 
@@ -253,18 +278,32 @@ def test_decays_below_critical_speed(run):
     assert all(b < a for a, b in zip(amp, amp[1:]))
 
 
-def test_limit_cycle_above_critical_speed(run):
+def test_limit_cycle_above_critical_speed(run, make_model):
+    """300 km/h: a 3 mm disturbance grows into a flange-contact limit cycle. Its frequency is
+    compared with the unstable (hunting) eigenvalue of the centred-state Jacobian at the same
+    speed, an independent linear computation. Measured: limit cycle 5.174 Hz, eigenvalue
+    4.938 Hz (+4.8 %). They are not expected to coincide: at about 7 mm amplitude the cycle
+    runs into the flange (k_yr = 100 MN/m beyond 6 mm) and into creep saturation, and the
+    linearisation sees neither (at 270 km/h, 3.7 mm and no flange contact, the two agree within
+    0.4 %). Hence 10 %, about twice the measured gap; the old 3-6 Hz window was +-33 %. The
+    kinematic bogie frequency V / lambda_b = 4.02 Hz (DOMAIN 6.1) is 22 % lower, too far off
+    to serve as a reference."""
     amp, res = _hunting_run(run, 300.0)
     assert res.channels["wheelset1/y"][0] == 0.003
     assert amp[-1] > 2 * 0.003  # grew from 3 mm ...
     assert amp[-1] > 0.006  # ... into flange contact (sigma/2 = 6 mm) ...
     assert amp[-1] == pytest.approx(amp[-2], rel=0.02)  # ... and settled on a limit cycle
     assert np.max(np.abs(res.channels["wheelset1/Y_sigma"][res.t > 3])) > 0
-    # the hunting frequency lies near the bogie kinematic frequency V / lambda_b (DOMAIN 6.1)
-    y = res.channels["wheelset1/y"][res.t >= 2]
-    tz = np.flatnonzero(np.diff(np.sign(y)) != 0)
-    f = 1.0 / (2 * np.mean(np.diff(tz)) / 200.0)
-    assert 3.0 < f < 6.0
+    # frequency from the linearly interpolated zero crossings of the settled cycle (t >= 3 s)
+    m = res.t >= 3.0
+    t, y = res.t[m], res.channels["wheelset1/y"][m]
+    i = np.flatnonzero(np.sign(y[:-1]) != np.sign(y[1:]))
+    tz = t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+    assert tz.size >= 15
+    f = 1.0 / (2 * np.mean(np.diff(tz)))
+    lam, _ = _hunting_eigenvalue(make_model, 300.0)
+    assert lam.real > 0  # the linear mode is unstable at this speed
+    assert f == pytest.approx(abs(lam.imag) / (2 * np.pi), rel=0.10)
 
 
 def _hunting_eigenvalue(make_model, speed_kmh, law="polach"):

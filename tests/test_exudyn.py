@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn")
+import exudyn  # noqa: F401  (a pinned hard dependency: a broken install must fail, not skip)
 
 from mbsrail import crosscheck  # noqa: E402
 from mbsrail.engines import exudyn_engine as ee  # noqa: E402

@@ -30,4 +30,4 @@ def test_rk4_agrees_with_lsoda():
     for p in r1:
         assert abs(r1[p] / r2[p] - 1) < 1e-4, (p, r1[p], r2[p])
     y1, y2 = rk.channels["carbody/y"], ls.channels["carbody/y"]
-    assert np.max(np.abs(y1 - y2)) < 5e-4 * np.max(np.abs(y2))  # measured 1.1e-4 at the 2.5 ms step
+    assert np.max(np.abs(y1 - y2)) < 5e-4 * np.max(np.abs(y2))  # measured 1.1e-4 at ref.yaml's step

@@ -178,9 +178,8 @@ def test_web_viewer_renders_replay(tmp_path):
                          out=tmp_path / "viewer.png")
     finally:
         _kill_group(replay)
-    shot = ROOT / "logs" / "test_viewer_browser.png"
-    shot.parent.mkdir(exist_ok=True)
-    shutil.copy(tmp_path / "viewer.png", shot)
+    if os.environ.get("MBSRAIL_KEEP_SCREENSHOT"):  # a copy to look at: MBSRAIL_KEEP_SCREENSHOT=path.png
+        shutil.copy(tmp_path / "viewer.png", os.environ["MBSRAIL_KEEP_SCREENSHOT"])
 
     h, w, _ = img.shape
     left = img[int(0.08 * h):int(0.80 * h), :int(0.58 * w)]

@@ -3,8 +3,9 @@
 State x = [q (17), q' (17), omega (4)], q as :data:`mbsrail.physics.suspension.DOF_NAMES`.
 M q'' + C q' + K q = contact loads (suspension matrices with E4; loads from
 :func:`mbsrail.physics.wheelrail.wheelset_loads`, which the Exudyn engine calls too), and
-J_yw omega' = M_spin (eq. 3.3c). Integrated by fixed-step RK4 inside numba, in chunks so that
-progress is shown and a failure keeps what was computed, or by a scipy ``solve_ivp`` method.
+J_yw omega' = M_spin (eq. 3.3c). Integrated by fixed-step RK4 inside numba, or by a scipy
+``solve_ivp`` method; both run in chunks so that progress is shown and a failure or an
+interruption keeps what was computed.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from .._jit import njit
 from ..model import N_STATE, Model
 from ..physics.track import alignment_at
 from ..physics.wheelrail import wheelset_loads
-from ..results import FLOOR_POINTS, RunResult, build_channels, floor_acceleration, floor_points
+from ..results import RunResult, build_channels, floor_acceleration, floor_points
 
 NQ = 17
 N_LOAD = 13
@@ -234,8 +235,10 @@ def simulate(
     return res
 
 
-def simulate_scipy(model: Model, progress=None, on_chunk=None) -> RunResult:
-    """The same right-hand side under ``scipy.integrate.solve_ivp`` (adaptive, ``max_step = step``)."""
+def simulate_scipy(model: Model, progress=None, on_chunk=None, chunk_seconds: float = 1.0) -> RunResult:
+    """The same right-hand side under ``scipy.integrate.solve_ivp`` (adaptive, ``max_step = step``),
+    restarted every ``chunk_seconds`` so that progress is shown and an interruption or a
+    derailment keeps every sample computed before it."""
     from scipy.integrate import solve_ivp
 
     sim = model.scene.simulation
@@ -255,27 +258,53 @@ def simulate_scipy(model: Model, progress=None, on_chunk=None) -> RunResult:
 
     derail.terminal = True
     dt_out = 1.0 / sim.output_rate
-    t_eval = np.arange(int(round(sim.duration / dt_out)) + 1) * dt_out
+    t_all = np.arange(int(round(sim.duration / dt_out)) + 1) * dt_out
+    per_chunk = max(1, int(round(chunk_seconds / dt_out)))
+    ts, xs = [t_all[:1]], [model.x0.copy()[None, :]]
+    x, state, message, nfev = model.x0.copy(), "ok", "", 0
     t_wall = time.perf_counter()
-    sol = solve_ivp(f, (0.0, sim.duration), model.x0.copy(), method=sim.integrator, t_eval=t_eval,
-                    max_step=sim.step, rtol=sim.rtol, atol=sim.atol, events=derail)
+    try:
+        for a in range(0, t_all.size - 1, per_chunk):
+            t_eval = t_all[a + 1:a + 1 + per_chunk]
+            sol = solve_ivp(f, (t_all[a], t_eval[-1]), x, method=sim.integrator, t_eval=t_eval,
+                            max_step=sim.step, rtol=sim.rtol, atol=sim.atol, events=derail)
+            nfev += int(sol.nfev)
+            ts.append(sol.t)
+            xs.append(sol.y.T)
+            if sol.status == 1:  # derailed: name the wheelset by its displacement relative to the rail
+                t_ev, x_ev = sol.t_events[0][0], sol.y_events[0][0]
+                rhs(t_ev, x_ev, *args, xd, loads, zeta)
+                j = int(np.argmax(np.abs(x_ev[9:17:2] - zeta)))
+                state, message = _failure_message(model, STATUS_DERAIL + j, t_ev)
+                break
+            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
+                state, message = "diverged", f"solve_ivp failed near t = {t_all[a]:.3f} s: {sol.message}"
+                break
+            x = sol.y[:, -1].copy()
+            if on_chunk is not None:
+                part = _rows_to_result(model, sol.t, sol.y.T)
+                on_chunk(part.t, part.channels)
+            if progress is not None:
+                progress(float(sol.t[-1]))
+    except (KeyboardInterrupt, Stop):
+        state, message = "interrupted", f"interrupted by the user at t = {float(ts[-1][-1]):.2f} s"
     wall = time.perf_counter() - t_wall
-    n = sol.t.size
-    xs = sol.y.T.copy()
+    t = np.concatenate(ts)
+    rows = np.concatenate(xs)
+    keep = np.all(np.isfinite(rows), axis=1)
+    res = _rows_to_result(model, t[keep], rows[keep], state, message, wall)
+    res.info["nfev"] = nfev
+    return res
+
+
+def _rows_to_result(model: Model, t, xs, state="ok", message="", wall=0.0) -> RunResult:
+    """Outputs (accelerations, loads, alignment) re-evaluated at the stored states."""
+    args = _args(model)
+    n = t.size
+    xs = np.ascontiguousarray(xs)
     out_xd = np.empty((n, N_STATE))
     out_loads = np.empty((n, 4, N_LOAD))
     out_zeta = np.empty((n, 4))
     for r in range(n):
-        rhs(sol.t[r], xs[r], *args, out_xd[r], out_loads[r], out_zeta[r])
-    state, message = "ok", ""
-    if sol.status == 1:
-        state, message = _failure_message(model, STATUS_DERAIL + int(np.argmax(np.abs(sol.y_events[0][0][9:17:2]))), sol.t_events[0][0])
-    elif sol.status < 0 or not np.all(np.isfinite(xs)):
-        state, message = "diverged", f"solve_ivp failed: {sol.message}"
-    res = _to_result(model, sol.t, xs, out_xd, out_loads, out_zeta, state, message, wall)
-    if progress is not None:
-        progress(float(sol.t[-1]) if n else 0.0)
-    if on_chunk is not None and n:
-        on_chunk(res.t, res.channels)
-    res.info["nfev"] = int(sol.nfev)
-    return res
+        rhs(t[r], xs[r], *args, out_xd[r], out_loads[r], out_zeta[r])
+    return _to_result(model, t, xs, out_xd, out_loads, out_zeta, state, message, wall)
