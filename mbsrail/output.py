@@ -41,8 +41,8 @@ def json_safe(obj):
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
         return f if math.isfinite(f) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
+    if isinstance(obj, np.generic):  # numpy ints, bools, strings
+        return obj.item()
     return obj
 
 

@@ -227,7 +227,7 @@ class Scene(_Strict):
 # loading, overrides, hashing
 
 
-def _accepted_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
+def accepted_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
     """Field names accepted at the parent of ``loc`` (for 'unknown key' messages)."""
     cls: Any = model
     for part in loc[:-1]:
@@ -240,7 +240,7 @@ def _accepted_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | 
     return sorted(fields) if fields else None
 
 
-def _is_tag(part: Any) -> bool:
+def is_pydantic_tag(part: Any) -> bool:
     """pydantic's names for union branches and validators, e.g. 'constrained-float',
     "literal['derived']", 'function-after[...]': not keys the user wrote."""
     return isinstance(part, str) and ("[" in part or part.startswith(("function-", "constrained-")))
@@ -261,10 +261,10 @@ def _format_errors(err: ValidationError, source: str, sources: dict[str, str] | 
         return source
 
     for e in err.errors():
-        loc = tuple(x for x in e["loc"] if not _is_tag(x))
+        loc = tuple(x for x in e["loc"] if not is_pydantic_tag(x))
         key = ".".join(str(x) for x in loc) or "(top level)"
         if e["type"] == "extra_forbidden":
-            acc = _accepted_keys(Scene, loc)
+            acc = accepted_keys(Scene, loc)
             hint = f"; accepted here: {', '.join(acc)}" if acc else ""
             lines.append(f"{where(key)}: unknown key '{key}'{hint}")
         elif e["type"] == "value_error":  # a cross-field check: its message names the keys

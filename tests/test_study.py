@@ -143,6 +143,40 @@ def test_interrupted_study_resumes_to_the_same_table(tiny_two_workers, tmp_path)
                  "--set", "set.simulation.duration=11.0", "--set", "seeds=3"]) == 2
 
 
+def test_resume_reruns_failed_runs_only(tmp_path):
+    """--resume runs again what failed (an exception, a lost worker), keeps every other outcome,
+    and the latest journal line of a run is the one that counts."""
+    loaded = load_study(TINY)
+    run = X.prepare(loaded, tmp_path / "r", resume=False)
+    run.journal.close()
+    forged = {}
+    for t, status in zip(loaded.tasks, ["failed", "ok", "diverged", "invalid", "failed", "ok"]):
+        row = X.W.empty_row(X._item(loaded, t))
+        row.update(status=status, message=f"forged {status}")
+        if status == "ok":
+            row.update({"rms_centre": 123.0, "rms_front": 124.0, "rms_rear": 125.0, "critical_point": "rear"})
+        forged[t.task_id] = row
+    lost = dict(forged[loaded.tasks[0].task_id], message="task failed on the cluster after retries: KilledWorker")
+    older_failure = dict(forged[loaded.tasks[5].task_id], status="failed")  # superseded by the later ok line
+    lines = [lost, *(forged[t.task_id] for t in loaded.tasks[1:5]), older_failure, forged[loaded.tasks[5].task_id]]
+    journal = run.out_dir / "results.jsonl"
+    before = [json.dumps(r) for r in lines]
+    journal.write_text("".join(x + "\n" for x in before))
+
+    assert main([str(TINY), "--out", str(run.out_dir), "--resume", "--workers", "1", "--quiet", "--no-figures"]) == 0
+    after = journal.read_text().splitlines()
+    assert after[:len(before)] == before  # the journal is only appended to
+    assert sorted(json.loads(x)["task_id"] for x in after[len(before):]) == [
+        loaded.tasks[0].task_id, loaded.tasks[4].task_id]
+    rows = pd.read_parquet(run.out_dir / "results.parquet").set_index("task_id")
+    assert len(rows) == 6
+    assert rows["status"].tolist() == ["ok", "ok", "diverged", "invalid", "ok", "ok"]
+    for t in (loaded.tasks[0], loaded.tasks[4]):  # recomputed
+        assert rows.loc[t.task_id, "rms_centre"] < 10 and rows.loc[t.task_id, "message"] == ""
+    for t in (loaded.tasks[1], loaded.tasks[5]):  # not recomputed
+        assert rows.loc[t.task_id, "rms_centre"] == 123.0
+
+
 def test_lost_worker_tasks_are_retried(tmp_path):
     loaded = load_study(TINY, ["set.simulation.duration=6.0"])
     run = X.prepare(loaded, tmp_path / "lost", resume=False)
@@ -172,9 +206,19 @@ def test_lost_worker_tasks_are_retried(tmp_path):
     ("sweep: {vehicle.k_yx: [1.0, 2.0]}\n", "unknown key 'k_yx'"),
     ("sweep: {vehicle.k_yc: {start: 5.0, stop: 1.0, num: 3}}\n", "stop (1.0) must be above start"),
     ("sweep: {vehicle.k_yc: {start: 1.0, stop: 5.0, step: 1.0, scale: log}}\n", "takes 'num', not 'step'"),
-    ("sweep: {vehicle.k_yc: [1.0]}\nseeds: 0\n", "seeds"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nseeds: 0\n",
+     "seeds: a whole number from 1 to 100000 or a list of whole numbers >= 0 (got 0)"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nseeds: [3, -1]\n", "seeds.1: Input should be greater than or equal to 0"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nbatch: 0\n", "batch: a whole number from 1 to 10000 or 'auto' (got 0)"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nstep: {auto: true, bogus: 1}\n",
+     "unknown key 'step.bogus'; accepted here: auto, max, safety"),
+    ("sweep: {vehicle.k_yc: {start: 1.0, stop: 5.0, num: 3, stpe: 1}}\n",
+     "unknown key 'sweep.vehicle.k_yc.stpe'; accepted here: num, scale, start, step, stop"),
+    ("sweep: {vehicle.k_yc: 3.0}\n", "sweep.vehicle.k_yc: a list of values or a mapping {start, stop, num"),
     ("sweep: {vehicle.k_yc: [1.0]}\nreport: {points: [middle]}\n", "report.points"),
-    ("sweep: {vehicle.k_yc: [1.0]}\nbogus: 1\n", "unknown key 'bogus'"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nbogus: 1\n", "unknown key 'bogus'; accepted here: base, batch, combine"),
+    ("sweep: {vehicle.k_yc: [1.0]}\nreport: {figures: false}\n",
+     "unknown key 'report.figures'; accepted here: blocks, bootstrap, confidence, csv, figure,"),
     ("sweep: {vehicle.k_yc: [1.0]}\nset: {simulation.duration: -1}\n", "simulation.duration"),
     ("sweep: {track.irregularity.seed: [1, 2]}\n", "use 'seeds'"),
     ("sweep: {}\n", "sweep"),
@@ -184,6 +228,23 @@ def test_invalid_study_file_exit_2(tmp_path, capsys, body, expect):
     assert main([str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and expect in err, err
+    assert "Traceback" not in err
+    for internal in ("constrained-", "list[", "function-", "literal[", "StepRule", "Range", "Value error"):
+        assert internal not in err, err  # pydantic's names for union branches stay out of messages
+
+
+@pytest.mark.parametrize("base_text, expect", [
+    ("track: {speed_kmh: [120\n", "not valid YAML"),
+    ("- track\n- vehicle\n", "must be a YAML mapping, got list"),
+])
+def test_invalid_base_scene_exit_2(tmp_path, capsys, base_text, expect):
+    base = tmp_path / "base_scene.yaml"
+    base.write_text(base_text)
+    study = tmp_path / "b.yaml"
+    study.write_text("schema_version: 1\nname: b\nbase: base_scene.yaml\nsweep: {vehicle.k_yc: [1.0]}\n")
+    assert main([str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {study}: base: ") and str(base) in err and expect in err, err
     assert "Traceback" not in err
 
 

@@ -4,27 +4,29 @@ Every (point, realisation) is one run; runs are grouped into tasks (``batch``) s
 per-task cost (~3 ms here) stays small against the work of a task. Each finished task's rows are
 appended at once to ``results.jsonl`` (the journal, exact floats; flushed and fsynced) and to
 ``results.csv``; ``results.parquet`` and a sorted CSV are rewritten at the end and on interrupt.
-``--resume`` re-reads the journal and submits only the runs it lacks, so an interrupted study
-loses no finished run and recomputes none. Worker loss is handled by the scheduler, which
-re-runs the lost tasks elsewhere (``distributed.scheduler.allowed-failures``); a task that still
-fails is recorded with its error, never stopping the study.
+``--resume`` re-reads the journal (the latest row of each run counts) and submits only the runs
+it lacks or that failed (an exception or a lost worker, not invalid input nor a physical outcome
+such as derailment), so an interrupted study loses no finished run and recomputes none. Worker
+loss is handled by the scheduler, which re-runs the lost tasks elsewhere
+(``distributed.scheduler.allowed-failures``); a task that still fails is recorded with its
+error, never stopping the study, and is run again by ``--resume``.
 """
 from __future__ import annotations
 
 import csv
 import json
 import logging
-import math
 import os
 import re
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import pandas as pd
 
+from ..output import json_safe, new_run_dir
 from . import worker as W
 from .schema import FLOOR_POINTS, LoadedStudy, StudyError
 
@@ -43,25 +45,21 @@ def columns(loaded: LoadedStudy) -> list[str]:
     return cols
 
 
-def new_study_dir(name: str, root: Path | str = "logs/studies") -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-    base = Path(root) / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)}-{stamp}"
-    path, n = base, 1
-    while path.exists():
-        n += 1
-        path = base.with_name(f"{base.name}-{n}")
-    path.mkdir(parents=True)
-    return path
-
-
 def latest_study_dir(name: str, root: Path | str = "logs/studies") -> Path | None:
     cands = sorted(p for p in Path(root).glob(f"{name}-*") if (p / META).is_file()
                    and re.fullmatch(rf"{re.escape(name)}-\d{{8}}-\d{{6}}(-\d+)?", p.name))
     return cands[-1] if cands else None
 
 
+def needs_run(row: dict | None) -> bool:
+    """No journal row yet, or the latest one failed (an exception or a lost worker; not
+    ``invalid`` input, nor a physical outcome such as ``diverged`` or ``derailed``)."""
+    return row is None or row["status"] == "failed"
+
+
 class Journal:
-    """Append-only JSON-lines table of finished runs (one line per run)."""
+    """Append-only JSON-lines table of finished runs (one line per run; a run done again on
+    --resume appends a new line, and the latest line of a run is the one that counts)."""
 
     def __init__(self, directory: Path, cols: list[str]):
         self.path = directory / JOURNAL
@@ -74,7 +72,7 @@ class Journal:
                     row = json.loads(line)
                 except json.JSONDecodeError:  # a line cut short by a hard kill: that run is redone
                     continue
-                self.rows.setdefault(row["task_id"], row)
+                self.rows[row["task_id"]] = row
         self._fh = open(self.path, "a")
         self._rewrite_csv()
         self._csv = open(self.csv_path, "a", newline="")
@@ -86,7 +84,7 @@ class Journal:
 
     def append(self, rows: list[dict]) -> None:
         for r in rows:
-            if r["task_id"] in self.rows:
+            if not needs_run(self.rows.get(r["task_id"])):
                 continue
             self.rows[r["task_id"]] = r
             self._fh.write(json.dumps(r, allow_nan=True) + "\n")
@@ -122,14 +120,14 @@ class StudyRun:
 
 def prepare(loaded: LoadedStudy, out_dir: Path | None, resume: bool, root: Path | str = "logs/studies") -> StudyRun:
     """Create or reopen the study folder; with ``resume`` keep every journalled run that still
-    matches the study (same task, same resolved scene) and plan only the missing ones."""
+    matches the study (same task, same resolved scene) and plan only the missing or failed ones."""
     if resume:
         d = out_dir if out_dir is not None else latest_study_dir(loaded.name, root)
         if d is None or not (d / META).is_file():
             where = d if d is not None else f"{root}/{loaded.name}-*"
             raise StudyError(f"--resume: no earlier run of study '{loaded.name}' found at {where}")
     else:
-        d = out_dir if out_dir is not None else new_study_dir(loaded.name, root)
+        d = out_dir if out_dir is not None else new_run_dir(loaded.name, root)
         if (d / JOURNAL).exists() and (d / JOURNAL).stat().st_size > 0:
             raise StudyError(f"--out {d}: holds results of an earlier run; pass --resume to continue it, "
                              f"or choose another folder")
@@ -143,7 +141,7 @@ def prepare(loaded: LoadedStudy, out_dir: Path | None, resume: bool, root: Path 
             raise StudyError(
                 f"--resume: {d} was run with a different study definition (run {tid}: the point's scene "
                 f"changed); start a new folder instead")
-    todo = [t for t in loaded.tasks if t.task_id not in journal.rows]
+    todo = [t for t in loaded.tasks if needs_run(journal.rows.get(t.task_id))]
     meta = {
         "study": loaded.name, "study_file": str(loaded.path), "spec_hash": loaded.spec_hash(),
         "swept_keys": loaded.keys, "n_points": len(loaded.points), "seeds": loaded.seeds,
@@ -301,7 +299,9 @@ def execute_runs(runs: list[StudyRun], client, batch: int | str = "auto", retrie
     ex.batch_sizes = sorted({len(c) for _, c in batches})
     total = sum(len(r.loaded.tasks) for r in runs)
     initial = sum(r.done_before for r in runs)
-    failed = sum(1 for r in runs for row in r.journal.rows.values() if row["status"] != "ok")
+    planned = {(si, t.task_id) for si, r in enumerate(runs) for t in r.todo}
+    failed = sum(1 for si, r in enumerate(runs) for tid, row in r.journal.rows.items()
+                 if row["status"] != "ok" and (si, tid) not in planned)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -386,25 +386,10 @@ def finalise(run: StudyRun, status: str, figures: bool = True) -> dict:
         except Exception as exc:  # noqa: BLE001 - the tables are what matters
             summary["figure_error"] = f"{type(exc).__name__}: {exc}"
     summary["figure"] = str(fig) if fig else None
-    (d / SUMMARY).write_text(json.dumps(_clean(summary), indent=2))
+    (d / SUMMARY).write_text(json.dumps(json_safe(summary), indent=2))
     meta = json.loads((d / META).read_text())
     meta["status"] = status
     meta["runs_done"] = int(len(rows))
     (d / META).write_text(json.dumps(meta, indent=2, default=str))
     run.outputs = {"rows": rows, "points": pts, "summary": summary}
     return summary
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            obj = obj.item()
-        except Exception:  # noqa: BLE001
-            pass
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj

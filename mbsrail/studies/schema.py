@@ -12,6 +12,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -19,9 +20,10 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ..scene import Scene, SceneError, apply_overrides, read_yaml, scene_dict, scene_from_dict, scene_hash
+from ..results import FLOOR_POINTS
+from ..scene import (Scene, SceneError, accepted_keys, is_pydantic_tag, apply_overrides, read_yaml, scene_dict,
+                     scene_from_dict, scene_hash)
 
-FLOOR_POINTS = ("centre", "front", "rear")
 SEED_KEY = "track.irregularity.seed"
 
 
@@ -152,23 +154,82 @@ class LoadedStudy:
         return hashlib.sha256(blob).hexdigest()
 
 
+_BRANCH_MODELS = {m.__name__: m for m in (Range, StepRule, Report)}
+
+
+def _is_branch(part: Any) -> bool:
+    """A pydantic location part that names a union alternative or validator ('constrained-int',
+    'list[...]', 'function-after[_check(), Range]', 'StepRule'), not a key the user wrote."""
+    return is_pydantic_tag(part) or (isinstance(part, str) and part in _BRANCH_MODELS)
+
+
+def _keys_here(loc: tuple) -> list[str] | None:
+    """The keys accepted where ``loc`` points: inside the last union alternative that is a model
+    (a sweep range, the step rule), else from the top of the study."""
+    for i in range(len(loc) - 1, -1, -1):
+        model = _BRANCH_MODELS.get(re.findall(r"\w+", str(loc[i]))[-1]) if _is_branch(loc[i]) else None
+        if model is not None:
+            return accepted_keys(model, tuple(x for x in loc[i + 1:] if not _is_branch(x)))
+    return accepted_keys(Study, tuple(x for x in loc if not _is_branch(x)))
+
+
+def _words(s: dict, defs: dict, plural: bool = False) -> str:
+    """A JSON-schema node in words: 'a whole number from 1 to 100000', 'a list of numbers > 0'."""
+    if "anyOf" in s:
+        return " or ".join(_words(a, defs, plural) for a in s["anyOf"] if a.get("type") != "null")
+    if "$ref" in s:
+        return f"a mapping {{{', '.join(defs[s['$ref'].rpartition('/')[2]]['properties'])}}}"
+    if "const" in s:
+        return repr(s["const"])
+    if s.get("type") == "array":
+        return "a list of " + (_words(s["items"], defs, plural=True) if s.get("items") else "values")
+    noun = {"integer": "whole number", "number": "number"}.get(s.get("type"), "value") + "s" * plural
+    lo, hi = s.get("minimum"), s.get("maximum")
+    if lo is not None and hi is not None:
+        bounds = [f"from {lo:g} to {hi:g}"]
+    else:
+        ops = {"minimum": ">=", "exclusiveMinimum": ">", "maximum": "<=", "exclusiveMaximum": "<"}
+        bounds = [f"{op} {s[k]:g}" for k, op in ops.items() if k in s]
+    return " ".join([noun if plural else f"a {noun}", " and ".join(bounds)]).strip()
+
+
+def _expected(field_loc: tuple) -> str:
+    """What the study field at ``field_loc`` accepts, in words, from the study's JSON schema."""
+    schema = Study.model_json_schema()
+    defs, node = schema.get("$defs", {}), schema
+    for part in field_loc:
+        node = defs.get(node.get("$ref", "").rpartition("/")[2], node)
+        node = (node.get("items") if isinstance(part, int) else
+                node.get("properties", {}).get(part) or node.get("additionalProperties")) or {}
+    return _words(node, defs)
+
+
 def _format(err: ValidationError, source: str) -> str:
-    lines = []
+    """One line per wrong key, named as the user wrote it (pydantic's union tags dropped). A value
+    that fits none of a union's alternatives gives one line listing them ('seeds: a whole number
+    from 1 to 100000 or a list of whole numbers >= 0 (got 0)'); a value that fits one alternative's
+    shape (a mapping for a range, a list of seeds) gives that alternative's own errors."""
+    entries: list[tuple[tuple | None, str]] = []  # (union field, line); None: an error of its own
+    specific: set[tuple] = set()
     for e in err.errors():
-        loc = [str(x) for x in e["loc"] if not str(x).startswith(("function-", "list[", "Range", "StepRule"))]
-        # unions report one error per alternative; keep the message short and name the key
-        key = ".".join(loc) or "(top level)"
+        loc = e["loc"]
+        n = next((i for i, x in enumerate(loc) if _is_branch(x)), len(loc))
+        key = ".".join(str(x) for x in loc if not _is_branch(x)) or "(top level)"
+        got = e.get("input")
+        got_s = "" if isinstance(got, (dict, list)) else f" (got {got!r})"
+        if n == len(loc) - 1 and e["type"] != "value_error":  # an alternative that does not fit at all
+            entries.append((loc[:n], f"{source}: {key}: {_expected(loc[:n])}{got_s}"))
+            continue
+        specific.add(loc[:n])
         if e["type"] == "extra_forbidden":
-            lines.append(f"{source}: unknown key '{key}'")
+            acc = _keys_here(loc)
+            hint = f"; accepted here: {', '.join(acc)}" if acc else ""
+            entries.append((None, f"{source}: unknown key '{key}'{hint}"))
+        elif e["type"] == "value_error":
+            entries.append((None, f"{source}: {key}: {e['msg'].removeprefix('Value error, ')}"))
         else:
-            got = e.get("input")
-            got_s = "" if isinstance(got, (dict, list)) else f" (got {got!r})"
-            lines.append(f"{source}: {key}: {e['msg']}{got_s}")
-    seen: list[str] = []
-    for line in lines:
-        if line not in seen:
-            seen.append(line)
-    return "\n".join(seen)
+            entries.append((None, f"{source}: {key}: {e['msg']}{got_s}"))
+    return "\n".join(dict.fromkeys(line for f, line in entries if f is None or f not in specific))
 
 
 def _check_key(key: str, source: str) -> None:
@@ -219,7 +280,13 @@ def load_study(path: str | Path, overrides: list[str] | None = None, seeds: int 
     base_path = (path.resolve().parent / study.base).resolve()
     if not base_path.is_file():
         raise StudyError(f"{source}: base: scene file '{study.base}' not found (looked at {base_path})")
-    base_raw = read_yaml(base_path)
+    try:
+        base_raw = read_yaml(base_path)
+    except SceneError as exc:
+        raise StudyError(f"{source}: base: {exc}") from None
+    if not isinstance(base_raw, dict):
+        raise StudyError(f"{source}: base: scene file {base_path} must be a YAML mapping, "
+                         f"got {type(base_raw).__name__}")
     fixed = dict(study.set)
     if study.engine is not None:
         fixed["simulation.engine"] = study.engine

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-FLOOR_POINTS = ("centre", "front", "rear")
+from ..results import FLOOR_POINTS
+
 _WARM: dict | None = None
 
 
