@@ -103,9 +103,10 @@ sweep:
 
 def test_interrupted_study_resumes_to_the_same_table(tiny_two_workers, tmp_path):
     out = tmp_path / "resumed"
-    # longer runs, one per task, one worker: an interrupt lands mid-study
+    # longer runs, one per task, one worker, 3 points x 8 seeds: an interrupt lands mid-study
+    n_runs = 24
     cmd = [sys.executable, "-m", "mbsrail.study", str(TINY), "--out", str(out), "--workers", "1", "--batch", "1",
-           "--set", "set.simulation.duration=12.0", "--set", "seeds=3", "--quiet"]
+           "--set", "set.simulation.duration=12.0", "--set", "seeds=8", "--quiet"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "results.jsonl"
     deadline = time.time() + 90
@@ -120,7 +121,7 @@ def test_interrupted_study_resumes_to_the_same_table(tiny_two_workers, tmp_path)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     before = journal.read_text().splitlines()
-    assert 2 <= len(before) < 9
+    assert 2 <= len(before) < n_runs
     partial = pd.read_parquet(out / "results.parquet")  # a readable table of what finished
     assert len(partial) == len(before)
 
@@ -128,19 +129,19 @@ def test_interrupted_study_resumes_to_the_same_table(tiny_two_workers, tmp_path)
     assert rc.returncode == 0, rc.stderr
     after = journal.read_text().splitlines()
     assert after[:len(before)] == before  # nothing finished was lost or recomputed
-    assert len(after) == 9 and len({json.loads(x)["task_id"] for x in after}) == 9
+    assert len(after) == n_runs and len({json.loads(x)["task_id"] for x in after}) == n_runs
 
     ref = tmp_path / "straight"
     assert main([str(TINY), "--out", str(ref), "--workers", "2", "--quiet", "--no-figures",
-                 "--set", "set.simulation.duration=12.0", "--set", "seeds=3"]) == 0
+                 "--set", "set.simulation.duration=12.0", "--set", "seeds=8"]) == 0
     pd.testing.assert_frame_equal(_table(out), _table(ref))
     # resuming a complete study submits nothing and leaves the table alone
     assert main([str(TINY), "--out", str(out), "--resume", "--quiet", "--no-figures",
-                 "--set", "set.simulation.duration=12.0", "--set", "seeds=3"]) == 0
+                 "--set", "set.simulation.duration=12.0", "--set", "seeds=8"]) == 0
     assert journal.read_text().splitlines() == after
     # a changed definition is refused
     assert main([str(TINY), "--out", str(out), "--resume", "--quiet",
-                 "--set", "set.simulation.duration=11.0", "--set", "seeds=3"]) == 2
+                 "--set", "set.simulation.duration=11.0", "--set", "seeds=8"]) == 2
 
 
 def test_resume_reruns_failed_runs_only(tmp_path):

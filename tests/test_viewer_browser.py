@@ -189,7 +189,7 @@ def test_web_viewer_renders_replay(tmp_path):
     # the plots: line pixels of the floor-acceleration and wheelset series colours
     counts_plot = {f"floor{i}": colour_pixels(right, c) for i, c in enumerate(FLOOR_COLORS)}
     counts_plot.update({f"ws{j + 1}": colour_pixels(right, c) for j, c in enumerate(WHEELSET_COLORS)})
-    report = f"3D view pixels {counts_3d}; plot pixels {counts_plot}; screenshot {shot}"
+    report = f"3D view pixels {counts_3d}; plot pixels {counts_plot}; screenshot {tmp_path / 'viewer.png'}"
     print(report)
     assert img.std() > 10, "blank screenshot: " + report
     assert counts_3d["carbody"] > 2000, "no carbody in the 3D view: " + report
