@@ -67,11 +67,15 @@ def print_table(summary: dict, run_dir: Path) -> None:
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return _main(argv, prog)
     except KeyboardInterrupt:  # only reachable before the simulation started: nothing computed yet
         print("interrupted before the simulation started", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:  # a caller in the same process (tests, notebooks) gets its handlers back
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
 
 
 def _hold_signals() -> None:
