@@ -242,5 +242,6 @@ def test_live_sink_serves_on_localhost_only_and_stops(tmp_path, capsys):
         assert result.ok and time.perf_counter() - t0 < 30
     finally:
         sink.close({"status": "ok"})
+    assert sink.proc.exitcode == 0 and sink.dropped == 0  # the logger process sent everything
     assert server.proc.poll() is not None
     assert not _listening(server.grpc_port) and not _listening(server.web_port)

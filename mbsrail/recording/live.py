@@ -6,9 +6,9 @@ process group: ``--serve-web`` (gRPC proxy + embedded web viewer, both bound to 
 viewer is not asked for, the native viewer. :meth:`ViewerServer.stop` ends the whole process
 group; it is also registered with :mod:`atexit`.
 
-:class:`LiveSink` logs each chunk of output samples, decimated to ``output.log_rate``, with one
-``send_columns`` per entity; the SDK batches and sends in the background, so the simulation does
-not wait for the viewer.
+:class:`LiveSink` hands each chunk of output samples, decimated to ``output.log_rate``, to a child
+process that logs it with one ``send_columns`` per entity, so the simulation does not wait for
+the SDK or the viewer.
 """
 from __future__ import annotations
 
@@ -117,21 +117,31 @@ class ViewerServer:
 
 
 class LiveSink:
-    """Streams a run to a rerun viewer while it simulates (``python -m mbsrail.run SCENE --live``)."""
+    """Streams a run to a rerun viewer while it simulates (``python -m mbsrail.run SCENE --live``).
+
+    The rerun logging (a few hundred microseconds per logged sample in the SDK) runs in a child
+    process fed through a queue, so the simulation only pays for putting each chunk on the queue:
+    its speed is unaffected. If the viewer side falls far behind, chunks are dropped (and
+    counted) rather than slowing the run. The child is started with multiprocessing's 'spawn', so
+    a script that creates a LiveSink needs the usual ``if __name__ == "__main__":`` guard."""
 
     def __init__(self, scene, model, magnify: float | None = None, web: bool | None = None,
                  announce=print) -> None:
-        import rerun as rr
+        import multiprocessing as mp
 
-        from .layout import APP_ID, DEFAULT_MAGNIFY, blueprint, log_static
+        from ..scene import scene_dict
+        from .layout import DEFAULT_MAGNIFY
 
-        self.scene, self.model = scene, model
+        self.scene = scene
         self.magnify = DEFAULT_MAGNIFY if magnify is None else magnify
+        self.dropped = 0
         self.server = ViewerServer(web=web)
         try:
-            self.rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
-            self.rec.set_sinks(rr.GrpcSink(url=self.server.proxy_url), default_blueprint=blueprint(self.magnify))
-            log_static(self.rec, scene, self.magnify, note="live run")
+            ctx = mp.get_context("spawn")  # no inherited numba/Exudyn state in the child
+            self.queue = ctx.Queue(maxsize=256)
+            self.proc = ctx.Process(target=_live_logger, name="mbsrail-live", daemon=True,
+                                    args=(scene_dict(scene), self.server.proxy_url, self.magnify, self.queue))
+            self.proc.start()
         except Exception:
             self.server.stop()
             raise
@@ -141,20 +151,65 @@ class LiveSink:
             announce("live view: native rerun viewer", file=sys.stderr, flush=True)
 
     def write(self, t: np.ndarray, channels: dict) -> None:
+        import queue
+
         from ..sinks import keep_mask
-        from .layout import log_motion, log_plots
 
         m = keep_mask(self.scene, t)
         if not m.any():
             return
-        ts = np.asarray(t)[m]
-        ch = {k: np.asarray(v)[m] for k, v in channels.items()}
-        log_plots(self.rec, ts, ch)
-        log_motion(self.rec, self.scene, ts, ch, self.magnify, track=self.model.track)
+        item = (np.asarray(t)[m], {k: np.asarray(v)[m] for k, v in channels.items()})
+        try:
+            self.queue.put_nowait(item)
+        except queue.Full:
+            self.dropped += 1
 
     def close(self, summary: dict) -> None:
         try:
-            self.rec.flush(timeout_sec=10.0)
-            self.rec.disconnect()
+            try:
+                self.queue.put(None, timeout=5.0)
+            except Exception:
+                pass
+            self.proc.join(timeout=60.0)  # the child flushes what it has to the viewer
+            if self.proc.is_alive():
+                self.proc.terminate()
+                self.proc.join(timeout=5.0)
+            if self.proc.exitcode not in (0, None):
+                print(f"warning: the live logger ended with code {self.proc.exitcode}", file=sys.stderr)
+            if self.dropped:
+                print(f"live view: {self.dropped} chunks were dropped (the viewer fell behind)", file=sys.stderr)
         finally:
             self.server.stop()
+
+
+def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
+    """The child process of :class:`LiveSink`: log queued chunks to the viewer until ``None``."""
+    import queue
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the run, which closes us
+    import rerun as rr
+
+    from ..model import build_alignment
+    from ..scene import scene_from_dict
+    from .layout import APP_ID, blueprint, log_motion, log_plots, log_static
+
+    scene = scene_from_dict(scene_data)
+    track, _ = build_alignment(scene)  # the rails follow the alignment
+    rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
+    rec.set_sinks(rr.GrpcSink(url=url), default_blueprint=blueprint(magnify))
+    log_static(rec, scene, magnify, note="live run")
+    parent = os.getppid()
+    while True:
+        try:
+            item = q.get(timeout=1.0)
+        except queue.Empty:
+            if os.getppid() != parent:  # the run died without closing us
+                break
+            continue
+        if item is None:
+            break
+        t, ch = item
+        log_plots(rec, t, ch)
+        log_motion(rec, scene, t, ch, magnify, track=track)
+    rec.flush(timeout_sec=30.0)
+    rec.disconnect()
