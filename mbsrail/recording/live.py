@@ -158,7 +158,9 @@ class LiveSink:
         m = keep_mask(self.scene, t)
         if not m.any():
             return
-        item = (np.asarray(t)[m], {k: np.asarray(v)[m] for k, v in channels.items()})
+        names = tuple(channels)
+        # one matrix per chunk: pickling 88 small arrays would cost the run more than the matrix
+        item = (np.asarray(t)[m], names, np.stack([np.asarray(channels[k])[m] for k in names], axis=1))
         try:
             self.queue.put_nowait(item)
         except queue.Full:
@@ -208,7 +210,8 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
             continue
         if item is None:
             break
-        t, ch = item
+        t, names, mat = item
+        ch = dict(zip(names, mat.T))
         log_plots(rec, t, ch)
         log_motion(rec, scene, t, ch, magnify, track=track)
     rec.flush(timeout_sec=30.0)
