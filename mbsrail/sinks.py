@@ -76,21 +76,27 @@ class McapSink:
             metadata={"run": run_metadata(scene, self.every)},
             attachments=[("scene.yaml", "application/yaml", dump_scene(scene).encode())],
             chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
+        from .recording.schema import BODIES, POSE_KEYS
+
+        # where each of the writer's double slots comes from in [channels | poses]
+        source = {c: i for i, c in enumerate(self.channels)}
+        source.update({(b, k): len(self.channels) + i
+                       for i, (b, k) in enumerate((b, k) for b in BODIES for k in POSE_KEYS)})
+        self._columns = np.array([source[key] for key in self.writer.double_keys], dtype=np.intp)
 
     def write(self, t: np.ndarray, channels: dict) -> None:
-        from .recording.geometry import poses
+        from .recording.geometry import pose_matrix
 
         m = keep_mask(self.scene, t)
         if not m.any():
             return
         nan = np.full(m.size, np.nan)
-        # one (n, channels) matrix: a single mask, then column views
+        # channels and poses as matrices, put in the writer's column order by one gather
         mat = np.stack([channels.get(c, nan) for c in self.channels], axis=1)[m]
-        n = mat.shape[0]
-        values: dict = dict(zip(self.channels, mat.T))
-        values.update(poses(self.scene, values))
-        self.writer.write(np.rint(np.asarray(t)[m] * 1e9).astype(np.int64), values)
-        self.samples += n
+        pose = pose_matrix(self.scene, dict(zip(self.channels, mat.T)))
+        full = np.concatenate([mat, pose], axis=1)[:, self._columns]
+        self.writer.write(np.rint(np.asarray(t)[m] * 1e9).astype(np.int64), full)
+        self.samples += mat.shape[0]
 
     def close(self, summary: dict) -> None:
         from .output import json_safe

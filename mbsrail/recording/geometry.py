@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .schema import BODIES
+from .schema import BODIES, POSE_KEYS
 
 
 def reference_positions(scene) -> dict[str, tuple[float, float]]:
@@ -46,8 +46,9 @@ def body_angles(scene, channels: dict, body: str) -> tuple[np.ndarray, np.ndarra
     return y, phi, alpha
 
 
-def poses(scene, channels: dict, magnify: float = 1.0) -> dict[tuple[str, str], np.ndarray]:
-    """Poses of the 7 bodies: keys (body, 'tx'|'ty'|'tz'|'qx'|'qy'|'qz'|'qw').
+def pose_matrix(scene, channels: dict, magnify: float = 1.0) -> np.ndarray:
+    """Poses of the 7 bodies as an (n, 7 * 7) matrix: per body (in ``BODIES`` order) the columns
+    tx, ty, tz, qx, qy, qz, qw (``POSE_KEYS``).
 
     ``magnify`` multiplies lateral displacement, roll and yaw (1 for the log; the viewer uses
     more, real motions being millimetres and milliradians)."""
@@ -57,15 +58,20 @@ def poses(scene, channels: dict, magnify: float = 1.0) -> dict[tuple[str, str], 
     half = 0.5 * magnify * ypa[:, 1:]  # (7, 2, n): phi/2, alpha/2
     c, s = np.cos(half), np.sin(half)
     cp, ca, sp, sa = c[:, 0], c[:, 1], s[:, 0], s[:, 1]
+    out = np.empty((n, len(BODIES), len(POSE_KEYS)))
+    out[:, :, 0] = [ref[b][0] for b in BODIES]
+    out[:, :, 1] = (magnify * ypa[:, 0]).T
+    out[:, :, 2] = [ref[b][1] for b in BODIES]
     # q = q_z(alpha) * q_x(phi)
-    quat = {"qx": ca * sp, "qy": sa * sp, "qz": sa * cp, "qw": ca * cp}
-    ty = magnify * ypa[:, 0]
-    out: dict[tuple[str, str], np.ndarray] = {}
-    for i, body in enumerate(BODIES):
-        x0, z0 = ref[body]
-        out[(body, "tx")] = np.full(n, x0)
-        out[(body, "ty")] = ty[i]
-        out[(body, "tz")] = np.full(n, z0)
-        for k, q in quat.items():
-            out[(body, k)] = q[i]
-    return out
+    out[:, :, 3] = (ca * sp).T
+    out[:, :, 4] = (sa * sp).T
+    out[:, :, 5] = (sa * cp).T
+    out[:, :, 6] = (ca * cp).T
+    return out.reshape(n, -1)
+
+
+def poses(scene, channels: dict, magnify: float = 1.0) -> dict[tuple[str, str], np.ndarray]:
+    """:func:`pose_matrix` as a dict keyed (body, 'tx'|'ty'|'tz'|'qx'|'qy'|'qz'|'qw')."""
+    mat = pose_matrix(scene, channels, magnify)
+    keys = [(b, k) for b in BODIES for k in POSE_KEYS]
+    return {key: mat[:, i] for i, key in enumerate(keys)}

@@ -190,15 +190,24 @@ class McapLogWriter:
 
     # -- messages ----------------------------------------------------------------------------
 
-    def encode(self, t_ns: np.ndarray, values: dict) -> np.ndarray:
-        """(n, W) uint8: the Message records of n samples."""
+    @property
+    def double_keys(self) -> list:
+        """The key of every double slot of a row, in order (the columns :meth:`write` takes)."""
+        return self._layout.double_keys
+
+    def encode(self, t_ns: np.ndarray, values: dict | np.ndarray) -> np.ndarray:
+        """(n, W) uint8: the Message records of n samples. ``values``: a dict key -> (n,) array,
+        or an (n, len(double_keys)) matrix already in :attr:`double_keys` order (faster)."""
         lay = self._layout
         n = t_ns.size
         rows = np.empty((n, lay.width), dtype=_U8)
         rows[:] = lay.template
         t8 = np.ascontiguousarray(t_ns, dtype="<u8").view(_U8).reshape(n, 8)
         rows[:, lay.time_cols] = np.tile(t8, lay.time_cols.size // 8)
-        vals = np.column_stack([values[key] for key in lay.double_keys]).astype("<f8", copy=False)
+        if isinstance(values, np.ndarray):
+            vals = np.ascontiguousarray(values, dtype="<f8")
+        else:
+            vals = np.column_stack([values[key] for key in lay.double_keys]).astype("<f8", copy=False)
         rows[:, lay.double_cols] = vals.view(_U8).reshape(n, -1)
         if lay.varint_keys:
             sec, nsec = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
@@ -206,7 +215,7 @@ class McapLogWriter:
             rows[:, lay.varint_cols] = np.concatenate([v[k] for k in lay.varint_keys], axis=1)
         return rows
 
-    def write(self, t_ns: np.ndarray, values: dict) -> None:
+    def write(self, t_ns: np.ndarray, values: dict | np.ndarray) -> None:
         if self.closed or t_ns.size == 0:
             return
         t_ns = np.asarray(t_ns, dtype=np.int64)
