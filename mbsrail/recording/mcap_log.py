@@ -384,6 +384,15 @@ def read_log(path: Path | str) -> LogData:
     attachments: dict[str, bytes] = {}
     metadata: dict[str, dict[str, str]] = {}
     salvage = Salvage(complete=False, bytes_total=size)
+
+    def take(r) -> None:  # the records that may stand inside or outside a chunk
+        if isinstance(r, Message):
+            raw.setdefault(r.channel_id, []).append((r.log_time, r.data))
+        elif isinstance(r, Schema):
+            schemas[r.id] = r
+        elif isinstance(r, Channel):
+            channels[r.id] = r
+
     with open(path, "rb") as f:
         reader = StreamReader(f, emit_chunks=True, validate_crcs=True)
         good = 0
@@ -395,18 +404,9 @@ def read_log(path: Path | str) -> LogData:
                     inner = breakup_chunk(rec, validate_crc=True)
                     salvage.chunks += 1
                     for r in inner:
-                        if isinstance(r, Message):
-                            raw.setdefault(r.channel_id, []).append((r.log_time, r.data))
-                        elif isinstance(r, Schema):
-                            schemas[r.id] = r
-                        elif isinstance(r, Channel):
-                            channels[r.id] = r
-                elif isinstance(rec, Message):
-                    raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
-                elif isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
+                        take(r)
+                elif isinstance(rec, (Message, Schema, Channel)):
+                    take(rec)
                 elif isinstance(rec, Attachment):
                     attachments[rec.name] = rec.data
                 elif isinstance(rec, Metadata):
