@@ -68,6 +68,7 @@ def print_table(summary: dict, run_dir: Path) -> None:
 
 def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
     try:
         return _main(argv, prog)
     except KeyboardInterrupt:  # only reachable before the simulation started: nothing computed yet
@@ -75,14 +76,24 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> 
         return EXIT_INTERRUPTED
     finally:  # a caller in the same process (tests, notebooks) gets its handlers back
         for sig, handler in saved.items():
-            signal.signal(sig, handler)
+            if handler is not None:
+                signal.signal(sig, handler)
 
 
-def _hold_signals() -> None:
-    """From the end of the simulation until the run folder is written, Ctrl-C and SIGTERM wait:
-    the results are complete and writing them takes a moment."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+class _Deferred:
+    """From the end of the simulation until the run folder is written, Ctrl-C and SIGTERM are
+    noted, not acted on: the results are complete and writing them takes a moment."""
+
+    def __init__(self) -> None:
+        self.caught = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._note)
+
+    def _note(self, signum, frame) -> None:  # noqa: ARG002
+        self.caught = True
+
+
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 def _main(argv: list[str] | None, prog: str) -> int:
@@ -115,7 +126,6 @@ def _main(argv: list[str] | None, prog: str) -> int:
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
 
     bar = None
     if not args.quiet:
@@ -129,46 +139,59 @@ def _main(argv: list[str] | None, prog: str) -> int:
         if bar is not None:
             bar.update(t - bar.n)
 
-    sent = 0  # samples handed to the sinks; the rest reach them before they close
+    t_sent = -1.0  # the last sample time handed to the sinks; later ones reach them before close
 
     def on_chunk(t, channels) -> None:
-        nonlocal sent
+        nonlocal t_sent
+        # a signal arriving inside a sink would leave half a chunk written: defer it to the end
+        # of the hand-over, where the engine's own KeyboardInterrupt handling takes it
+        signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            for s in list(sinks):
+                try:
+                    s.write(t, channels)
+                except Exception as exc:  # a broken sink (disk full ...) must not stop the run
+                    print(f"warning: {type(s).__name__} stopped: {exc}", file=sys.stderr)
+                    sinks.remove(s)
+            t_sent = float(t[-1])
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+
+    def close_sinks(summary: dict) -> None:
         for s in sinks:
-            s.write(t, channels)
-        sent += t.size
+            try:
+                s.close(summary)
+            except Exception as exc:  # each sink closes, whatever the others do
+                print(f"warning: {type(s).__name__} failed to close: {exc}", file=sys.stderr)
 
     from .engines import get_engine
 
     try:
         result = get_engine(scene.simulation.engine).simulate(
             model, progress=progress, on_chunk=on_chunk if sinks else None)
-    except BaseException:  # an engine's own error, or Ctrl-C while it starts: stop the sinks' servers
-        for s in sinks:
-            s.close({"status": "failed", "message": "the engine did not start"})
+    except KeyboardInterrupt:  # while the engine was starting
+        close_sinks({"status": "interrupted", "message": "interrupted before the simulation started"})
         raise
+    except Exception as exc:  # an engine error we did not foresee: say it, keep the exit code
+        close_sinks({"status": "failed", "message": str(exc)})
+        print(f"error: the {scene.simulation.engine} engine failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     finally:
-        _hold_signals()
+        deferred = _Deferred()
         if bar is not None:
             bar.close()
     summary = summarise(scene, model, result, checks)
-    if sinks and result.t.size > sent:  # an interruption between computing and handing over a chunk
-        tail = {k: v[sent:] for k, v in result.channels.items()}
-        for s in sinks:
-            s.write(result.t[sent:], tail)
-    for s in sinks:
-        try:
-            s.close(summary)
-        except Exception as exc:  # a broken sink must not lose the run folder
-            print(f"warning: {type(s).__name__} failed to close: {exc}", file=sys.stderr)
+    tail = result.t > t_sent + 1e-12  # by time: samples the sinks have not seen yet
+    if sinks and tail.any():
+        on_chunk(result.t[tail], {k: v[tail] for k, v in result.channels.items()})
+    close_sinks(summary)
     write_run(run_dir, scene, result, summary)
     if not args.quiet:
         print_table(summary, run_dir)
-    if result.status == "interrupted":
-        print(f"interrupted: {result.message}; partial results in {run_dir}", file=sys.stderr)
+    if result.status == "interrupted" or deferred.caught:
+        why = result.message if result.status == "interrupted" else "interrupted while the results were written"
+        print(f"interrupted: {why}; the results are in {run_dir}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    if result.status == "failed":  # the engine refused the scene before integrating
-        print(f"error: {result.message}", file=sys.stderr)
-        return EXIT_INPUT
     if not result.ok:
         print(f"error: {result.message}; results up to then are in {run_dir}", file=sys.stderr)
         return EXIT_FAILED

@@ -63,7 +63,7 @@ def warnings(scene: Scene, summary: dict) -> list[str]:
     if yq is not None and yq > scene.output.y_q_limit:
         out.append(f"max |Y/Q| = {yq:.2f} exceeds output.y_q_limit = {scene.output.y_q_limit:g}: flange climbing risk")
     fl = summary.get("max_flange_force_N")
-    if fl:
+    if fl is not None and math.isfinite(fl) and fl > 0:
         out.append(f"flange contact after the transient: a wheelset used up the clearance sigma/2 "
                    f"(max flange force {fl / 1e3:.2f} kN)")
     return out
@@ -95,7 +95,14 @@ def summarise(scene: Scene, model: Model, result: RunResult, extra: dict | None 
 def prepare(scene: Scene, model: Model | None = None) -> tuple[Model, dict]:
     """Build the model and check the step. Raises :class:`SceneError` for invalid input."""
     model = model or build_model(scene)
-    return model, check_step(model)
+    checks = check_step(model)
+    engine = get_engine(scene.simulation.engine)
+    if hasattr(engine, "check_supported"):  # what an engine cannot run is an input error
+        try:
+            engine.check_supported(model)
+        except Exception as exc:
+            raise SceneError(str(exc)) from None
+    return model, checks
 
 
 def run_model(

@@ -254,9 +254,12 @@ def _format_errors(err: ValidationError, source: str, sources: dict[str, str] | 
     got_of: dict[str, Any] = {}
     lines: list[str] = []
 
-    def where(key: str) -> str:
+    def where(key: str, msg: str | None = None) -> str:
         for k, text in (sources or {}).items():
-            if key == k or key.startswith(k + ".") or k.startswith(key + "."):
+            if msg is not None:  # a cross-field check names its keys in its message
+                if k in msg or k.rsplit(".", 1)[-1] in msg.split():
+                    return f"--set {text}"
+            elif key == k or key.startswith(k + ".") or k.startswith(key + "."):
                 return f"--set {text}"
         return source
 
@@ -268,7 +271,8 @@ def _format_errors(err: ValidationError, source: str, sources: dict[str, str] | 
             hint = f"; accepted here: {', '.join(acc)}" if acc else ""
             lines.append(f"{where(key)}: unknown key '{key}'{hint}")
         elif e["type"] == "value_error":  # a cross-field check: its message names the keys
-            lines.append(f"{where(key)}: {e['msg'].removeprefix('Value error, ')}")
+            msg = e["msg"].removeprefix("Value error, ")
+            lines.append(f"{where(key, msg)}: {msg}")
         else:
             merged.setdefault(key, []).append(e["msg"])
             got_of[key] = e.get("input")

@@ -137,6 +137,7 @@ def test_derailment_stops_with_when_and_where_and_keeps_results(tmp_path, engine
     assert summary["status"] == "derailed" and summary["simulated_s"] < 20
     t, ch = read_timeseries(out / "timeseries.parquet")
     assert t.size > 10 and np.all(np.isfinite(ch["carbody/y"]))
+    _log_matches_timeseries(out)
 
 
 @pytest.mark.parametrize("engine", ENGINES, ids=ENGINE_IDS)
@@ -159,6 +160,19 @@ def test_sigterm_keeps_what_was_computed(tmp_path, engine):
     t, ch = read_timeseries(out / "timeseries.parquet")
     assert 0 < t[-1] < 3000 and np.all(np.isfinite(ch["carbody/y"]))
     assert (out / "run.mcap").read_bytes()[-8:] == b"\x89MCAP0\r\n"  # the log was finished properly
+    _log_matches_timeseries(out)
+
+
+def _log_matches_timeseries(out):
+    """The MCAP log holds exactly the run's samples thinned to the log rate: from t = 0, none
+    twice, none missing (a chunk handed over when the signal came must not be written again)."""
+    from mbsrail.recording.mcap_log import read_log
+
+    log = read_log(out / "run.mcap")
+    t, _ = read_timeseries(out / "timeseries.parquet")
+    thinned = t[np.isclose((t * 100.0) % 1.0, 0.0, atol=1e-6) | np.isclose((t * 100.0) % 1.0, 1.0, atol=1e-6)]
+    assert log.t[0] == 0.0 and np.all(np.diff(log.t) > 0)
+    np.testing.assert_allclose(log.t, thinned, atol=1e-9)
 
 
 def test_console_script_dispatches():
@@ -177,6 +191,8 @@ def test_console_script_dispatches():
 def test_errors_from_the_command_line_name_the_override(tmp_path):
     p = run_cli(REF, "--set", "track.speed_kmh=-1", "--quiet")
     assert p.returncode == 2 and "--set track.speed_kmh=-1" in p.stderr
+    p = run_cli(REF, "--set", "simulation.integrator=rk4", "--set", "simulation.step=0.003", "--quiet")
+    assert p.returncode == 2 and "--set simulation.step=0.003" in p.stderr, p.stderr
     p = run_cli(REF, "--set", "contact.gamma_e=derivd", "--quiet")
     assert p.returncode == 2 and "'derived'" in p.stderr and "constrained" not in p.stderr
     blocker = tmp_path / "file"

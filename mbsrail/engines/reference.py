@@ -281,8 +281,10 @@ def simulate_scipy(model: Model, progress=None, on_chunk=None, chunk_seconds: fl
                 state, message = "diverged", f"solve_ivp failed near t = {t_all[a]:.3f} s: {sol.message}"
                 break
             x = sol.y[:, -1].copy()
-            if on_chunk is not None:
-                part = _rows_to_result(model, sol.t, sol.y.T)
+            if on_chunk is not None:  # the first chunk also carries the initial sample
+                first = a == 0
+                part = _rows_to_result(model, np.concatenate([t_all[:1], sol.t]) if first else sol.t,
+                                       np.concatenate([xs[0], sol.y.T]) if first else sol.y.T)
                 on_chunk(part.t, part.channels)
             if progress is not None:
                 progress(float(sol.t[-1]))

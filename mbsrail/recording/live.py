@@ -176,9 +176,12 @@ class LiveSink:
             if self.proc.is_alive():
                 self.proc.terminate()
                 self.proc.join(timeout=5.0)
+            if self.proc.exitcode != 0:  # nobody reads the pipe any more: do not wait for it at exit
+                self.queue.cancel_join_thread()
+            self.queue.close()
             if self.proc.exitcode not in (0, None):
                 print(f"warning: the live logger ended with code {self.proc.exitcode}", file=sys.stderr)
-            if self.dropped:
+            if self.dropped and self.proc.exitcode == 0:
                 print(f"live view: {self.dropped} chunks were dropped (the viewer fell behind)", file=sys.stderr)
         finally:
             self.server.stop()
@@ -201,6 +204,15 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
     rec.set_sinks(rr.GrpcSink(url=url), default_blueprint=blueprint(magnify))
     log_static(rec, scene, magnify, note="live run")
     parent = os.getppid()
+
+    def watchdog() -> None:  # a parent killed mid-put leaves us blocked in the pipe: leave too
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    import threading
+
+    threading.Thread(target=watchdog, daemon=True).start()
     while True:
         try:
             item = q.get(timeout=1.0)
