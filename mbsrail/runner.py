@@ -35,16 +35,23 @@ def rk4_stability_limit(eigenvalues: np.ndarray) -> float:
     return lo
 
 
-def check_step(model: Model) -> dict:
-    """Refuse a fixed RK4 step beyond the stability limit of the model linearised about centred
-    running (a clear input error instead of a blow-up seconds later)."""
+def stability(model: Model) -> dict:
+    """RK4 step limit of the model linearised about centred running, and its fastest eigenvalue.
+    It does not depend on the step, so a caller choosing the step can reuse it in :func:`check_step`."""
     from .engines.reference import jacobian
 
-    sim = model.scene.simulation
     eig = np.linalg.eigvals(jacobian(model))
     # unstable (hunting) modes are the physics, not the integrator: judge the decaying ones
-    h_max = rk4_stability_limit(eig[eig.real <= 0])
-    info = {"rk4_step_limit_s": h_max, "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig)))}
+    return {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
+            "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig)))}
+
+
+def check_step(model: Model, info: dict | None = None) -> dict:
+    """Refuse a fixed RK4 step beyond the stability limit (a clear input error instead of a
+    blow-up seconds later). ``info``: a :func:`stability` result for this model, if known."""
+    sim = model.scene.simulation
+    info = dict(info) if info is not None else stability(model)
+    h_max = info["rk4_step_limit_s"]
     if sim.integrator == "rk4" and sim.step > h_max:
         t_out = 1.0 / sim.output_rate
         suggest = t_out / math.ceil(t_out / (0.8 * h_max))  # divides the output interval, 20 % margin
@@ -92,10 +99,10 @@ def summarise(scene: Scene, model: Model, result: RunResult, extra: dict | None 
     return summary
 
 
-def prepare(scene: Scene, model: Model | None = None) -> tuple[Model, dict]:
+def prepare(scene: Scene, model: Model | None = None, stability_info: dict | None = None) -> tuple[Model, dict]:
     """Build the model and check the step. Raises :class:`SceneError` for invalid input."""
     model = model or build_model(scene)
-    checks = check_step(model)
+    checks = check_step(model, stability_info)
     engine = get_engine(scene.simulation.engine)
     if hasattr(engine, "check_supported"):  # what an engine cannot run is an input error
         try:
@@ -122,8 +129,9 @@ def execute(
     progress: Callable[[float], None] | None = None,
     on_chunk: Callable[[np.ndarray, dict], None] | None = None,
     model: Model | None = None,
+    stability_info: dict | None = None,
 ) -> tuple[Model, RunResult, dict]:
     """Build, check and simulate ``scene``. Raises :class:`SceneError` for invalid input."""
-    model, checks = prepare(scene, model)
+    model, checks = prepare(scene, model, stability_info)
     result, summary = run_model(model, checks, progress, on_chunk)
     return model, result, summary

@@ -54,13 +54,10 @@ def warmup() -> dict:
     return _WARM
 
 
-def auto_step(model, rule: dict) -> float:
-    """Largest h = T_out / n (n = 1, 2, ...) with h <= rule['max'] and h <= safety x RK4 limit."""
-    from ..engines.reference import jacobian
-    from ..runner import rk4_stability_limit
-
-    eig = np.linalg.eigvals(jacobian(model))
-    limit = rk4_stability_limit(eig[eig.real <= 0])
+def auto_step(model, rule: dict, info: dict) -> float:
+    """Largest h = T_out / n (n = 1, 2, ...) with h <= rule['max'] and h <= safety x RK4 limit
+    (``info``: :func:`mbsrail.runner.stability` of the model)."""
+    limit = info["rk4_step_limit_s"]
     t_out = 1.0 / model.scene.simulation.output_rate
     h_max = min(float(rule["max"]), float(rule["safety"]) * limit)
     n = max(1, math.ceil(t_out / h_max - 1e-9))
@@ -106,22 +103,24 @@ def run_one(item: dict) -> dict[str, Any]:
         if item.get("error"):
             raise _Invalid(item["error"])
         from ..model import build_model
-        from ..runner import execute
+        from ..runner import execute, stability
         from ..scene import SceneError, scene_from_dict, scene_hash
 
         try:
             scene = scene_from_dict(item["scene"], source=item.get("source", "study point"))
             model = build_model(scene)
             rule = item.get("step_rule")
+            info = None
             if rule and scene.simulation.integrator == "rk4" and scene.simulation.engine == "reference":
-                h = auto_step(model, rule)
+                info = stability(model)  # once: the step rule and the step check share it
+                h = auto_step(model, rule, info)
                 if h != scene.simulation.step:
                     sim = scene.simulation.model_copy(update={"step": h})
                     scene = scene.model_copy(update={"simulation": sim})
                     import dataclasses
 
                     model = dataclasses.replace(model, scene=scene)
-            _, result, summary = execute(scene, model=model)
+            _, result, summary = execute(scene, model=model, stability_info=info)
         except SceneError as exc:
             raise _Invalid(str(exc)) from None
         rms = summary.get("rms_lateral_acceleration") or {}
