@@ -11,7 +11,7 @@ import pytest
 
 import mbsrail
 from mbsrail.scene import SceneError
-from mbsrail.stability.locus import SpeedFamily, critical_speed, eig_all, track
+from mbsrail.stability.locus import SpeedFamily, critical_speed, eig_all, first_critical_speed, track
 
 REF = "scenes/ref.yaml"
 
@@ -120,6 +120,30 @@ def test_critical_speed_brackets_the_direct_linearisation(ref_scene, family):
     assert below < 0 < above
     assert "hunting" in c["unstable_mode"]
     assert c["speed_at_5pct_damping_kmh"] < vc
+
+
+def test_lowest_crossing_when_two_hunting_modes_cross_in_one_grid_interval(ref_scene):
+    """k_yb = 1.48e6 N/m (a point of the k_yb study): the bogies' in-phase and antiphase hunting
+    modes (0.03 rad/s apart) both go unstable between 200 and 210 km/h. Both the full report and
+    the study's scan give the lowest crossing, checked against a brute-force 0.005 km/h scan of
+    direct linearisations; no mode is unstable on a 2 km/h grid below it."""
+    scene = mbsrail.load_scene(ref_scene, {"vehicle.k_yb": 1478757.63663})
+    fam = SpeedFamily(scene)
+    vc, state = first_critical_speed(fam, 20.0, 500.0, 10.0)
+    full = critical_speed(fam, 20.0, 500.0, step=10.0)["critical_speed_kmh"]
+    assert state == "critical speed found" and full == vc
+
+    def top(v):
+        return np.linalg.eigvals(mbsrail.linearize(scene, speed_kmh=v).A).real.max()
+
+    fine = np.arange(vc - 0.05, vc + 0.05, 0.005)
+    signs = np.array([top(v) >= 0 for v in fine])
+    first = fine[np.argmax(signs)]
+    assert signs.any() and not signs[0] and abs(first - vc) <= 0.01
+    assert all(top(v) < 0 for v in np.arange(20.0, vc - 1.0, 2.0))
+    lam = np.linalg.eigvals(fam.A(vc + 0.03))
+    assert np.sum(lam.real > 0) == 2, "one pair just above the critical speed: the other crosses 0.06 km/h later"
+    assert np.sum(np.linalg.eigvals(fam.A(vc + 0.5)).real > 0) == 4, "the second pair within 0.5 km/h"
 
 
 def test_both_engines_agree_on_the_critical_speed(ref_scene, family):

@@ -93,13 +93,12 @@ def stability_quantities(scene, v_min: float, v_max: float, scan: float, tol: fl
     """(linear critical speed [km/h], least damping ratio of the oscillating modes at
     ``speed_kmh``) from :mod:`mbsrail.stability.locus` (modes tracked over speed, Brent's method).
     The critical speed is ``inf`` when stable up to ``v_max``, ``v_min`` when already unstable there."""
-    from ..stability.locus import SpeedFamily, critical_speed, min_damping
+    from ..stability.locus import SpeedFamily, first_critical_speed, min_damping
 
     family = SpeedFamily(scene, engine=_lin_engine(scene))
-    res = critical_speed(family, v_min, v_max, step=scan, xtol=tol)
-    vc = res.get("critical_speed_kmh")
+    vc, state = first_critical_speed(family, v_min, v_max, step=scan, xtol=tol)
     if vc is None:
-        vc = v_min if res["state"].startswith("unstable") else math.inf
+        vc = v_min if state.startswith("unstable") else math.inf
     return float(vc), float(min_damping(family, speed_kmh))
 
 

@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, linear_sum_assignment
 
 from ..scene import Scene, SceneError
 
@@ -77,6 +76,8 @@ def track(eigs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.nda
     algorithm on 1 - MAC). A small eigenvalue-distance term only breaks ties between nearly
     equal shapes (conjugate pairs: v and conj(v) have equal MAC with a real-ish previous shape).
     Returns (lambda (n_speeds, n), MAC with the previous step (n_speeds, n))."""
+    from scipy.optimize import linear_sum_assignment  # here: scipy.optimize is 0.3 s to import
+
     lam0, vec0 = eigs[0]
     n = lam0.size
     out = np.empty((len(eigs), n), dtype=complex)
@@ -185,6 +186,8 @@ def min_damping(family: SpeedFamily, v_kmh: float) -> float:
 
 
 def _first_crossing(f, grid: np.ndarray, level: float, xtol: float) -> float | None:
+    from scipy.optimize import brentq
+
     vals = np.array([f(v) for v in grid]) - level
     idx = np.flatnonzero((vals[:-1] < 0) & (vals[1:] >= 0))
     if not idx.size:
@@ -206,10 +209,13 @@ def _branch_value(family: SpeedFamily, ref_vec: np.ndarray, what: str):
 def critical_speed(family: SpeedFamily, v_from: float = 20.0, v_to: float = 400.0, step: float = 5.0,
                    xtol: float = 0.01) -> dict:
     """The linear critical speed (lowest speed where a real part crosses zero), bracketed on a grid
-    of ``step`` km/h (modes tracked by :func:`track`) and solved by Brent's method on the
-    crossing branch's real part to ``xtol`` km/h; the mode that goes unstable and its frequency;
+    of ``step`` km/h (modes tracked by :func:`track`) and solved to ``xtol`` km/h on the largest
+    real part (on the crossing branch's own real part, by Brent's method, if another mode is
+    unstable already); the mode that goes unstable and its frequency;
     the speed where that branch's damping ratio falls to 5 % (and where the least damping of all
     modes does); the least damping ratio found."""
+    from scipy.optimize import brentq
+
     from .modes import mode_table
 
     grid = speed_grid(v_from, v_to, step)
@@ -237,15 +243,23 @@ def critical_speed(family: SpeedFamily, v_from: float = 20.0, v_to: float = 400.
         if not hits or mr[0] >= 0:
             out.update(state="unstable at the lowest speed of the range", critical_speed_kmh=None)
         if hits:
-            k, branch = min(hits)
-            f = _branch_value(family, vecs[k][:, branch], "real")
-            try:
-                vc = float(brentq(f, grid[k], grid[k + 1], xtol=xtol))
-            except ValueError:  # the MAC-followed branch does not change sign at the grid ends
-                # (a near-crossing of two modes inside the interval): the largest real part does
-                g = lambda v: float(np.max(np.linalg.eigvals(family.A(v)).real))  # noqa: E731
-                vc = float(brentq(g, grid[k], grid[k + 1], xtol=xtol)) if g(grid[k]) < 0 <= g(grid[k + 1]) \
-                    else float(grid[k] - re[k, branch] * (grid[k + 1] - grid[k]) / (re[k + 1, branch] - re[k, branch]))
+            k = min(h[0] for h in hits)
+            crossing = [b for kk, b in hits if kk == k]
+            if mr[k] < 0:
+                # every mode stable at grid[k]: the lowest crossing is the largest real part's root.
+                # Not the root of the first branch in index order: two nearly equal modes (the bogies'
+                # in-phase and antiphase hunting, 0.03 rad/s apart) can both cross in one interval.
+                vc = _bisect_max_real(family, float(grid[k]), float(grid[k + 1]), xtol)
+                lam_v, vec_v = eig_all(family.A(vc))
+                top = vec_v[:, int(np.argmax(lam_v.real))]
+                branch = max(crossing, key=lambda b: float(mac(vecs[k + 1][:, b:b + 1], top[:, None])[0, 0]))
+            else:  # another mode is unstable already: follow the crossing branch by its shape
+                branch = crossing[0]
+                f = _branch_value(family, vecs[k][:, branch], "real")
+                try:
+                    vc = float(brentq(f, grid[k], grid[k + 1], xtol=xtol))
+                except ValueError:  # the MAC-followed branch does not change sign at the grid ends
+                    vc = float(grid[k] - re[k, branch] * (grid[k + 1] - grid[k]) / (re[k + 1, branch] - re[k, branch]))
             if mr[0] < 0:
                 out.update(state="critical speed found")
             out["critical_speed_kmh"] = round(vc, 2)
@@ -282,6 +296,36 @@ def critical_speed(family: SpeedFamily, v_from: float = 20.0, v_to: float = 400.
     return out
 
 
+def first_critical_speed(family: SpeedFamily, v_from: float, v_to: float, step: float,
+                         xtol: float = 0.01) -> tuple[float | None, str]:
+    """(linear critical speed [km/h] or None, state): the lowest speed where the largest real part
+    of all eigenvalues crosses zero, bracketed on a ``step`` grid of eigenvalues only (no
+    eigenvectors, no mode tracking, no naming) and solved by Brent's method on that largest real
+    part, which is continuous in V. While every mode is stable at ``v_from`` this is the
+    crossing :func:`critical_speed` finds by tracking branches (the first branch to cross makes
+    the largest real part cross; tests/test_stability.py compares the two); a vehicle already
+    unstable at ``v_from`` goes to :func:`critical_speed` for its full verdict. The scan stops at
+    the first unstable grid speed. What a study point and a design evaluation need, at a fraction
+    of the cost of the full report."""
+    grid = speed_grid(v_from, v_to, step)
+    if max_real(family, grid[0]) >= 0:
+        res = critical_speed(family, v_from, v_to, step, xtol)
+        return res.get("critical_speed_kmh"), res["state"]
+    k = next((k for k in range(1, grid.size) if max_real(family, grid[k]) >= 0), None)  # upwards
+    if k is None:
+        return None, "stable at every speed of the range"
+    return round(_bisect_max_real(family, float(grid[k - 1]), float(grid[k]), xtol), 2), "critical speed found"
+
+
+def _bisect_max_real(family: SpeedFamily, lo: float, hi: float, xtol: float) -> float:
+    """The root of the largest real part in [lo, hi] (negative at lo, not at hi) by halving the
+    bracket to ``xtol`` km/h: robust where two modes cross together, and no scipy.optimize import."""
+    while hi - lo > xtol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if max_real(family, mid) < 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def point_stability(scene: Scene, which: list[str] | tuple[str, ...] = ("critical_speed", "min_damping"),
                     v_from: float = 20.0, v_to: float = 500.0) -> dict:
     """What a study point reports (``report.stability``): the linear critical speed over
@@ -290,7 +334,7 @@ def point_stability(scene: Scene, which: list[str] | tuple[str, ...] = ("critica
     fam = SpeedFamily(scene)
     out: dict = {}
     if "critical_speed" in which:
-        vc = critical_speed(fam, v_from, v_to, step=10.0)["critical_speed_kmh"]
+        vc, _state = first_critical_speed(fam, v_from, v_to, step=10.0)
         out["critical_speed_kmh"] = math.nan if vc is None else float(vc)
     if "min_damping" in which:
         out["min_damping"] = min_damping(fam, scene.track.speed_kmh)
