@@ -96,11 +96,15 @@ def hunting_frequency(scene, lin=None) -> float:
     engines agree on it)."""
     import mbsrail
 
+    from .linear import Modes
     from .stability.modes import mode_table
 
     if lin is None:
         lin = mbsrail.linearize(scene, engine="reference", speed_kmh=scene.track.speed_kmh)
-    table = [m for m in mode_table(lin) if m.frequency_hz > 0.5 and "(real)" not in m.name]
+    modes = lin.eigen()
+    fast = modes.frequency_hz > 0.5  # only these are candidates: the others are not named at all
+    modes = Modes(eigenvalues=modes.eigenvalues[fast], vectors=modes.vectors[:, fast])
+    table = [m for m in mode_table(lin, modes) if "(real)" not in m.name]
     bogie = [m for m in table if m.name.startswith("bogie")] or table
     return float(min(bogie, key=lambda m: m.damping_ratio).frequency_hz)
 

@@ -6,6 +6,7 @@ the seed's linearised geometry are constant).
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -82,6 +83,7 @@ def _root_increasing(f, lo: float, hi: float) -> float:
     return 0.5 * (lo + hi)
 
 
+@functools.lru_cache(maxsize=256)  # a pure function of five floats, asked again for every run of a study
 def hertz_coefficients(r_0: float, rho_w: float, rho_r: float, E: float, nu: float) -> HertzCoefficients:
     """Exact Hertz solution through the complete elliptic integrals K(e), E(e) (m = e^2)."""
     A, B = curvatures(r_0, rho_w, rho_r)

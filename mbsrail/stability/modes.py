@@ -123,18 +123,20 @@ def name_mode(lam: complex, v: np.ndarray, share: np.ndarray) -> str:
 
 def mode_table(lin: LinearModel, modes: Modes | None = None) -> list[ModeInfo]:
     """Every mode of ``lin`` (one of each conjugate pair), sorted by frequency, with its shares and name."""
-    modes = modes or lin.eigen()
+    modes = modes if modes is not None else lin.eigen()
     shares = energy_shares(lin, modes)
     keys = list(DOF_NAMES) + [f"wheelset{j}/omega" for j in range(1, 5)]
+    # the per-mode arrays once (the Modes properties recompute over all modes at every access)
+    freq, zeta = modes.frequency_hz.tolist(), modes.damping_ratio.tolist()
     out = []
     for k in range(len(modes)):
         s = shares[:, k]
-        dof = {n: float(x) for n, x in zip(keys, s)}
-        body = {b: float(sum(s[i] for i in BODY_DOFS[b])) for b in BODIES}
+        sl = s.tolist()
+        dof = dict(zip(keys, sl))
+        body = {b: sum(sl[i] for i in BODY_DOFS[b]) for b in BODIES}
         for j in range(1, 5):
             body[f"wheelset{j}"] += dof[f"wheelset{j}/omega"]
         lam = complex(modes.eigenvalues[k])
-        out.append(ModeInfo(index=k, eigenvalue=lam, frequency_hz=float(modes.frequency_hz[k]),
-                            damping_ratio=float(modes.damping_ratio[k]),
+        out.append(ModeInfo(index=k, eigenvalue=lam, frequency_hz=freq[k], damping_ratio=zeta[k],
                             name=name_mode(lam, modes.vectors[:, k], s), body_share=body, dof_share=dof))
     return out

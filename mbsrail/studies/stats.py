@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.special import ndtri, stdtrit  # (scipy.stats costs ~1.8 s to import)
 
 from .schema import FLOOR_POINTS, LoadedStudy
 
@@ -36,7 +35,18 @@ OK = "ok"
 
 
 def _t(conf: float, dof: float) -> float:
+    # scipy.special here, not at the top (scipy.stats costs ~1.8 s to import, scipy.special 0.17 s,
+    # and a study of exact frequency-domain points never needs a quantile)
+    from scipy.special import stdtrit
+
     return float(stdtrit(dof, 0.5 + conf / 2.0)) if dof >= 1 else math.nan
+
+
+def _quantile_for(conf: float, dof: float, se: float) -> float:
+    """The t quantile of :func:`positive_interval`, computed only where it changes the interval:
+    se = 0 gives [m, m] with any finite quantile, an unknown se (a frequency-domain point, exact)
+    gives no interval with any quantile."""
+    return 0.0 if math.isnan(se) or (se == 0 and dof >= 1) else _t(conf, dof)
 
 
 def positive_interval(mean, se, q):
@@ -59,8 +69,9 @@ def point_table(rows: pd.DataFrame, loaded: LoadedStudy) -> pd.DataFrame:
     conf = rep.confidence
     out = []
     n_runs = len(loaded.seeds)
+    by_point = dict(iter(rows.groupby("point", sort=False))) if len(rows) else {}  # one pass, not one filter per point
     for i, values in enumerate(loaded.points):
-        sub = rows[rows["point"] == i] if len(rows) else rows
+        sub = by_point.get(i, rows.iloc[:0])
         ok = sub[sub["status"] == OK] if len(sub) else sub
         n = int(len(ok))
         rec: dict[str, Any] = {"point": i, **values, "n_runs": n_runs, "n_done": int(len(sub)), "n_ok": n,
@@ -82,7 +93,7 @@ def point_table(rows: pd.DataFrame, loaded: LoadedStudy) -> pd.DataFrame:
                 se = float(ok[f"rms_{p}_se_run"].iloc[0])
             else:
                 sd = se = math.nan
-            lo, hi = positive_interval(mean, se, _t(conf, dof)) if n else (math.nan, math.nan)
+            lo, hi = positive_interval(mean, se, _quantile_for(conf, dof, se)) if n else (math.nan, math.nan)
             rec.update({f"rms_{p}_mean": mean, f"rms_{p}_sd": sd, f"rms_{p}_se": se,
                         f"rms_{p}_ci_low": lo, f"rms_{p}_ci_high": hi})
         for col in ("critical_speed_kmh", "min_damping"):  # issue 10: seed-independent, so the mean
@@ -205,9 +216,10 @@ def minima(rows: pd.DataFrame, pts: pd.DataFrame, loaded: LoadedStudy, rng_seed:
 def _draws(rows, loaded, idx, p, y, se, dof, B, rng, conf=0.95):
     """(B, n) resampled mean curves, and the method used."""
     ok = rows[(rows["status"] == OK) & rows["point"].isin(idx)]
-    mat = ok.pivot_table(index="point", columns="seed", values=f"rms_{p}", aggfunc="first")
-    mat = mat.reindex(index=idx)
-    if mat.shape[1] >= 3 and not mat.isna().any().any():
+    mat = None
+    if ok["seed"].nunique() >= 3:  # (the pivot is most of a small study's statistics time)
+        mat = ok.pivot_table(index="point", columns="seed", values=f"rms_{p}", aggfunc="first").reindex(index=idx)
+    if mat is not None and mat.shape[1] >= 3 and not mat.isna().any().any():
         # Gaussian multiplier bootstrap over the seeds: curves ybar + sum_s g_s (R_s - ybar) / sqrt(n (n-1))
         # have exactly the sample covariance / n of the mean curve (the same track at every point makes
         # the errors along the curve correlated); scaled by t(n-1)/z for the estimated covariance.
@@ -216,6 +228,8 @@ def _draws(rows, loaded, idx, p, y, se, dof, B, rng, conf=0.95):
         ybar = R.mean(axis=1)
         dev = R - ybar[:, None]
         g = rng.standard_normal((B, n))
+        from scipy.special import ndtri
+
         c = _t(conf, n - 1) / float(ndtri(0.5 + conf / 2))
         return ybar[None, :] + c * (g @ dev.T) / math.sqrt(n * (n - 1)), f"multiplier bootstrap over {n} seeds"
     if not np.all(np.isfinite(se)) or not np.all(dof >= 1):
