@@ -34,8 +34,14 @@ def main(argv: list[str] | None = None) -> int:
     code = module.main(argv[1:], **kwargs)
     if from_command_line and hasattr(module, "exit_process"):  # e.g. the study's quick exit after Ctrl-C
         module.exit_process(code)
+    if from_command_line:  # the console script's wrapper exits with the code next
+        from ._exit import prepare_exit
+
+        prepare_exit()
     return code
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from ._exit import exit_command
+
+    exit_command(main())

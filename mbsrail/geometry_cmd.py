@@ -207,4 +207,6 @@ def figures(out: Path, df, setup, con) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from ._exit import exit_command
+
+    exit_command(main())

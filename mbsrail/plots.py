@@ -177,4 +177,6 @@ def _serve() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_serve())
+    from ._exit import exit_command
+
+    exit_command(_serve())

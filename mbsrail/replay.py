@@ -201,4 +201,6 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from ._exit import exit_command
+
+    exit_command(main())

@@ -237,4 +237,6 @@ class _HookedSink:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from ._exit import exit_command
+
+    exit_command(main())

@@ -192,7 +192,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
 def exit_process(code: int) -> None:
     """End the command-line process with ``code``. After Ctrl-C everything is written and
     flushed; the interpreter's own teardown (numba, Dask, Arrow state: 1-2 s on a loaded
-    machine) is skipped so that the study stops within 2 s (issue 9)."""
+    machine) is skipped so that the study stops within 2 s (issue 9). Otherwise the usual exit,
+    without the final garbage collection (:mod:`mbsrail._exit`)."""
+    from ._exit import exit_command
+
     if code == EXIT_INTERRUPTED:
         for stream in (sys.stdout, sys.stderr):
             try:
@@ -200,7 +203,7 @@ def exit_process(code: int) -> None:
             except Exception:  # noqa: BLE001 - a closed pipe: nothing more to say
                 pass
         os._exit(code)
-    sys.exit(code)
+    exit_command(code)
 
 
 if __name__ == "__main__":

@@ -211,4 +211,6 @@ def _main(args) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .._exit import exit_command
+
+    exit_command(main())
