@@ -3,7 +3,10 @@
 
 - ``help``: ``mbsrail --help``;
 - ``reference``: ``python -m mbsrail.run scenes/ref.yaml --set simulation.engine=reference``;
-- ``exudyn``: ``python -m mbsrail.run scenes/ref.yaml`` (the default engine).
+- ``exudyn``: ``python -m mbsrail.run scenes/ref.yaml`` (the default engine);
+- ``studies``: the five seed studies on the frequency engine in one command (issue 11),
+  ``python -m mbsrail.study scenes/studies/{speed,k_yc,c_yc,k_yb,c_yb}.yaml --set engine=frequency
+  --no-figures`` (tables and summaries; ``studies_figures`` with the five PNG figures too).
 Every output of the run is on (table, summary.json, parquet, MCAP log, figure). Warm: the numba
 cache exists (median of ``repeat`` runs); cold: mbsrail's numba cache and bytecode removed first
 (the first run after an install; one run, it compiles).
@@ -23,12 +26,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+SEED_STUDIES = [f"scenes/studies/{name}.yaml" for name in ("speed", "k_yc", "c_yc", "k_yb", "c_yb")]
 COMMANDS = {
     "help": ["-c", "import sys; from mbsrail.cli import main; sys.exit(main(['--help']))"],
     "reference": ["-m", "mbsrail.run", "scenes/ref.yaml", "--set", "simulation.engine=reference"],
     "exudyn": ["-m", "mbsrail.run", "scenes/ref.yaml"],
+    "studies": ["-m", "mbsrail.study", *SEED_STUDIES, "--set", "engine=frequency", "--no-figures"],
+    "studies_figures": ["-m", "mbsrail.study", *SEED_STUDIES, "--set", "engine=frequency"],
 }
-GOALS_S = {"help": 0.3, "reference": 1.0, "exudyn": 1.5}
+GOALS_S = {"help": 0.3, "reference": 1.0, "exudyn": 1.5, "studies": 2.0, "studies_figures": 2.0}
 
 
 def clear_caches(root: Path) -> Path:
