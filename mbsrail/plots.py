@@ -71,7 +71,10 @@ def render_floor_figure(path: Path, data: dict) -> None:
 
     t, transient, rms = data["t"], data["transient"], data["rms"]
     m = t >= transient
-    fig, (ax_t, ax_f) = plt.subplots(2, 1, figsize=(10, 7.5), constrained_layout=True)
+    # fixed margins, not constrained_layout: the layout pass measured every tick label again and
+    # was half of the render (0.25 s of the run command's wait)
+    fig, (ax_t, ax_f) = plt.subplots(2, 1, figsize=(10, 7.5))
+    fig.subplots_adjust(left=0.075, right=0.985, bottom=0.07, top=0.955, hspace=0.3)
     for p in FLOOR_POINTS:
         a = data["a"][p]
         r = rms.get(p)
