@@ -111,71 +111,113 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 class FigureWorker:
-    """A process that draws one figure: started early, given the data later, waited for."""
+    """A process that draws figures: started early (it imports matplotlib meanwhile), given each
+    figure's data when it is ready, waited for at the end. A job is (path, "module:function",
+    args): the worker calls function(path, *args). A figure the worker did not write (it died,
+    or the function raised there) is drawn in this process by :meth:`wait`, so a job is never lost."""
 
-    def __init__(self) -> None:
+    def __init__(self, preload: tuple[str, ...] = ()) -> None:
+        """``preload``: modules the jobs' functions and data need (imported while waiting)."""
         root = str(Path(__file__).resolve().parent.parent)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
         # its own session: a Ctrl-C at the terminal goes to the command, which decides
-        self.proc = subprocess.Popen([sys.executable, "-m", "mbsrail.plots"], stdin=subprocess.PIPE, env=env,
-                                     start_new_session=True)
-        self._job: tuple[Path, dict] | None = None
+        self.proc = subprocess.Popen([sys.executable, "-m", "mbsrail.plots", *preload], stdin=subprocess.PIPE,
+                                     env=env, start_new_session=True)
+        self._jobs: list[tuple[Path, str, tuple]] = []
         self._finalizer = weakref.finalize(self, _stop, self.proc)
 
-    def submit(self, path: Path, scene, result: RunResult, summary: dict) -> None:
-        if self._job is not None:
-            return
-        self._job = (Path(path), figure_data(scene, result, summary))
+    def submit_job(self, path: Path, function: str, *args) -> None:
+        job = (Path(path), function, args)
+        self._jobs.append(job)
         assert self.proc.stdin is not None  # started with stdin=PIPE
         try:
-            pickle.dump(self._job, self.proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-            self.proc.stdin.close()
+            pickle.dump(job, self.proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self.proc.stdin.flush()
         except OSError:  # the worker died: wait() draws it here
             pass
 
+    def submit(self, path: Path, scene, result: RunResult, summary: dict) -> None:
+        """The run's floor figure (one per worker)."""
+        if not self._jobs:
+            self.submit_job(path, "mbsrail.plots:render_floor_figure", figure_data(scene, result, summary))
+
     @property
     def submitted(self) -> bool:
-        return self._job is not None
+        return bool(self._jobs)
 
     def stop(self) -> None:
-        """End the worker without a figure (a run that draws none after all)."""
+        """End the worker without drawing what it has not drawn yet."""
         self._finalizer()
 
     def wait(self, timeout: float = 120.0) -> Path | None:
-        """Block until the figure is written (its path); if the worker failed, draw it in this
-        process. None if no figure was submitted."""
-        if self._job is None:
+        """The run's figure: :meth:`wait_all`'s first path, None if nothing was submitted."""
+        paths = self.wait_all(timeout)
+        return paths[0] if paths else None
+
+    def wait_all(self, timeout: float = 120.0) -> list[Path]:
+        """Block until every submitted figure is written; draw here what the worker did not.
+        Returns the paths in submission order (a figure that failed here too is missing there)."""
+        if not self._jobs:
             self._finalizer()
-            return None
+            return []
         try:
-            ok = self.proc.wait(timeout=timeout) == 0
+            if self.proc.stdin is not None:
+                self.proc.stdin.close()  # EOF: the worker ends after the last job
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            ok = False
         self._finalizer.detach()
-        if not ok or not self._job[0].exists():
-            render_floor_figure(*self._job)
-        return self._job[0]
+        for path, function, args in self._jobs:
+            if not path.exists():
+                try:
+                    _resolve(function)(path, *args)
+                except Exception:  # noqa: BLE001 - the caller sees the missing file
+                    path.unlink(missing_ok=True)
+        return [path for path, _, _ in self._jobs]
+
+
+def _resolve(function: str):
+    import importlib
+
+    module, name = function.split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def _serve() -> int:
-    """Worker side: import matplotlib, then draw the job read from stdin (none: exit quietly)."""
+    """Worker side: import matplotlib, then draw each job read from stdin until EOF."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import matplotlib
 
     matplotlib.use("Agg")
+    import importlib
+
     import matplotlib.pyplot  # noqa: F401  (the import is the work done ahead of the data)
 
+    for module in sys.argv[1:]:  # what unpickling the jobs and drawing them imports, also ahead
+        importlib.import_module(module)
     parent = os.getppid()
-    try:
-        path, data = pickle.load(sys.stdin.buffer)
-    except EOFError:
-        return 0
-    render_floor_figure(path, data)
-    if os.getppid() != parent:  # the command died meanwhile (SIGKILL): leave no debris in its folder
-        Path(path).unlink(missing_ok=True)
+    written = []
+    while True:
+        try:
+            path, function, args = pickle.load(sys.stdin.buffer)
+        except EOFError:
+            break
+        try:
+            _resolve(function)(path, *args)
+            written.append(Path(path))
+        except Exception as exc:  # noqa: BLE001 - the command draws it itself
+            Path(path).unlink(missing_ok=True)
+            print(f"figure worker: {path.name}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if os.getppid() != parent:
+            break
+    if os.getppid() != parent:  # the command died meanwhile (SIGKILL): leave no debris in its folders
+        for p in written:
+            p.unlink(missing_ok=True)
     return 0
 
 

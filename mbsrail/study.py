@@ -112,6 +112,13 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
         print("error: --seeds must be at least 1", file=sys.stderr)
         return EXIT_INPUT
 
+    # figures are drawn in a background process, started now: it imports matplotlib while the
+    # studies load and run, and draws each study's figure as soon as its tables are in
+    worker = None
+    if not args.no_figures:
+        from .plots import FigureWorker
+
+        worker = FigureWorker(preload=("mbsrail.studies.figures",))
     from .studies import execute as X
 
     runs = []
@@ -126,6 +133,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
     except StudyError as exc:
         for r in runs:
             r.journal.close()
+        if worker is not None:
+            worker.stop()
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
 
@@ -136,8 +145,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
     try:
         from .studies import local as L  # frequency engine: milliseconds per run, no cluster
 
+        def done_early(run) -> None:  # a study complete while others still run: write it now
+            X.finalise(run, "complete", figures=not args.no_figures, worker=worker)
+
         if any(r.todo for r in runs) and L.is_local(runs, args.scheduler):
-            execution = L.execute_local(runs, args.workers, progress=not args.quiet)
+            execution = L.execute_local(runs, args.workers, progress=not args.quiet, on_study_done=done_early)
         elif any(r.todo for r in runs):
             try:
                 tc = time.perf_counter()
@@ -149,10 +161,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
                 print(f"error: could not start or reach the Dask cluster: {exc}", file=sys.stderr)
                 for r in runs:
                     X.finalise(r, "failed", figures=False)
+                if worker is not None:
+                    worker.stop()
                 return EXIT_FAILED
-            def done_early(run) -> None:  # a study complete while others still run: write it now
-                X.finalise(run, "complete", figures=not args.no_figures)
-
             execution = X.execute_runs(runs, client, batch=batch, retries=args.retries, progress=not args.quiet,
                                        on_study_done=done_early)
             execution.start_s += t_cluster
@@ -168,7 +179,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
     code = EXIT_INTERRUPTED if execution.interrupted else EXIT_OK
     for r in runs:
         # after Ctrl-C the tables only (the figure comes with the --resume that completes it)
-        summary = r.outputs.get("summary") or X.finalise(r, status, figures=not (args.no_figures or execution.interrupted))
+        summary = r.outputs.get("summary") or X.finalise(r, status, figures=not (args.no_figures or execution.interrupted),
+                                                         worker=worker)
+    if worker is not None:  # the figures the worker drew, then each study's summary.json
+        worker.wait_all()
+    for r in runs:
+        X.complete(r, status)
+    for r in runs:
+        summary = r.outputs["summary"]
         if not (args.no_figures or execution.interrupted) and L.contour_figure(r) is not None:  # two-key grids
             summary["contour_figure"] = str(r.out_dir / f"{r.loaded.name}_contour.png")
         summary_ok = summary["runs_by_status"].get("ok", 0)

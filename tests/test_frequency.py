@@ -322,6 +322,40 @@ def test_frequency_study_runs_locally_and_matches_simulate(tmp_path):
     run.journal.close()
 
 
+def test_the_five_seed_studies_in_one_command_with_figures_from_the_worker(tmp_path):
+    """The five seed studies on the frequency engine in one command: every study folder complete,
+    its figure drawn by the background worker equal to the same figure drawn here, no temporary
+    file left, summary.json naming the figure; the critical speeds of k_yb against a direct
+    linearisation either side."""
+    import json
+
+    import pandas as pd
+
+    from mbsrail.study import main
+    from mbsrail.studies.figures import study_figure
+    from mbsrail.studies.schema import load_study
+
+    names = ["speed", "k_yc", "c_yc", "k_yb", "c_yb"]
+    out = tmp_path / "seed"
+    assert main([*(str(ROOT / f"scenes/studies/{n}.yaml") for n in names), "--set", "engine=frequency",
+                 "--out", str(out), "--quiet"]) == 0
+    for n in names:
+        d = out / n
+        assert not [p.name for p in d.iterdir() if p.name.startswith(".tmp-")]
+        summary = json.loads((d / "summary.json").read_text())
+        assert summary["status"] == "complete" and summary["figure"] == str(d / f"{n}.png")
+        pts = pd.read_parquet(d / "points.parquet")
+        here = tmp_path / f"{n}-here.png"
+        study_figure(here, load_study(ROOT / f"scenes/studies/{n}.yaml", ["engine=frequency"]), pts, summary)
+        assert (d / f"{n}.png").read_bytes() == here.read_bytes(), n
+    pts = pd.read_parquet(out / "k_yb" / "points.parquet")
+    row = pts[pts["critical_speed_kmh"].notna()].iloc[0]
+    for v, stable in ((row["critical_speed_kmh"] - 0.05, True), (row["critical_speed_kmh"] + 0.05, False)):
+        lam = np.linalg.eigvals(mbsrail.linearize(scene(vehicle__k_yb=row["vehicle.k_yb"]), engine="reference",
+                                                  speed_kmh=v).A)
+        assert (lam.real.max() < 0) == stable
+
+
 def test_compare_command_prints_both_linearisations_and_the_time_domain_interval(capsys):
     from mbsrail.compare import main
 

@@ -80,6 +80,33 @@ def test_figure_worker_without_a_job_exits(make_scene):
     assert proc.wait(timeout=30) == 0
 
 
+def test_figure_worker_draws_several_jobs_and_the_command_draws_what_it_could_not(make_scene, tmp_path):
+    """Several jobs in one worker, in order; a job that fails there (bad data) is tried again in
+    this process and, failing again, leaves no file; a worker killed with jobs queued: the
+    command draws them itself."""
+    from mbsrail.plots import FigureWorker, figure_data
+
+    scene, result, summary = _fake_run(make_scene)
+    data = figure_data(scene, result, summary)
+    worker = FigureWorker()
+    paths = [tmp_path / "a.png", tmp_path / "bad.png", tmp_path / "b.png"]
+    worker.submit_job(paths[0], "mbsrail.plots:render_floor_figure", data)
+    worker.submit_job(paths[1], "mbsrail.plots:render_floor_figure", {"t": "not an array"})
+    worker.submit_job(paths[2], "mbsrail.plots:render_floor_figure", dict(data, title="second"))
+    assert worker.wait_all() == paths
+    assert worker.proc.returncode == 0
+    assert paths[0].is_file() and paths[2].is_file() and not paths[1].exists()
+    assert paths[0].read_bytes() != paths[2].read_bytes()  # the second job's own title
+
+    killed = FigureWorker()
+    killed.proc.kill()
+    killed.proc.wait(timeout=30)
+    late = tmp_path / "late.png"
+    killed.submit_job(late, "mbsrail.plots:render_floor_figure", data)  # the pipe is broken: no error
+    assert killed.wait_all() == [late]
+    assert late.read_bytes() == paths[0].read_bytes()  # drawn here, the same PNG
+
+
 def test_iteration_cut_at_max_iter_warns(make_scene):
     """One iteration is never enough for the tolerance of eq. 3.21's iteration: every sample is
     flagged, the channels say so, and the summary warns."""

@@ -36,7 +36,7 @@ from .journal import (  # noqa: F401
     prepare,
     repair_tail,
 )
-from .report import finalise  # noqa: F401
+from .report import complete, finalise  # noqa: F401
 
 
 @dataclass

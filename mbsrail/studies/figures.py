@@ -15,7 +15,7 @@ import pandas as pd  # noqa: E402
 
 from ..plots import COLOURS  # noqa: E402
 from .schema import LoadedStudy  # noqa: E402
-from .stats import _groups, _numeric  # noqa: E402
+from .stats import _groups, has_figure  # noqa: E402
 
 LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 UNITS = {"track.speed_kmh": "km/h", "vehicle.k_yc": "N/m", "vehicle.k_yb": "N/m", "vehicle.c_yc": "N s/m",
@@ -31,13 +31,19 @@ def _xlabel(key: str) -> str:
 
 
 def study_figure(path: Path, loaded: LoadedStudy, pts: pd.DataFrame, summary: dict) -> Path | None:
+    """The study's figure at ``path``; None (nothing drawn) unless :func:`~.stats.has_figure`."""
     key = loaded.keys[0]
-    xs = [p[key] for p in loaded.points]
-    if not _numeric(xs):
+    if not has_figure(loaded):
         return None
     groups = _groups(loaded, key)[:6]
     n = len(groups)
-    fig, axes = plt.subplots(n, 1, figsize=(8.5, 5.2 * n), squeeze=False, constrained_layout=True)
+    height = 5.2 * n
+    fig, axes = plt.subplots(n, 1, figsize=(8.5, height), squeeze=False)
+    # fixed margins (inches), not constrained_layout: its pass measured every tick label again and
+    # was half of a figure's render; the right margin holds the critical-speed axis when there is one
+    twin = "critical_speed_kmh" in pts.columns
+    fig.subplots_adjust(left=0.95 / 8.5, right=1 - (0.8 if twin else 0.25) / 8.5, bottom=0.6 / height,
+                        top=1 - 0.55 / height, hspace=1.1 / 5.2)
     rep = loaded.study.report
     pidx = pts.set_index("point")
     log = loaded.scales.get(key) == "log"
@@ -78,7 +84,8 @@ def study_figure(path: Path, loaded: LoadedStudy, pts: pd.DataFrame, summary: di
                 err = [[max(mn["value"] - mn["ci_low"], 0)], [max(mn["ci_high"] - mn["value"], 0)]]
             ax.errorbar([mn["value"]], [mn["rms_min"]], xerr=err, fmt="v", color=COLOURS[mn["point"]], mec="k",
                         ms=7, capsize=3, lw=1, zorder=6,
-                        label=f"interpolated minimum ({int(rep.confidence * 100)} % interval)" if first else None)
+                        label=None if not first else "interpolated minimum" + (
+                            f" ({int(rep.confidence * 100)} % interval)" if err is not None else ""))
             first = False
         if log:
             ax.set_xscale("log")
@@ -87,11 +94,15 @@ def study_figure(path: Path, loaded: LoadedStudy, pts: pd.DataFrame, summary: di
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3, which="both")
         n_seeds = len(loaded.seeds)
-        band = (f"{int(rep.confidence * 100)} % CI over {n_seeds} realisations" if n_seeds > 1
-                else f"{int(rep.confidence * 100)} % CI from {rep.blocks} time blocks of one realisation")
+        base = loaded.base_scene
+        if base.simulation.engine == "frequency":
+            band = f"exact ({base.simulation.linearisation} linearisation), no interval"
+        elif n_seeds > 1:
+            band = f"{int(rep.confidence * 100)} % CI over {n_seeds} realisations"
+        else:
+            band = f"{int(rep.confidence * 100)} % CI from {rep.blocks} time blocks of one realisation"
         extra = ", ".join(f"{k.split('.')[-1]} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
                           for k, v in fixed.items())
-        base = loaded.base_scene
         ax.set_title(f"{loaded.name}: {base.track.speed_kmh:g} km/h" * (key != "track.speed_kmh")
                      + (loaded.name + ":" if key == "track.speed_kmh" else "")
                      + f" {base.simulation.engine} engine; band: {band}" + (f"\n{extra}" if extra else ""),

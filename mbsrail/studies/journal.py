@@ -169,6 +169,7 @@ class StudyRun:
     done_before: int = 0
     started: float = field(default_factory=time.time)
     outputs: dict = field(default_factory=dict)
+    pending: tuple | None = None  # (temporary PNG, final PNG, write errors): a figure a worker draws
 
 
 def prepare(loaded: LoadedStudy, out_dir: Path | None, resume: bool, root: Path | str = "logs/studies") -> StudyRun:

@@ -30,10 +30,20 @@ def _batch(items: list[dict]) -> list[dict]:
     return [W.run_one(it) for it in items]
 
 
-def execute_local(runs, workers: int | None = None, progress: bool = True) -> Execution:
+def execute_local(runs, workers: int | None = None, progress: bool = True, on_study_done=None) -> Execution:
+    """Every planned run of ``runs``, journalled as it completes; ``on_study_done(run)`` as soon
+    as the last run of a study is in (its tables and figure can be made while the next computes)."""
     ex = Execution()
     t0 = time.perf_counter()
     work = [(si, _item(r.loaded, t)) for si, r in enumerate(runs) for t in r.todo]
+    left = [len(r.todo) for r in runs]
+
+    def journal(si: int, row: dict) -> None:
+        runs[si].journal.append([row])
+        left[si] -= 1
+        if left[si] == 0 and on_study_done is not None:
+            on_study_done(runs[si])
+
     n = workers or default_workers()
     n = max(1, min(n, len(work) // 50 or 1)) if len(work) >= PARALLEL_FROM else 1
     ex.n_workers = n
@@ -47,7 +57,7 @@ def execute_local(runs, workers: int | None = None, progress: bool = True) -> Ex
         if n == 1:
             ex.n_tasks = 1
             for si, it in work:
-                runs[si].journal.append([W.run_one(it)])
+                journal(si, W.run_one(it))
                 if bar is not None:
                     bar.update(1)
         else:
@@ -65,7 +75,7 @@ def execute_local(runs, workers: int | None = None, progress: bool = True) -> Ex
                     c = futs[fut]
                     rows = fut.result()
                     for (si, _), row in zip(c, rows):
-                        runs[si].journal.append([row])
+                        journal(si, row)
                     if bar is not None:
                         bar.update(len(rows))
     except KeyboardInterrupt:

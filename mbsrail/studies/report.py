@@ -3,6 +3,7 @@ optima and the critical point, the figures."""
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import pandas as pd
@@ -37,10 +38,15 @@ def _fallback_summary(rows: pd.DataFrame, loaded: LoadedStudy, error: str) -> di
             "statistics_error": error}
 
 
-def finalise(run: StudyRun, status: str, figures: bool = True) -> dict:
+def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> dict:
     """Write the sorted tables, the per-point table, the summary and the figure. Each file is
     written atomically and on its own: a file that cannot be written (a bad value, a full disk)
-    is reported in the summary and on stderr, and never stops the others, nor study.json's status."""
+    is reported in the summary and on stderr, and never stops the others, nor study.json's status.
+
+    ``worker``: a :class:`mbsrail.plots.FigureWorker`. The figure is then drawn there, into a
+    temporary file, while this process goes on; summary.json and study.json wait for it in
+    :func:`complete` (a folder with a summary.json holds complete files only, issue 9). Without a
+    worker the figure is drawn here and the study is complete on return."""
     from . import stats
 
     run.journal.close()
@@ -75,15 +81,55 @@ def finalise(run: StudyRun, status: str, figures: bool = True) -> dict:
         attempt(POINTS_CSV, lambda: atomic_write(d / POINTS_CSV, lambda tmp: pts.to_csv(tmp, index=False)))
     summary["status"] = status
     summary["folder"] = str(d)
-    fig = None
+    run.outputs = {"rows": rows, "points": pts, "summary": summary}
+    fig_path = d / f"{loaded.name}.png"
+    summary["figure"] = None
     if figures and loaded.study.report.figure and len(rows) and "statistics_error" not in summary:
+        if worker is not None and stats.has_figure(loaded):
+            tmp = fig_path.with_name(f".tmp-{os.getpid()}-{fig_path.name}")
+            worker.submit_job(tmp, "mbsrail.studies.figures:study_figure", loaded, pts, summary)
+            run.pending = (tmp, fig_path, errors)
+            return summary
         from .figures import study_figure
 
         try:
-            fig = study_figure(d / f"{loaded.name}.png", loaded, pts, summary)
+            summary["figure"] = str(study_figure(fig_path, loaded, pts, summary) or "") or None
         except Exception as exc:  # noqa: BLE001 - the tables are what matters
             summary["figure_error"] = f"{type(exc).__name__}: {exc}"
-    summary["figure"] = str(fig) if fig else None
+    _write_summary_and_meta(run, status, errors)
+    return summary
+
+
+def complete(run: StudyRun, status: str) -> None:
+    """The end of a study whose figure a worker drew (:func:`finalise`): its PNG put in place
+    (the worker is waited for already), then summary.json and study.json, then the lock released."""
+    pending, run.pending = run.pending, None
+    if pending is None:
+        return
+    tmp, fig_path, errors = pending
+    summary = run.outputs["summary"]
+    if tmp.is_file():
+        try:
+            os.replace(tmp, fig_path)
+            summary["figure"] = str(fig_path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            summary["figure_error"] = f"{type(exc).__name__}: {exc}"
+    else:
+        summary["figure_error"] = "the figure could not be drawn (see the messages above)"
+    _write_summary_and_meta(run, status, errors)
+
+
+def _write_summary_and_meta(run: StudyRun, status: str, errors: list[str]) -> None:
+    loaded, d = run.loaded, run.out_dir
+    summary = run.outputs["summary"]
+
+    def attempt(what: str, fn) -> None:
+        try:
+            fn()
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(f"{what}: {type(exc).__name__}: {str(exc)[:300]}")
+
     if errors:
         summary["write_errors"] = list(errors)
     attempt(SUMMARY, lambda: atomic_write_text(d / SUMMARY, json.dumps(json_safe(summary), indent=2)))
@@ -94,7 +140,7 @@ def finalise(run: StudyRun, status: str, figures: bool = True) -> dict:
         except (OSError, ValueError):
             meta = {"study": loaded.name}
         meta["status"] = status
-        meta["runs_done"] = int(len(rows))
+        meta["runs_done"] = int(len(run.outputs["rows"]))
         if errors:
             meta["write_errors"] = errors
         atomic_write_text(d / META, json.dumps(meta, indent=2, default=str))
@@ -103,5 +149,3 @@ def finalise(run: StudyRun, status: str, figures: bool = True) -> dict:
     release_run_dir(d)
     for e in errors:
         print(f"warning: study {loaded.name}: {e}", file=sys.stderr)
-    run.outputs = {"rows": rows, "points": pts, "summary": summary}
-    return summary

@@ -242,6 +242,12 @@ def _draws(rows, loaded, idx, p, y, se, dof, B, rng, conf=0.95):
 # critical point
 
 
+def has_figure(loaded: LoadedStudy) -> bool:
+    """A study has a figure (:func:`mbsrail.studies.figures.study_figure`) when its first swept
+    key is numeric."""
+    return _numeric([p[loaded.keys[0]] for p in loaded.points])
+
+
 def migrations(pts: pd.DataFrame, loaded: LoadedStudy) -> list[dict]:
     """Where the critical point changes along each swept key (crossing interpolated linearly, in
     log10 x for logarithmic sweeps)."""
