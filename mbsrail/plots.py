@@ -146,7 +146,10 @@ class FigureWorker:
         return bool(self._jobs)
 
     def stop(self) -> None:
-        """End the worker without drawing what it has not drawn yet."""
+        """End the worker now, without drawing what it has not drawn yet (it may still be
+        importing: a Ctrl-C must not wait for that)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
         self._finalizer()
 
     def wait(self, timeout: float = 120.0) -> Path | None:
@@ -158,7 +161,7 @@ class FigureWorker:
         """Block until every submitted figure is written; draw here what the worker did not.
         Returns the paths in submission order (a figure that failed here too is missing there)."""
         if not self._jobs:
-            self._finalizer()
+            self.stop()
             return []
         try:
             if self.proc.stdin is not None:
