@@ -248,16 +248,6 @@ def write_summary(run_dir: Path, summary, files: dict[str, str] | None = None) -
     return path
 
 
-def start_figure(scene: Scene):
-    """A :class:`~mbsrail.plots.FigureWorker` for a run that draws its figure, else None. Start
-    it early: it imports matplotlib while the run computes."""
-    if not scene.output.figure:
-        return None
-    from .plots import FigureWorker
-
-    return FigureWorker()
-
-
 def _tmp_name(path: Path) -> Path:
     return path.with_name(f".tmp-{os.getpid()}-{path.name}")
 
@@ -275,7 +265,7 @@ def write_run(run_dir: Path, scene: Scene, result: RunResult, summary, figure=No
     """Write everything about a finished (or failed, or interrupted) run, each file atomically,
     ``summary.json`` last, then (``release``) release the folder's lock. Returns the paths.
 
-    ``figure``: a worker from :func:`start_figure`; it gets the figure first and draws it into a
+    ``figure``: a :class:`~mbsrail.plots.FigureWorker`; it gets the figure first and draws it into a
     temporary file while the rest is written. Then ``release`` must be False: :func:`finish_run`
     waits for the figure, puts it in place and writes ``summary.json``, so a folder with a
     ``summary.json`` holds only complete files, never a temporary one. Without a worker the figure

@@ -189,6 +189,28 @@ def _resolve(function: str):
     return getattr(importlib.import_module(module), name)
 
 
+def _warm_up() -> None:
+    """A small throw-away figure of the same elements (lines, a log axis, legends, text, PNG): the
+    fonts, the mathtext parser and the renderer are loaded while the worker waits for its data,
+    which takes 30-50 ms off the first real figure (0.1 s of otherwise idle time)."""
+    import io
+
+    plt = pyplot()
+    fig, (ax_t, ax_f) = plt.subplots(2, 1, figsize=(4, 3))
+    x = np.linspace(0.0, 1.0, 50)
+    ax_t.plot(x, x, lw=0.7, label="warm-up (RMS 0.1 m/s²)")
+    ax_t.axvspan(0.0, 0.2, color="0.9")
+    ax_t.set(xlabel="time [s]", ylabel="lateral acceleration [m/s²]", title="warm-up")
+    ax_t.legend(fontsize=8)
+    ax_f.semilogy(x, 1e-3 + x, label="PSD")
+    ax_f.set_ylim(1e-8, 10.0)
+    ax_f.legend(fontsize=8)
+    for ax in (ax_t, ax_f):
+        ax.grid(alpha=0.3, which="both")
+    fig.savefig(io.BytesIO(), dpi=110, format="png")
+    plt.close(fig)
+
+
 def _serve() -> int:
     """Worker side: import matplotlib, then draw each job read from stdin until EOF."""
     import signal
@@ -203,6 +225,7 @@ def _serve() -> int:
 
     for module in sys.argv[1:]:  # what unpickling the jobs and drawing them imports, also ahead
         importlib.import_module(module)
+    _warm_up()
     parent = os.getppid()
     written = []
     while True:

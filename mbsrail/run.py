@@ -128,17 +128,32 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> 
 
 def _main(argv: list[str] | None, prog: str, stop: StopFlag) -> int:
     args = build_parser(prog).parse_args(argv)
-    from .output import finish_run, open_run_dir, start_figure, write_run
+    # the figure's process first, before the scene is even read: it imports matplotlib and warms
+    # its renderer up while this one imports numba and runs; ended at once if no figure is wanted
+    from .plots import FigureWorker
+
+    figure: FigureWorker | None = FigureWorker()
+    try:
+        return _run(args, stop, figure)
+    finally:
+        if figure is not None and not figure.submitted:
+            figure.stop()
+
+
+def _run(args, stop: StopFlag, figure) -> int:
+    from .output import finish_run, open_run_dir, write_run
     from .scene import SceneError, load_scene
 
     _self_signal("start")
     try:
         scene = load_scene(args.scene, args.overrides)
+        if scene.simulation.engine == "frequency" or not scene.output.figure:
+            figure.stop()
+            figure = None
         if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
             from .frequency_run import run_command
 
             return run_command(scene, args.out, args.quiet, overwrite=args.overwrite)
-        figure = start_figure(scene)  # imports matplotlib in parallel; ended if unused
         from .runner import prepare, run_model
         from .sinks import make_sinks
 
