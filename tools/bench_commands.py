@@ -11,7 +11,7 @@ Every output of the run is on (table, summary.json, parquet, MCAP log, figure). 
 cache exists (median of ``repeat`` runs); cold: mbsrail's numba cache and bytecode removed first
 (the first run after an install; one run, it compiles).
 
-    python tools/bench_commands.py [--root DIR] [--repeat 5] [--cold]
+    python tools/bench_commands.py [--root DIR] [--repeat 5] [--cold] [--against DIR] [--floor] [NAMES]
 """
 from __future__ import annotations
 
@@ -102,14 +102,80 @@ def compare(root: Path, base: Path, repeat: int = 5, names=("reference", "exudyn
     return res
 
 
+# what a warm reference-engine run cannot do without, each in a fresh interpreter (the run
+# command's critical path is: these imports, the simulation, then the figure's render, which can
+# only start when the results exist; the figure's process imports matplotlib meanwhile)
+FLOOR = {
+    "interpreter": "pass",
+    "numpy": "import numpy",
+    "numba import + CPU target": "import mbsrail._jit",
+    "+ the cached reference kernels": (
+        "import mbsrail; from mbsrail.api import load_scene; from mbsrail.runner import prepare; "
+        "import mbsrail.engines.reference as R; m, _ = prepare(load_scene('scenes/ref.yaml', "
+        "{'simulation.engine': 'reference'})); R.evaluate(m, 0.0, m.x0)"),
+    "pandas": "import pandas",
+    "pyarrow.parquet": "import pyarrow.parquet",
+    "pydantic + the scene schema": "import mbsrail.scene",
+    "matplotlib.pyplot": "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot",
+}
+
+
+def _fresh(code: str, root: Path, repeat: int = 3) -> float:
+    env = dict(os.environ, PYTHONPATH=str(root))
+    walls = []
+    for _ in range(repeat + 1):
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True)
+        walls.append(time.perf_counter() - t0)
+        if r.returncode != 0:
+            raise RuntimeError(f"{code}: {r.stderr[-800:]}")
+    return statistics.median(walls[1:])
+
+
+def floor(root: Path = ROOT, repeat: int = 3) -> dict:
+    """Wall times [s] of the unavoidable parts of a warm reference run (medians), the run itself
+    and the figure's first render in a fresh process, and the critical path they add up to."""
+    res = {name: _fresh(code, root, repeat) for name, code in FLOOR.items()}
+    code = ("import time, pickle, sys; sys.path.insert(0, '.'); import mbsrail\n"
+            "from mbsrail.api import load_scene, simulate\n"
+            "sc = load_scene('scenes/ref.yaml', {'simulation.engine': 'reference', 'output.mcap': False})\n"
+            "simulate(sc); t = time.perf_counter(); run = simulate(sc); sim = time.perf_counter() - t\n"
+            "from mbsrail import plots\n"
+            "data = plots.figure_data(sc, run.result, run.summary.to_dict())\n"
+            "plots._warm_up(); t = time.perf_counter(); plots.render_floor_figure(__import__('pathlib').Path("
+            "__import__('tempfile').mkdtemp()) / 'f.png', data); print(sim, time.perf_counter() - t)")
+    env = dict(os.environ, PYTHONPATH=str(root))
+    outs = []
+    for _ in range(repeat):
+        r = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr[-800:])
+        outs.append([float(v) for v in r.stdout.split()])
+    res["simulation (25 s simulated, in process)"] = statistics.median(o[0] for o in outs)
+    res["figure render (first after warm-up)"] = statistics.median(o[1] for o in outs)
+    # each import above includes the interpreter and numpy: only the kernels' line counts them
+    res["critical path"] = (res["+ the cached reference kernels"] + max(res["pyarrow.parquet"] - res["numpy"], 0.0)
+                            + res["simulation (25 s simulated, in process)"] + res["figure render (first after warm-up)"])
+    return res
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--root", type=Path, default=ROOT)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cold", action="store_true", help="also a cold-cache run (compiles: 30-90 s)")
     ap.add_argument("--against", type=Path, default=None, help="a baseline checkout, timed interleaved")
+    ap.add_argument("--floor", action="store_true",
+                    help="the unavoidable parts of a warm reference run, each timed in a fresh interpreter")
     ap.add_argument("names", nargs="*", default=list(COMMANDS))
     a = ap.parse_args()
+    if a.floor:
+        for name, v in floor(a.root, a.repeat).items():
+            print(f"{name:<42} {v:6.3f} s")
+        print("each line is a fresh interpreter (interpreter and numpy included); critical path = the kernels' "
+              "imports and load + pyarrow beyond numpy + the simulation + the figure's render (the figure's process "
+              "imports matplotlib in parallel); goal < 1.0 s")
+        return
     if a.against is not None:
         for name, (new, old) in compare(a.root, a.against, a.repeat, a.names).items():
             print(f"{name:<10} warm {new:6.3f} s, baseline {old:6.3f} s (medians of {a.repeat}, interleaved; "
