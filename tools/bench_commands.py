@@ -117,6 +117,7 @@ FLOOR = {
     "pyarrow.parquet": "import pyarrow.parquet",
     "pydantic + the scene schema": "import mbsrail.scene",
     "matplotlib.pyplot": "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot",
+    "exudyn": "import exudyn",
 }
 
 
@@ -140,10 +141,12 @@ def floor(root: Path = ROOT, repeat: int = 3) -> dict:
             "from mbsrail.api import load_scene, simulate\n"
             "sc = load_scene('scenes/ref.yaml', {'simulation.engine': 'reference', 'output.mcap': False})\n"
             "simulate(sc); t = time.perf_counter(); run = simulate(sc); sim = time.perf_counter() - t\n"
+            "ex = load_scene(sc, {'simulation.engine': 'exudyn'}); simulate(ex)\n"
+            "t = time.perf_counter(); simulate(ex); sim_ex = time.perf_counter() - t\n"
             "from mbsrail import plots\n"
             "data = plots.figure_data(sc, run.result, run.summary.to_dict())\n"
             "plots._warm_up(); t = time.perf_counter(); plots.render_floor_figure(__import__('pathlib').Path("
-            "__import__('tempfile').mkdtemp()) / 'f.png', data); print(sim, time.perf_counter() - t)")
+            "__import__('tempfile').mkdtemp()) / 'f.png', data); print(sim, time.perf_counter() - t, sim_ex)")
     env = dict(os.environ, PYTHONPATH=str(root))
     outs = []
     for _ in range(repeat):
@@ -153,9 +156,13 @@ def floor(root: Path = ROOT, repeat: int = 3) -> dict:
         outs.append([float(v) for v in r.stdout.split()])
     res["simulation (25 s simulated, in process)"] = statistics.median(o[0] for o in outs)
     res["figure render (first after warm-up)"] = statistics.median(o[1] for o in outs)
+    res["exudyn simulation (25 s simulated, in process)"] = statistics.median(o[2] for o in outs)
     # each import above includes the interpreter and numpy: only the kernels' line counts them
     res["critical path"] = (res["+ the cached reference kernels"] + max(res["pyarrow.parquet"] - res["numpy"], 0.0)
                             + res["simulation (25 s simulated, in process)"] + res["figure render (first after warm-up)"])
+    res["critical path, exudyn"] = (res["critical path"] - res["simulation (25 s simulated, in process)"]
+                                    + max(res["exudyn"] - res["interpreter"], 0.0)
+                                    + res["exudyn simulation (25 s simulated, in process)"])
     return res
 
 
@@ -171,10 +178,11 @@ def main() -> None:
     a = ap.parse_args()
     if a.floor:
         for name, v in floor(a.root, a.repeat).items():
-            print(f"{name:<42} {v:6.3f} s")
+            print(f"{name:<48} {v:6.3f} s")
         print("each line is a fresh interpreter (interpreter and numpy included); critical path = the kernels' "
               "imports and load + pyarrow beyond numpy + the simulation + the figure's render (the figure's process "
-              "imports matplotlib in parallel); goal < 1.0 s")
+              "imports matplotlib in parallel); goal < 1.0 s (reference), < 1.5 s (exudyn: its import and its run instead "
+              "of the reference run)")
         return
     if a.against is not None:
         for name, (new, old) in compare(a.root, a.against, a.repeat, a.names).items():
