@@ -12,6 +12,7 @@ import pytest
 from mbsrail.profiles import make_profile, rail_60e1, s1002
 from mbsrail.profiles.conicity import ConicityError, conicity_en15302, conicity_harmonic
 from mbsrail.profiles.geometry import GeometryError, Setup, Side, contact_table, geometry_table, place
+from mbsrail.profiles.locate import contact_locus, wheelset_rotation
 
 DATA = Path(__file__).parent / "data" / "en15302"
 Y_DR = np.round(np.arange(-68, 69) * 0.1, 10)  # the dr_ce_E* grid [mm]
@@ -311,3 +312,33 @@ def test_against_contacts_manchester_benchmark(s1002_on_60e1):
     # roll (sign: CONTACT's roll is negative for a wheelset moved toward its right wheel)
     mid = ((y >= 2.0) & (y <= 4.5)) | (y >= 7.0)
     assert np.allclose(phi[mid], -roll[mid], rtol=0.01, atol=5e-6)  # tread: +3.4 urad offset
+
+
+def test_contact_locus_is_the_lowest_wheel_line_over_each_rail_line():
+    """The locus (sin theta = -r' tan psi) against brute force on a rolled, yawed cone: along a
+    line of constant track Y the wheel surface is lowest at the locus point."""
+    t, e, r0 = 0.05, 0.75, 0.46
+    s = np.linspace(-0.05, 0.05, 2001)
+    cone = make_profile(s, -t * s, "wheel", "cone")
+    u = np.linspace(-0.03, 0.03, 601)
+    rail = make_profile(u, 0.3 - np.sqrt(0.3**2 - u**2), "rail", "round R300")
+    side = Side(cone, rail, b_w=e, y_r=e, z_r=0.0, r0=r0)
+    roll, yaw = 0.01, 0.02
+    loc = contact_locus(side, 0.002, roll, yaw, z_axle=r0, ds=1e-4)
+    Rm = wheelset_rotation(roll, yaw)
+    theta = np.linspace(-0.05, 0.05, 4001)
+    st, ct = np.sin(theta), np.cos(theta)
+    for sk in (-0.02, 0.0, 0.03):
+        k = int(np.argmin(np.abs(loc.s - sk)))
+        # wheel points (r(s) sin th, e + s, -r(s) cos th), r = r0 - t s, are linear in s for each
+        # theta: the section through track Y = Y0, then its lowest point over theta
+        def yz(ss):
+            r = r0 - t * ss
+            p = Rm @ np.stack([r * st, e + ss + 0 * st, -r * ct])
+            return 0.002 + p[1], r0 + p[2]
+        y0, z0 = yz(np.zeros_like(theta))
+        y1, _ = yz(np.ones_like(theta))
+        s_at = (loc.y[k] - y0) / (y1 - y0)
+        z_line = yz(s_at)[1]
+        assert z_line.min() == pytest.approx(loc.z[k], abs=2e-9)
+        assert abs(theta[int(np.argmin(z_line))]) > 5e-4  # the yaw moves it off the lowest line

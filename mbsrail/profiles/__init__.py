@@ -1,7 +1,8 @@
 """Wheel and rail profiles, wheel/rail contact geometry and equivalent conicity (issue 13).
 
 Pure functions on numpy/scipy; no engine imports. See :mod:`.core` for the profile frame,
-:mod:`.geometry` for the contact-geometry table and :mod:`.conicity` for EN 15302.
+:mod:`.geometry` for the contact-geometry table, :mod:`.locate` for CONTACT's contact reference
+location at a prescribed wheelset pose and :mod:`.conicity` for EN 15302.
 """
 from .core import Profile, ProfileError, incline, make_profile, rail_top_and_gauge_point
 from .io import read_profile
