@@ -12,7 +12,7 @@ import pytest
 from mbsrail.profiles import make_profile, rail_60e1, s1002
 from mbsrail.profiles.conicity import ConicityError, conicity_en15302, conicity_harmonic
 from mbsrail.profiles.geometry import GeometryError, Setup, Side, contact_table, geometry_table, place
-from mbsrail.profiles.locate import contact_locus, wheelset_rotation
+from mbsrail.profiles.locate import contact_locus, locate_contact, wheelset_rotation
 
 DATA = Path(__file__).parent / "data" / "en15302"
 Y_DR = np.round(np.arange(-68, 69) * 0.1, 10)  # the dr_ce_E* grid [mm]
@@ -286,32 +286,173 @@ def test_geometry_command_bad_input_exits_2(tmp_path, capsys, case, match):
     assert match in err and "Traceback" not in err
 
 
-def test_against_contacts_manchester_benchmark(s1002_on_60e1):
-    """S1002 / 60E1 1:40, gauge 1435, flange-back 1360 against CONTACT's reference output of the
-    Manchester benchmark A-2.2 (tests/data/contact_mbench). Mirror: CONTACT's right (flanging)
-    wheel at Y_WS is our left wheel at y = +Y_WS. Compared where the benchmark's yaw and elastic
-    patch do not move the contact reference: tread contact away from the jumps (2-4.5 mm) and
-    the flank beyond 8 mm; the wheelset roll the benchmark prescribes over the whole tread range."""
-    _, df, _ = s1002_on_60e1
-    ref = np.loadtxt(Path(__file__).parent / "data" / "contact_mbench" / "mbench_a22.csv", delimiter=",")
-    y, roll, s_flange, Y_flange, s_other = ref[:, 0], ref[:, 1], ref[:, 3], ref[:, 4], -ref[:, 5]
-    yy = y * 1e-3
-    sw_L = np.interp(yy, df["y"], df["sw_L"]) * 1e3
-    Yc_L = np.interp(yy, df["y"], df["Yc_L"]) * 1e3
-    sw_R = np.interp(yy, df["y"], df["sw_R"]) * 1e3
-    phi = np.interp(yy, df["y"], df["phi"])
-    tread = (y >= 2.0) & (y <= 4.5)
-    assert np.max(np.abs(sw_L[tread] - s_flange[tread])) < 0.03
-    assert np.max(np.abs(Yc_L[tread] - Y_flange[tread])) < 0.03
-    flank = y >= 8.5
-    assert np.max(np.abs(sw_L[flank] - s_flange[flank])) < 0.05
-    assert np.max(np.abs(Yc_L[flank] - Y_flange[flank])) < 0.05
-    # the other (non-flanging) wheel on its tread: within 0.05 mm from 4.5 mm on
-    far = y >= 4.5
-    assert np.max(np.abs(sw_R[far] - s_other[far])) < 0.1
-    # roll (sign: CONTACT's roll is negative for a wheelset moved toward its right wheel)
-    mid = ((y >= 2.0) & (y <= 4.5)) | (y >= 7.0)
-    assert np.allclose(phi[mid], -roll[mid], rtol=0.01, atol=5e-6)  # tread: +3.4 urad offset
+# --- CONTACT's Manchester benchmark A-2.2 (tests/data/contact_mbench) ---------------------------
+
+MBENCH = Path(__file__).parent / "data" / "contact_mbench" / "mbench_a22.csv"
+JUMP_HALF_WIDTH = 0.25  # [mm] a benchmark case this close to a jump of our table is "inside a jump"
+
+
+def _mbench_pose(c):
+    """CONTACT's pose of one wheel (a row of mbench_a22.csv) in locate's side frame [m, rad], and
+    the sign that maps side-frame y back to CONTACT's track y (+1 right wheel, -1 left)."""
+    sg = 1.0 if c.wheel == "right" else -1.0
+    return sg, sg * c.y_ws * 1e-3, -sg * c.roll_ws, sg * c.yaw_ws
+
+
+@pytest.fixture(scope="module")
+def mbench(s1002_on_60e1):
+    """The reference rows, our located patches for each (same order) and the seconds it took.
+    CONTACT's right (flanging) wheel is our left side (the table's +y), its left wheel our right."""
+    import pandas as pd
+
+    setup, _, _ = s1002_on_60e1
+    L, R = place(setup)
+    ref = pd.read_csv(MBENCH)
+    t0 = time.perf_counter()
+    located = []
+    for c in ref.itertuples():
+        _, y, roll, yaw = _mbench_pose(c)
+        located.append(locate_contact(L if c.wheel == "right" else R, y, roll, yaw, (c.z_ws - c.z_ws0) * 1e-3))
+    return ref, located, time.perf_counter() - t0
+
+
+def _table(rows, names):
+    return "\n" + "\n".join(" ".join(f"{v:9.4f}" if isinstance(v, float) else f"{v!s:>6}" for v in r)
+                            for r in rows) + "\n" + " ".join(names)
+
+
+def test_contact_reference_location_against_contacts_manchester_benchmark(s1002_on_60e1, mbench):
+    """S1002 / 60E1 1:40, gauge 1435, flange-back 1360 against CONTACT's own reference output of
+    the Manchester benchmark A-2.2: the contact reference location YCP(TR), YCP(W) (and XCP,
+    ZCP, DELTCP) of both wheels in all 21 cases, within 0.03 mm.
+
+    What is compared (tests/data/contact_mbench/README.md has the sources): CONTACT's reference is
+    not the rigid point of minimum gap but the centre of the interpenetration at the wheelset's
+    actual position, each lateral row weighted by pen^(5/2) (the squared gap integrated along x),
+    regions within D_SEP = 8 mm combined, on the contact locus of the *yawed* wheel, at the
+    benchmark's prescribed Y_WS, ROLL_WS, YAW_WS (mbsrail.profiles.locate.locate_contact).
+
+    The approach is a benchmark input, not fitted: Z_WS - z_ws0 of the .ref_out, per case and
+    wheel (the converged height minus the height of the Newton iteration's first line, at first
+    touch). Both are printed with 4 decimals, so the approach is known to +-1e-4 mm; where the
+    patch is near-conformal (y = 0, the flanging wheel at 0.5) or made of two regions (5.0) that
+    moves YCP by 0.014-0.023 mm, and these are the cases with the largest residuals (0.007-0.015
+    mm). Without the yaw the references would be up to 0.11 mm off (the flange cases, YCP(W)),
+    and at 5.0 the two regions would no longer be combined (two patches, the first 9.6 mm off);
+    with pen^(3/2) (CONTACT's linear gap weight) y = 0, 0.5 and 5.0 would be 0.7-1.3 mm off
+    (measured).
+
+    "Inside a jump" (a case within 0.25 mm of a contact jump of our rigid table, or with more than
+    one interpenetration region): y = 0, 5.0 and 6.5 mm (asserted in the rigid-table test). No
+    case needs excluding here: all 21 cases of both wheels meet 0.03 mm.
+
+    Delta r: the .ref_out reports no rolling radius; the nearest quantity is ZCP(W), the reference
+    point's radius offset on the wheel. Its right-minus-left difference (a Delta r at the
+    reference points) agrees within 0.005 mm in all cases. The heights at first touch (z_ws0)
+    check our placement of the profiles (gauge point, flange back, inclination) in 42 poses."""
+    ref, located, seconds = mbench
+    r0 = s1002_on_60e1[0].r0  # CONTACT's Z_WS is r_nom minus the axle height above the rail tops
+    assert seconds < 3.0
+    rows, worst = [], {}
+    for c, loc in zip(ref.itertuples(), located):
+        sg = 1.0 if c.wheel == "right" else -1.0
+        assert len(loc.patches) == 1  # as CONTACT: "1 CONTACT PATCH" in every case
+        p = loc.patches[0]
+        d = {
+            "YCP(TR)": sg * p.y * 1e3 - c.ycp_tr, "YCP(W)": sg * p.sw * 1e3 - c.ycp_w,
+            "XCP(TR)": p.x * 1e3 - c.xcp_tr, "XCP(W)": p.xw * 1e3 - c.xcp_w,
+            "ZCP(TR)": -p.z * 1e3 - c.zcp_tr, "ZCP(W)": p.zw * 1e3 - c.zcp_w,
+            "DELTCP": -sg * p.gamma - c.deltcp_tr, "z_ws0": (r0 - loc.z_axle_touch) * 1e3 - c.z_ws0,
+        }
+        rows.append((c.case, c.wheel, c.y_ws, *d.values()))
+        for k, v in d.items():
+            worst[k] = max(worst.get(k, 0.0), abs(v))
+        # two interpenetration regions (tread and flange root) combined into one patch only here
+        assert loc.regions == (2 if (c.wheel, c.case) == ("right", 11) else 1), (c.wheel, c.case)
+    msg = _table(rows, ["case", "wheel", "y", *d])
+    for k, tol in (("YCP(TR)", 0.03), ("YCP(W)", 0.03), ("XCP(TR)", 0.03), ("XCP(W)", 0.03),
+                   ("ZCP(TR)", 0.005), ("ZCP(W)", 0.005), ("DELTCP", 1e-3), ("z_ws0", 1e-3)):
+        assert worst[k] < tol, (k, worst[k], msg)
+    # Delta r at the reference points: right (flanging) minus left
+    zw = {(c.wheel, c.case): loc.patches[0].zw * 1e3 for c, loc in zip(ref.itertuples(), located)}
+    zref = {(c.wheel, c.case): c.zcp_w for c in ref.itertuples()}
+    ddr = [abs((zw["right", k] - zw["left", k]) - (zref["right", k] - zref["left", k])) for k in range(1, 22)]
+    assert max(ddr) < 0.005, ddr
+
+
+def test_rigid_table_against_contacts_manchester_benchmark(s1002_on_60e1, mbench):
+    """Our rigid table (min-gap point, the table's own roll, no yaw, no approach) against the same
+    reference, where that makes sense.
+
+    1. The table is locate's rigid limit: at each benchmark y, the contact locus without yaw at
+       the table's own roll and axle height touches the rail (gap 0) at the table's contact point.
+    2. "Inside a jump": the cases within 0.25 mm of a jump of the table (0.21, 4.85, 6.25 mm) or
+       with more than one interpenetration region: y = 0, 5.0 and 6.5 mm.
+    3. The jumps are CONTACT's: the flanging wheel's reference moves by more than 5 mm between
+       two neighbouring cases exactly three times, 0 -> 0.5 (7.9 mm), 4.5 -> 5.0 (11.3) and
+       6.0 -> 6.5 (9.1), and each of these intervals holds one jump of the table, none other.
+    4. The table's roll is the prescribed ROLL_WS within 1 % outside the jumps, on the tread
+       (2-4.5 mm) and on the flank (from 7 mm).
+
+    The rigid contact *positions* are not compared with CONTACT's: there is no case where they
+    should agree. On the wheel profile (S), CONTACT minus our table is the sum of three terms,
+    measured with locate_contact: the weighted centre at the approach (flanging wheel y = 0:
+    -1.39 mm, 0.5: +2.48, 1.0: +0.32, 2-4.5: -0.002 ... -0.09; the other wheel -0.41 ... -0.10
+    from 0.5 to 4.5), the yaw (+0.002 ... +0.10 on the treads, -0.05 ... -0.11 on the flank) and
+    the prescribed instead of the table's roll (up to 0.07). The former bounds on the table (the
+    flanging tread 2-4.5 mm within 0.03 mm, its flank from 8.5 mm within 0.05) held because the
+    centre and yaw terms (tread) or the yaw and roll terms (flank) partly cancel; they are gone.
+    locate_contact, with all three, meets 0.03 mm everywhere (the test above)."""
+    setup, df, _ = s1002_on_60e1
+    ref, located, _ = mbench
+    L, R = place(setup)
+    right = ref[ref["wheel"] == "right"].reset_index(drop=True)
+    y = right["y_ws"].to_numpy()
+    # 1. the rigid limit, at the table rows nearest the benchmark y (within 5e-5 m)
+    ds = 1e-5
+    for yk in y * 1e-3:
+        row = df.iloc[int(np.argmin(np.abs(df["y"].to_numpy() - yk)))]
+        for X, side, sg in (("L", L, 1.0), ("R", R, -1.0)):
+            loc = contact_locus(side, sg * row["y"], sg * row["phi"], 0.0, row["z"], ds=ds)
+            j = int(np.argmin(loc.gap))
+            assert abs(loc.gap[j]) < 2e-8 and abs(loc.s[j] - row[f"sw_{X}"]) <= 0.75 * ds, (yk, X)
+    # 2. inside a jump
+    jumps = np.unique(np.round(df.loc[df["jump"] & (df["y"] > 0), "y"].to_numpy() * 1e3, 6))
+    near = np.array([np.min(np.abs(jumps - v)) <= JUMP_HALF_WIDTH for v in y])
+    multi = np.array([any(loc.regions > 1 for c, loc in zip(ref.itertuples(), located) if c.case == k)
+                      for k in right["case"]])
+    inside = near | multi
+    assert list(y[inside]) == [0.0, 5.0, 6.5], (jumps, y[inside])
+    # 3. the table's jumps where CONTACT's reference jumps
+    moves = np.abs(np.diff(right["ycp_w"].to_numpy()))
+    big = np.flatnonzero(moves > 5.0)
+    assert list(y[big]) == [0.0, 4.5, 6.0], moves
+    held = [int(np.sum((jumps > y[i]) & (jumps < y[i + 1]))) for i in big]
+    assert held == [1, 1, 1] and len(jumps[jumps <= y[-1]]) == 3, jumps
+    # 4. roll (sign: CONTACT's roll is negative for a wheelset moved toward its right wheel)
+    phi = np.interp(y * 1e-3, df["y"], df["phi"])
+    mid = ~inside & (((y >= 2.0) & (y <= 4.5)) | (y >= 7.0))
+    assert np.allclose(phi[mid], -right["roll_ws"].to_numpy()[mid], rtol=0.01, atol=5e-6)  # tread: +3.4 urad
+
+
+def test_locate_separates_and_combines_regions(mbench):
+    """At y = 5.0 mm the flanging wheel interpenetrates the rail at the tread and at the flange
+    root; D_SEP = 8 mm (the benchmark) makes them one patch whose centre is the two regions'
+    centres averaged with their weights; D_SEP = 1 mm keeps them apart, field side first."""
+    ref, located, _ = mbench
+    c = next(r for r in ref.itertuples() if r.wheel == "right" and r.case == 11)
+    _, y, roll, yaw = _mbench_pose(c)
+    setup = Setup(s1002(), s1002(), rail_60e1(), rail_60e1())
+    L, _ = place(setup)
+    both = locate_contact(L, y, roll, yaw, (c.z_ws - c.z_ws0) * 1e-3, d_sep=1e-3)
+    assert both.regions == 2 and len(both.patches) == 2
+    a, b = both.patches
+    assert a.y > b.y and a.regions == b.regions == 1  # tread (field side) first, then the flange root
+    one = next(loc for r, loc in zip(ref.itertuples(), located) if r.wheel == "right" and r.case == 11).patches[0]
+    assert one.regions == 2
+    assert one.weight == pytest.approx(a.weight + b.weight, rel=1e-12)
+    assert one.y == pytest.approx((a.y * a.weight + b.y * b.weight) / (a.weight + b.weight), abs=1e-12)
+    assert b.weight > 5 * a.weight  # the flange root dominates: 727.1 of CONTACT's 737-726 mm span
 
 
 def test_contact_locus_is_the_lowest_wheel_line_over_each_rail_line():
