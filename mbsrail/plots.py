@@ -116,10 +116,13 @@ class FigureWorker:
     args): the worker calls function(path, *args). A figure the worker did not write (it died,
     or the function raised there) is drawn in this process by :meth:`wait`, so a job is never lost."""
 
-    def __init__(self, preload: tuple[str, ...] = ()) -> None:
-        """``preload``: modules the jobs' functions and data need (imported while waiting)."""
+    def __init__(self, preload: tuple[str, ...] = (), warm_up: bool = True) -> None:
+        """``preload``: modules the jobs' functions and data need (imported while waiting);
+        ``warm_up``: draw a throw-away figure while waiting (worth it when the worker waits
+        longer than 0.1 s for its first job, as the run command's does)."""
         root = str(Path(__file__).resolve().parent.parent)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
+        env["MBSRAIL_FIGURE_WARM_UP"] = "1" if warm_up else "0"
         # its own session: a Ctrl-C at the terminal goes to the command, which decides
         self.proc = subprocess.Popen([sys.executable, "-m", "mbsrail.plots", *preload], stdin=subprocess.PIPE,
                                      env=env, start_new_session=True)
@@ -225,7 +228,8 @@ def _serve() -> int:
 
     for module in sys.argv[1:]:  # what unpickling the jobs and drawing them imports, also ahead
         importlib.import_module(module)
-    _warm_up()
+    if os.environ.get("MBSRAIL_FIGURE_WARM_UP") == "1":
+        _warm_up()
     parent = os.getppid()
     written = []
     while True:

@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
     if not args.no_figures:
         from .plots import FigureWorker
 
-        worker = FigureWorker(preload=("mbsrail.studies.figures",))
+        worker = FigureWorker(preload=("mbsrail.studies.figures",), warm_up=False)  # busy from the first study on
     from .studies import execute as X
 
     runs = []
