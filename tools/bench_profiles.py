@@ -1,7 +1,9 @@
 """Cost of running on the contact-geometry table (issue 13): the same scene with
 ``contact.geometry: circular`` and ``profiles`` in each engine, medians of a few runs in one
 process after a warm-up (compilation and the table cache excluded; the model build is timed
-apart). Usage: python tools/bench_profiles.py [--repeat N] [--duration S]"""
+apart). The three runs of an engine are interleaved round by round, so that a change of the
+machine's load (it is shared) falls on all of them; the ratio printed is the median of the
+rounds' ratios. Usage: python tools/bench_profiles.py [--repeat N] [--duration S]"""
 from __future__ import annotations
 
 import argparse
@@ -14,19 +16,22 @@ from mbsrail.engines.base import drive
 from mbsrail.model import build_model
 
 
-def _time_run(scene, repeat: int) -> tuple[float, float]:
-    t0 = time.perf_counter()
-    model = build_model(scene)
-    build = time.perf_counter() - t0
-    eng = get_engine(scene.simulation.engine)
-    walls = []
-    for k in range(repeat + 1):
+def _time_runs(scenes: dict, repeat: int) -> dict:
+    """{name: (median wall, model build, walls)} of the scenes' runs, interleaved: a warm-up run
+    of each, then ``repeat`` rounds of one run of each."""
+    runs = {}
+    for name, scene in scenes.items():
         t0 = time.perf_counter()
-        res = drive(eng, model)
-        if k:
-            walls.append(time.perf_counter() - t0)
-    assert res.ok, res.message
-    return statistics.median(walls), build
+        model = build_model(scene)
+        runs[name] = (get_engine(scene.simulation.engine), model, time.perf_counter() - t0, [])
+    for k in range(repeat + 1):
+        for eng, model, _, walls in runs.values():
+            t0 = time.perf_counter()
+            res = drive(eng, model)
+            if k:
+                walls.append(time.perf_counter() - t0)
+            assert res.ok, res.message
+    return {name: (statistics.median(walls), build, walls) for name, (_, _, build, walls) in runs.items()}
 
 
 def interpolation_cost(n_cols: int = 52, n_calls: int = 200_000) -> tuple[float, float]:
@@ -85,18 +90,19 @@ def main(argv=None) -> None:
     lin, cub = interpolation_cost()
     print(f"table lookups per wheelset evaluation (52 columns): linear {lin:.0f} ns, cubic {cub:.0f} ns")
     for engine in ("reference", "exudyn"):
-        out = {}
+        scenes = {}
         for geom, path in (("circular", "scenes/ref_profiles.yaml"), ("profiles", "scenes/ref_profiles.yaml"),
                            ("1:20", "scenes/ref_profiles_1in20.yaml")):
-            sc = mbsrail.load_scene(path, {
+            scenes[geom] = mbsrail.load_scene(path, {
                 "contact.geometry": "circular" if geom == "circular" else "profiles", "simulation.engine": engine,
                 "simulation.duration": a.duration,
                 "simulation.transient": min(2.0, a.duration / 2), "track.speed_kmh": a.speed})
-            out[geom] = _time_run(sc, a.repeat)
-        (tc, bc), (tp, bp), (t20, _) = out["circular"], out["profiles"], out["1:20"]
+        out = _time_runs(scenes, a.repeat)
+        (tc, bc, wc), (tp, bp, wp), (t20, _, w20) = out["circular"], out["profiles"], out["1:20"]
+        r40 = statistics.median(p / c for p, c in zip(wp, wc))
+        r20 = statistics.median(p / c for p, c in zip(w20, wc))
         print(f"{engine:9s} {a.duration:g} s at {a.speed:g} km/h: circular {tc:.3f} s, profiles 1:40 {tp:.3f} s "
-              f"(ratio {tp / tc:.2f}), 1:20 {t20:.3f} s (ratio {t20 / tc:.2f}); model build {bc:.3f} / {bp:.3f} s")
-
+              f"(ratio {r40:.2f}), 1:20 {t20:.3f} s (ratio {r20:.2f}); model build {bc:.3f} / {bp:.3f} s")
 
 if __name__ == "__main__":
     main()
