@@ -230,7 +230,8 @@ def contact_from_table(cc: ContactConstants, df, E: float, nu: float, kalker=(No
         "sigma_roll": sroll, "lam": float(r0 * sroll),
         "C11": float(tab[PT_C11, i0]), "C22": float(tab[PT_C22, i0]), "C23": float(tab[PT_C23, i0]),
         "ca": ca, "cb": cb, "K_S": float(tab[PT_KS, i0]), "half_sigma": float(hs),
-        "u0": float(u0), "du": float(du), "n_grid": float(tab.shape[1]), "tab": np.ascontiguousarray(tab),
+        "u0": float(u0), "du": float(du), "n_grid": float(tab.shape[1]),
+        "tab": np.ascontiguousarray(tab.T),  # node by node: (n_grid, N_ROWS), see the kernel
     }
     pc = ProfileContact(**f)
     derived = {"profile_" + k: v for k, v in info.items()} | {
@@ -242,24 +243,42 @@ def contact_from_table(cc: ContactConstants, df, E: float, nu: float, kalker=(No
 
 
 # --------------------------------------------------------------------------------------------
-# the kernel
+# the kernel. The table is stored node by node, tab[i, row] (:func:`contact_from_table`): the two
+# grid nodes of a lookup are 2 x N_ROWS contiguous doubles, not N_ROWS pairs in separate rows.
+
+
+@njit
+def _locate(c, u):
+    """Grid cell i and weight w of u (clamped to the table)."""
+    x = (u - c.u0) / c.du
+    nmax = c.n_grid - 1.0
+    if x < 0.0:
+        x = 0.0
+    elif x > nmax:
+        x = nmax
+    i = int(x)
+    if i > nmax - 1.0:
+        i = int(nmax) - 1
+    return i, x - i
 
 
 @njit
 def _consts(tab, b, i, w):
     """Hertz and Kalker constants of one contact point (row block b): ca, cb, C11, C22, C23, K_S."""
     wm = 1.0 - w
-    return (tab[b + PT_CA, i] * wm + tab[b + PT_CA, i + 1] * w, tab[b + PT_CB, i] * wm + tab[b + PT_CB, i + 1] * w,
-            tab[b + PT_C11, i] * wm + tab[b + PT_C11, i + 1] * w, tab[b + PT_C22, i] * wm + tab[b + PT_C22, i + 1] * w,
-            tab[b + PT_C23, i] * wm + tab[b + PT_C23, i + 1] * w, tab[b + PT_KS, i] * wm + tab[b + PT_KS, i + 1] * w)
+    t0 = tab[i]
+    t1 = tab[i + 1]
+    return (t0[b + PT_CA] * wm + t1[b + PT_CA] * w, t0[b + PT_CB] * wm + t1[b + PT_CB] * w,
+            t0[b + PT_C11] * wm + t1[b + PT_C11] * w, t0[b + PT_C22] * wm + t1[b + PT_C22] * w,
+            t0[b + PT_C23] * wm + t1[b + PT_C23] * w, t0[b + PT_KS] * wm + t1[b + PT_KS] * w)
 
 
 @njit
-def _creep(nu_x, nu_y, nu_s, N, k, c):
-    """Creep forces of one contact point at normal force N; k = :func:`_consts` of the point."""
+def _creep(nu_x, nu_y, nu_s, N, n3, k, c):
+    """Creep forces of one contact point at normal force N (n3 = N^(1/3) by :func:`_cbrt`);
+    k = :func:`_consts` of the point."""
     if N <= 0.0:
         return 0.0, 0.0
-    n3 = _cbrt(N, c.cbrt_Q0, c.Q0)
     a = k[0] * n3
     bb = k[1] * n3
     if c.fastsim_n > 0.0:
@@ -270,12 +289,11 @@ def _creep(nu_x, nu_y, nu_s, N, k, c):
 
 
 @njit
-def _second(N1, cd1, cg1, cd2, cg2, gap2, cbrt_Q0, Q0):
+def _second(N1, n13, cd1, cg1, cd2, cg2, gap2):
     """Normal force of a wheel's second point and its derivative d N2 / d N1, from its gap and
-    the first point's elastic approach (module docstring)."""
+    the first point's elastic approach (module docstring); n13 = N1^(1/3) by :func:`_cbrt`."""
     if N1 <= 0.0 or gap2 >= NO_GAP:
         return 0.0, 0.0
-    n13 = _cbrt(N1, cbrt_Q0, Q0)
     d2 = (cd1 * n13 * n13 / cg1 - gap2) * cg2 / cd2
     if d2 <= 0.0:
         return 0.0, 0.0
@@ -288,13 +306,15 @@ def _point(tab, b, s, i, w, yd, alpha, alphad, phid, zd, V, iv, rot, r0, spin):
     """Geometry and creepages of one contact point (row block b, side s): (r, cos gamma,
     sin gamma, e, h, cd, nu_x, nu_y, nu_s)."""
     wm = 1.0 - w
-    r = tab[b + PT_R, i] * wm + tab[b + PT_R, i + 1] * w
-    e = tab[b + PT_E, i] * wm + tab[b + PT_E, i + 1] * w
-    h = tab[b + PT_H, i] * wm + tab[b + PT_H, i + 1] * w
-    cd = tab[b + PT_CD, i] * wm + tab[b + PT_CD, i + 1] * w
-    cg = tab[b + PT_CG, i] * wm + tab[b + PT_CG, i + 1] * w  # cos, sin interpolated: no trig here
-    sg = tab[b + PT_SG, i] * wm + tab[b + PT_SG, i + 1] * w
-    sgw = tab[b + PT_SGW, i] * wm + tab[b + PT_SGW, i + 1] * w
+    t0 = tab[i]
+    t1 = tab[i + 1]
+    r = t0[b + PT_R] * wm + t1[b + PT_R] * w
+    e = t0[b + PT_E] * wm + t1[b + PT_E] * w
+    h = t0[b + PT_H] * wm + t1[b + PT_H] * w
+    cd = t0[b + PT_CD] * wm + t1[b + PT_CD] * w
+    cg = t0[b + PT_CG] * wm + t1[b + PT_CG] * w  # cos, sin interpolated: no trig here
+    sg = t0[b + PT_SG] * wm + t1[b + PT_SG] * w
+    sgw = t0[b + PT_SGW] * wm + t1[b + PT_SGW] * w
     nx = 1.0 - r / r0 - (rot - 1.0 / r0) * r - s * e * alphad * iv  # rot - 1/r0 = omega / V
     ny = ((yd + h * phid - V * alpha) * cg + (zd + s * e * phid) * s * sg) * iv
     ns = (alphad * cg * iv - s * rot * sgw) * spin
@@ -310,23 +330,30 @@ def _qp(Ty, N, cg, sg, s):
 
 @njit
 def _gap_of(tab, b, i, w):
-    g0 = tab[b + PT_GAP, i]
-    g1 = tab[b + PT_GAP, i + 1]
+    """Gap of a second point (row block b); NO_GAP where the candidate is missing at either node."""
+    g0 = tab[i, b + PT_GAP]
+    g1 = tab[i + 1, b + PT_GAP]
     if g0 >= NO_GAP or g1 >= NO_GAP:
         return NO_GAP
     return g0 * (1.0 - w) + g1 * w
 
 
 @njit
-def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3, gapR, Q0, tol,
-             cq):
+def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nl3, nr3, cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3,
+             gapR, Q0, tol, cq):
     """First points' normal forces (N_L, N_R) from the vertical (3.4) and roll (3.5) balances for
     given coefficients q, a of the four points (second points' loads N_2(N_1)): Newton's method
-    from (NL, NR); a lifted wheel carries nothing and the other takes the vertical balance alone."""
+    from (NL, NR) (nl3, nr3: their cube roots, read only where the wheel has a second point); a
+    lifted wheel carries nothing and the other takes the vertical balance alone."""
     nl, nr = NL, NR
-    for _ in range(20):  # Newton for the given P
-        n1, d1 = _second(nl, cd0, cg0, cd1, cg1, gapL, cq, Q0)
-        n3, d3 = _second(nr, cd2, cg2, cd3, cg3, gapR, cq, Q0)
+    two_l = gapL < NO_GAP
+    two_r = gapR < NO_GAP
+    for k in range(20):  # Newton for the given P
+        if k:  # the cube roots at the start are the caller's
+            nl3 = _cbrt(nl, cq, Q0) if two_l else 0.0
+            nr3 = _cbrt(nr, cq, Q0) if two_r else 0.0
+        n1, d1 = _second(nl, nl3, cd0, cg0, cd1, cg1, gapL)
+        n3, d3 = _second(nr, nr3, cd2, cg2, cd3, cg3, gapR)
         f1 = q0 * nl + q1 * n1 + q2 * nr + q3 * n3 - 2.0 * Q0
         f2 = a0 * nl + a1 * n1 + a2 * nr + a3 * n3 + cj0
         j11 = q0 + q1 * d1
@@ -351,7 +378,7 @@ def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, cd0, cg0, cd1, cg1, ga
             nr, qa, qb, cdx, cgx, cdy, cgy, gx = 0.0, q0, q1, cd0, cg0, cd1, cg1, gapL
             nx_ = NL if NL > 0.0 else Q0
         for _ in range(20):
-            n2, d2 = _second(nx_, cdx, cgx, cdy, cgy, gx, cq, Q0)
+            n2, d2 = _second(nx_, _cbrt(nx_, cq, Q0) if gx < NO_GAP else 0.0, cdx, cgx, cdy, cgy, gx)
             step = (qa * nx_ + qb * n2 - 2.0 * Q0) / (qa + qb * d2)
             nx_ -= step
             if abs(step) <= 1e-2 * tol * Q0:
@@ -373,60 +400,68 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
     N); for given P the two balance equations are solved by Newton's method in the first points'
     N_L, N_R with the second points' loads N_2(N_1) and the J_xw phi'' term (phi'' = dphi/du
     (y'' - zeta''), y'' from the same forces) on the left-hand side: near the flange dphi/du is
-    large and the explicit form of 3.19 would not contract."""
+    large and the explicit form of 3.19 would not contract.
+
+    A wheel without a second candidate at this u (gap NO_GAP) never loads it: its geometry is
+    not looked up and its terms are zeros (they only ever multiply N_2 = 0 and dN_2/dN_1 = 0).
+    The cube root of a first point's N is taken once and shared by its creep law, the second
+    point's approach and the next Newton start."""
     tab = c.tab
     u = y - zeta
     ud = yd - zetad
-    x = (u - c.u0) / c.du
-    nmax = c.n_grid - 1.0
-    if x < 0.0:
-        x = 0.0
-    elif x > nmax:
-        x = nmax
-    i = int(x)
-    if i > nmax - 1.0:
-        i = int(nmax) - 1
-    w = x - i
+    i, w = _locate(c, u)
     wm = 1.0 - w
-    dphi = tab[ROW_DPHI, i] * wm + tab[ROW_DPHI, i + 1] * w
+    dphi = tab[i, ROW_DPHI] * wm + tab[i + 1, ROW_DPHI] * w
     phid = dphi * ud
-    zd = (tab[ROW_DZ, i] * wm + tab[ROW_DZ, i + 1] * w) * ud
+    zd = (tab[i, ROW_DZ] * wm + tab[i + 1, ROW_DZ] * w) * ud
     iv = 1.0 / V
     rot = 1.0 / c.r0 + omega * iv
     B0, B1, B2, B3 = 0, NPT, 2 * NPT, 3 * NPT
+    gapL = _gap_of(tab, B1, i, w)
+    gapR = _gap_of(tab, B3, i, w)
     r0_, cg0, sg0, e0_, h0, cd0, nx0, ny0, ns0 = _point(tab, B0, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
-                                                        rot, c.r0, c.spin)
-    r1_, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = _point(tab, B1, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
                                                         rot, c.r0, c.spin)
     r2_, cg2, sg2, e2_, h2, cd2, nx2, ny2, ns2 = _point(tab, B2, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
                                                         rot, c.r0, c.spin)
-    r3_, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = _point(tab, B3, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
-                                                        rot, c.r0, c.spin)
     k0 = _consts(tab, B0, i, w)
-    k1 = _consts(tab, B1, i, w)
     k2 = _consts(tab, B2, i, w)
-    k3 = _consts(tab, B3, i, w)
-    gapL = _gap_of(tab, B1, i, w)
-    gapR = _gap_of(tab, B3, i, w)
+    zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if gapL < NO_GAP:
+        r1_, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = _point(tab, B1, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
+                                                            rot, c.r0, c.spin)
+        k1 = _consts(tab, B1, i, w)
+    else:
+        r1_, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        k1 = zero6
+    if gapR < NO_GAP:
+        r3_, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = _point(tab, B3, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
+                                                            rot, c.r0, c.spin)
+        k3 = _consts(tab, B3, i, w)
+    else:
+        r3_, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        k3 = zero6
     Q0 = c.Q0
     cq = c.cbrt_Q0
     gyro = c.J_yw * V / c.r0
     kap = c.J_xw * dphi / c.m_w
     cj0 = c.J_xw * dphi * (f_other / c.m_w - zetadd) - gyro * alphad - c.cz_roll * phi_bd - c.kz_roll * phi_b
     # start: the balance without creep (P = 0), which holds the geometric load transfer
+    q03 = _cbrt(Q0, cq, Q0) if gapL < NO_GAP or gapR < NO_GAP else 0.0
     NL, NR = _balance(cg0, cg1, cg2, cg3, h0 * sg0 - e0_ * cg0 - kap * sg0, h1 * sg1 - e1_ * cg1 - kap * sg1,
-                      -h2 * sg2 + e2_ * cg2 + kap * sg2, -h3 * sg3 + e3_ * cg3 + kap * sg3, cj0, Q0, Q0,
+                      -h2 * sg2 + e2_ * cg2 + kap * sg2, -h3 * sg3 + e3_ * cg3 + kap * sg3, cj0, Q0, Q0, q03, q03,
                       cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3, gapR, Q0, c.tol, cq)
-    N1, dN1 = _second(NL, cd0, cg0, cd1, cg1, gapL, cq, Q0)
-    N3, dN3 = _second(NR, cd2, cg2, cd3, cg3, gapR, cq, Q0)
+    nL3 = _cbrt(NL, cq, Q0)
+    nR3 = _cbrt(NR, cq, Q0)
+    N1, dN1 = _second(NL, nL3, cd0, cg0, cd1, cg1, gapL)
+    N3, dN3 = _second(NR, nR3, cd2, cg2, cd3, cg3, gapR)
     it = 0
     not_converged = 0.0
     prev_change = 0.0
     while True:
-        Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, k0, c)
-        Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, k1, c)
-        Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, k2, c)
-        Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, k3, c)
+        Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, nL3, k0, c)
+        Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, _cbrt(N1, cq, Q0), k1, c)
+        Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, nR3, k2, c)
+        Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, _cbrt(N3, cq, Q0), k3, c)
         it += 1
         if it > c.max_iter:  # cut without meeting the tolerance (layout.LOAD_COLUMNS: not_converged)
             not_converged = 1.0
@@ -440,17 +475,19 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
         a1 = h1 * p1 - e1_ * q1 - kap * p1
         a2 = h2 * p2 + e2_ * q2 - kap * p2
         a3 = h3 * p3 + e3_ * q3 - kap * p3
-        nl, nr = _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3,
-                          gapR, Q0, c.tol, cq)
-        n1, d1 = _second(nl, cd0, cg0, cd1, cg1, gapL, cq, Q0)
-        n3, d3 = _second(nr, cd2, cg2, cd3, cg3, gapR, cq, Q0)
+        nl, nr = _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nL3, nR3, cd0, cg0, cd1, cg1, gapL, cd2, cg2,
+                          cd3, cg3, gapR, Q0, c.tol, cq)
+        nL3 = _cbrt(nl, cq, Q0)
+        nR3 = _cbrt(nr, cq, Q0)
+        n1, d1 = _second(nl, nL3, cd0, cg0, cd1, cg1, gapL)
+        n3, d3 = _second(nr, nR3, cd2, cg2, cd3, cg3, gapR)
         change = abs(nl - NL) + abs(nr - NR) + abs(n1 - N1) + abs(n3 - N3)
         NL, NR, N1, N3 = nl, nr, n1, n3
         if change <= c.tol * Q0 or change * change <= c.tol * Q0 * prev_change:
-            Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, k0, c)
-            Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, k1, c)
-            Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, k2, c)
-            Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, k3, c)
+            Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, nL3, k0, c)
+            Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, _cbrt(N1, cq, Q0), k1, c)
+            Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, nR3, k2, c)
+            Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, _cbrt(N3, cq, Q0), k3, c)
             break
         prev_change = change
     # eq. 3.6 with the real angles, per point; the flange's lateral force reported as Y_sigma
