@@ -34,8 +34,12 @@ def _init_target_without_scipy_linalg() -> None:
 _init_target_without_scipy_linalg()
 
 
-def njit(func):
-    """``numba.njit`` with on-disk caching (a second process loads instead of compiling)."""
+def njit(func=None, *, inline: str = "never"):
+    """``numba.njit`` with on-disk caching (a second process loads instead of compiling).
+    ``@njit(inline="always")``: numba inlines the function into its callers' IR (a stage of a
+    hot kernel kept callable on its own, without the cost of a call and its tuple return)."""
+    if func is None:
+        return lambda f: njit(f, inline=inline)
     if numba.config.DISABLE_JIT:
         return func
-    return numba.njit(cache=True, error_model="numpy")(func)
+    return numba.njit(cache=True, error_model="numpy", inline=inline)(func)

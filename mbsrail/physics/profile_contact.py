@@ -390,25 +390,15 @@ def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nl3, nr3, cd0, cg0, cd
     return nl, nr
 
 
-@njit
-def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_bd, f_other, V, c):
-    """:func:`mbsrail.physics.wheelrail.wheelset_loads` on the table of ``c`` (a ProfileContact):
-    same arguments, same return tuple (F_y, M_z, M_spin, X1, X2, Y1, Y2, Q1, Q2, N1, N2, Y_sigma,
-    iterations). See the module docstring for the equations.
-
-    Normal forces: the outer iteration is the seed's (3.21: creep coefficients P from the current
-    N); for given P the two balance equations are solved by Newton's method in the first points'
-    N_L, N_R with the second points' loads N_2(N_1) and the J_xw phi'' term (phi'' = dphi/du
-    (y'' - zeta''), y'' from the same forces) on the left-hand side: near the flange dphi/du is
-    large and the explicit form of 3.19 would not contract.
+@njit(inline="always")
+def _geometry(c, u, ud, yd, alpha, alphad, omega, V):
+    """Everything the wheelset's loads take from the table at u = y - zeta (one index search):
+    (dphi/du, phi', gap_L, gap_R, p0, p1, p2, p3, k0, k1, k2, k3) with p = :func:`_point` and
+    k = :func:`_consts` of the points (0: L first, 1: L second, 2: R first, 3: R second).
 
     A wheel without a second candidate at this u (gap NO_GAP) never loads it: its geometry is
-    not looked up and its terms are zeros (they only ever multiply N_2 = 0 and dN_2/dN_1 = 0).
-    The cube root of a first point's N is taken once and shared by its creep law, the second
-    point's approach and the next Newton start."""
+    not looked up and its p, k are zeros (they only ever multiply N_2 = 0 and dN_2/dN_1 = 0)."""
     tab = c.tab
-    u = y - zeta
-    ud = yd - zetad
     i, w = _locate(c, u)
     wm = 1.0 - w
     dphi = tab[i, ROW_DPHI] * wm + tab[i + 1, ROW_DPHI] * w
@@ -419,37 +409,55 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
     B0, B1, B2, B3 = 0, NPT, 2 * NPT, 3 * NPT
     gapL = _gap_of(tab, B1, i, w)
     gapR = _gap_of(tab, B3, i, w)
-    r0_, cg0, sg0, e0_, h0, cd0, nx0, ny0, ns0 = _point(tab, B0, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
-                                                        rot, c.r0, c.spin)
-    r2_, cg2, sg2, e2_, h2, cd2, nx2, ny2, ns2 = _point(tab, B2, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
-                                                        rot, c.r0, c.spin)
+    p0 = _point(tab, B0, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv, rot, c.r0, c.spin)
+    p2 = _point(tab, B2, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv, rot, c.r0, c.spin)
     k0 = _consts(tab, B0, i, w)
     k2 = _consts(tab, B2, i, w)
+    zero9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if gapL < NO_GAP:
-        r1_, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = _point(tab, B1, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
-                                                            rot, c.r0, c.spin)
+        p1 = _point(tab, B1, 1.0, i, w, yd, alpha, alphad, phid, zd, V, iv, rot, c.r0, c.spin)
         k1 = _consts(tab, B1, i, w)
     else:
-        r1_, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        p1 = zero9
         k1 = zero6
     if gapR < NO_GAP:
-        r3_, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = _point(tab, B3, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv,
-                                                            rot, c.r0, c.spin)
+        p3 = _point(tab, B3, -1.0, i, w, yd, alpha, alphad, phid, zd, V, iv, rot, c.r0, c.spin)
         k3 = _consts(tab, B3, i, w)
     else:
-        r3_, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        p3 = zero9
         k3 = zero6
+    return dphi, phid, gapL, gapR, p0, p1, p2, p3, k0, k1, k2, k3
+
+
+@njit(inline="always")
+def _start(p0, p1, p2, p3, gapL, gapR, kap, cj0, c):
+    """The first points' normal forces of the balance without creep (P = 0), which holds the
+    geometric load transfer: the start of the iteration."""
+    _, cg0, sg0, e0_, h0, cd0, _, _, _ = p0
+    _, cg1, sg1, e1_, h1, cd1, _, _, _ = p1
+    _, cg2, sg2, e2_, h2, cd2, _, _, _ = p2
+    _, cg3, sg3, e3_, h3, cd3, _, _, _ = p3
     Q0 = c.Q0
     cq = c.cbrt_Q0
-    gyro = c.J_yw * V / c.r0
-    kap = c.J_xw * dphi / c.m_w
-    cj0 = c.J_xw * dphi * (f_other / c.m_w - zetadd) - gyro * alphad - c.cz_roll * phi_bd - c.kz_roll * phi_b
-    # start: the balance without creep (P = 0), which holds the geometric load transfer
     q03 = _cbrt(Q0, cq, Q0) if gapL < NO_GAP or gapR < NO_GAP else 0.0
-    NL, NR = _balance(cg0, cg1, cg2, cg3, h0 * sg0 - e0_ * cg0 - kap * sg0, h1 * sg1 - e1_ * cg1 - kap * sg1,
-                      -h2 * sg2 + e2_ * cg2 + kap * sg2, -h3 * sg3 + e3_ * cg3 + kap * sg3, cj0, Q0, Q0, q03, q03,
-                      cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3, gapR, Q0, c.tol, cq)
+    return _balance(cg0, cg1, cg2, cg3, h0 * sg0 - e0_ * cg0 - kap * sg0, h1 * sg1 - e1_ * cg1 - kap * sg1,
+                    -h2 * sg2 + e2_ * cg2 + kap * sg2, -h3 * sg3 + e3_ * cg3 + kap * sg3, cj0, Q0, Q0, q03, q03,
+                    cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3, gapR, Q0, c.tol, cq)
+
+
+@njit(inline="always")
+def _normal_forces(p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, kap, cj0, NL, NR, c):
+    """The outer iteration (3.21) from the start (NL, NR): (N_0, N_1, N_2, N_3, T_x0 .. T_x3,
+    T_y0 .. T_y3, iterations, not_converged) with the creep forces at the final N. The cube root
+    of a first point's N is taken once and shared by its creep law, the second point's approach
+    and the next Newton start."""
+    _, cg0, sg0, e0_, h0, cd0, nx0, ny0, ns0 = p0
+    _, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = p1
+    _, cg2, sg2, e2_, h2, cd2, nx2, ny2, ns2 = p2
+    _, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = p3
+    Q0 = c.Q0
+    cq = c.cbrt_Q0
     nL3 = _cbrt(NL, cq, Q0)
     nR3 = _cbrt(NR, cq, Q0)
     N1, dN1 = _second(NL, nL3, cd0, cg0, cd1, cg1, gapL)
@@ -466,15 +474,15 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
         if it > c.max_iter:  # cut without meeting the tolerance (layout.LOAD_COLUMNS: not_converged)
             not_converged = 1.0
             break
-        q0, p0 = _qp(Ty0, NL, cg0, sg0, 1.0)
-        q1, p1 = _qp(Ty1, N1, cg1, sg1, 1.0)
-        q2, p2 = _qp(Ty2, NR, cg2, sg2, -1.0)
-        q3, p3 = _qp(Ty3, N3, cg3, sg3, -1.0)
+        q0, p0_ = _qp(Ty0, NL, cg0, sg0, 1.0)
+        q1, p1_ = _qp(Ty1, N1, cg1, sg1, 1.0)
+        q2, p2_ = _qp(Ty2, NR, cg2, sg2, -1.0)
+        q3, p3_ = _qp(Ty3, N3, cg3, sg3, -1.0)
         # roll coefficients: sum N (h p - s e q - kap p) = -cj0
-        a0 = h0 * p0 - e0_ * q0 - kap * p0
-        a1 = h1 * p1 - e1_ * q1 - kap * p1
-        a2 = h2 * p2 + e2_ * q2 - kap * p2
-        a3 = h3 * p3 + e3_ * q3 - kap * p3
+        a0 = h0 * p0_ - e0_ * q0 - kap * p0_
+        a1 = h1 * p1_ - e1_ * q1 - kap * p1_
+        a2 = h2 * p2_ + e2_ * q2 - kap * p2_
+        a3 = h3 * p3_ + e3_ * q3 - kap * p3_
         nl, nr = _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nL3, nR3, cd0, cg0, cd1, cg1, gapL, cd2, cg2,
                           cd3, cg3, gapR, Q0, c.tol, cq)
         nL3 = _cbrt(nl, cq, Q0)
@@ -490,6 +498,36 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
             Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, _cbrt(N3, cq, Q0), k3, c)
             break
         prev_change = change
+    return NL, N1, NR, N3, Tx0, Tx1, Tx2, Tx3, Ty0, Ty1, Ty2, Ty3, float(it), not_converged
+
+
+@njit
+def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_bd, f_other, V, c):
+    """:func:`mbsrail.physics.wheelrail.wheelset_loads` on the table of ``c`` (a ProfileContact):
+    same arguments, same return tuple (F_y, M_z, M_spin, X1, X2, Y1, Y2, Q1, Q2, N1, N2, Y_sigma,
+    iterations). See the module docstring for the equations.
+
+    Normal forces: the outer iteration is the seed's (3.21: creep coefficients P from the current
+    N); for given P the two balance equations are solved by Newton's method in the first points'
+    N_L, N_R with the second points' loads N_2(N_1) and the J_xw phi'' term (phi'' = dphi/du
+    (y'' - zeta''), y'' from the same forces) on the left-hand side: near the flange dphi/du is
+    large and the explicit form of 3.19 would not contract.
+
+    Three stages (timed apart by tools/profile_rhs.py --profiles): :func:`_geometry` (the table),
+    :func:`_start` (the balance without creep), :func:`_normal_forces` (the iteration with the
+    creep law)."""
+    dphi, phid, gapL, gapR, p0, p1, p2, p3, k0, k1, k2, k3 = _geometry(c, y - zeta, yd - zetad, yd, alpha, alphad,
+                                                                       omega, V)
+    r0_, cg0, sg0, e0_, _, _, _, _, _ = p0
+    r1_, cg1, sg1, e1_, _, _, _, _, _ = p1
+    r2_, cg2, sg2, e2_, _, _, _, _, _ = p2
+    r3_, cg3, sg3, e3_, _, _, _, _, _ = p3
+    gyro = c.J_yw * V / c.r0
+    kap = c.J_xw * dphi / c.m_w
+    cj0 = c.J_xw * dphi * (f_other / c.m_w - zetadd) - gyro * alphad - c.cz_roll * phi_bd - c.kz_roll * phi_b
+    NL, NR = _start(p0, p1, p2, p3, gapL, gapR, kap, cj0, c)
+    NL, N1, NR, N3, Tx0, Tx1, Tx2, Tx3, Ty0, Ty1, Ty2, Ty3, it, not_converged = _normal_forces(
+        p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, kap, cj0, NL, NR, c)
     # eq. 3.6 with the real angles, per point; the flange's lateral force reported as Y_sigma
     Yk0 = Ty0 * cg0 - NL * sg0
     Yk1 = Ty1 * cg1 - N1 * sg1
@@ -519,7 +557,7 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
     M_z = -(e0_ * Tx0 + e1_ * Tx1) + (e2_ * Tx2 + e3_ * Tx3) - gyro * phid
     M_spin = -(r0_ * Tx0 + r1_ * Tx1 + r2_ * Tx2 + r3_ * Tx3)
     F_y = YL + YR - y_sig
-    return (F_y, M_z, M_spin, Tx0 + Tx1, Tx2 + Tx3, YL, YR, QL, QR, NL + N1, NR + N3, y_sig, float(it), not_converged)
+    return (F_y, M_z, M_spin, Tx0 + Tx1, Tx2 + Tx3, YL, YR, QL, QR, NL + N1, NR + N3, y_sig, it, not_converged)
 
 
 def contact_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_bd, f_other, V, c):
