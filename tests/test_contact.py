@@ -18,7 +18,7 @@ from scipy.optimize import fsolve
 
 from mbsrail.physics.hertz import curvatures, hertz_coefficients
 from mbsrail.physics.kalker import kalker_coefficients
-from mbsrail.physics.polach import linear_creep, polach_creep
+from mbsrail.physics.polach import linear_creep, polach_creep, polach_factors, polach_scaled
 
 E, NU = 2.1e11, 0.3
 G = E / (2 * (1 + NU))  # 8.08e10 Pa (DOMAIN sec. 7)
@@ -276,6 +276,47 @@ def test_polach_bounded_by_friction(nu_x, nu_y, N):
 def test_polach_unloaded_wheel_carries_nothing():
     assert _polach(0.01, 0.01, 0.1, N=0.0) == (0.0, 0.0)
     assert _polach(0.0, 0.0, 0.0) == (0.0, 0.0)
+
+
+@settings(max_examples=600, deadline=None)
+@given(creep, creep, spin, st.floats(min_value=1e2, max_value=4e5), st.floats(min_value=0.3, max_value=3.0),
+       st.sampled_from(["all", "pure_spin", "no_spin", "spin_opposes"]))
+def test_polach_scaled_is_polach_creep_to_rounding(nu_x, nu_y, nu_s, N, ab, case):
+    """The profile kernel's form (N-independent factors once, then each N by its cube root)
+    gives polach_creep's forces to rounding: the identity N = (N^(1/3))^3 is all it uses."""
+    if case == "pure_spin":
+        nu_x = nu_y = 0.0
+    elif case == "no_spin":
+        nu_s = 0.0
+    elif case == "spin_opposes":
+        nu_s = -math.copysign(abs(nu_s), nu_y)
+    ca, cb = A_EX / np.cbrt(Q0) * math.sqrt(ab), B_EX / np.cbrt(Q0) / math.sqrt(ab)
+    n = float(np.cbrt(N))
+    a, b = ca * n, cb * n
+    ref = polach_creep(nu_x, nu_y, nu_s, N, a, b, MU, G, C11_EX, C22_EX, C23_EX, K_S_EX)
+    f = polach_factors(nu_x, nu_y, nu_s, ca, cb, MU, G, C11_EX, C22_EX, C23_EX, K_S_EX)
+    got = polach_scaled(f, N, n, 1.0 / n)
+    for g, r in zip(got, ref):
+        assert abs(g - r) <= 1e-13 * MU * N
+    assert polach_scaled(f, 0.0, 0.0, 0.0) == (0.0, 0.0)
+
+
+def test_profile_kernel_cube_root_from_a_nearby_estimate():
+    """_cbrt_near: within 2 ulp of the cube root from any estimate within 1 % in N (one or two
+    Halley steps), and the full cube root from a far, zero or missing estimate."""
+    from mbsrail.physics.profile_contact import _cbrt_near
+    from mbsrail.physics.wheelrail import _cbrt
+
+    rng = np.random.default_rng(5)
+    cq = float(np.cbrt(Q0))
+    for N in np.concatenate([Q0 * 10 ** rng.uniform(-3, 1, 300), [1e-3, 1.0, 4.1 * Q0]]):
+        exact = float(np.cbrt(N))
+        for rel in np.concatenate([rng.uniform(-1e-2, 1e-2, 20), rng.uniform(-1e-5, 1e-5, 5), [0.0, 0.3, -0.5]]):
+            y = float(np.cbrt(N * (1.0 + rel)))
+            assert abs(_cbrt_near(N, y, cq, Q0) / exact - 1.0) <= 4.5e-16
+        for y in (0.0, math.nan, 3.0 * exact):
+            assert _cbrt_near(N, y, cq, Q0) == _cbrt(N, cq, Q0)
+    assert _cbrt_near(0.0, cq, cq, Q0) == 0.0 and _cbrt_near(-1.0, cq, cq, Q0) == 0.0
 
 
 def test_vectorised_elliptic_integrals_against_scipy():

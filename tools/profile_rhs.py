@@ -273,7 +273,7 @@ def report(p: dict) -> str:
 # --------------------------------------------------------------------------------------------
 # the contact-geometry table (--profiles)
 
-NG = 4 + 4 * 9 + 4 * 6  # _geometry's outputs flattened: dphi, phid, gapL, gapR, 4 x point, 4 x consts
+NG = 4 + 4 * 9 + 4 * 6 + 2 * 3  # _geometry's outputs flattened: dphi, phid, gapL, gapR, 4 x point, 4 x consts, 2 x approach
 
 
 @jit
@@ -294,6 +294,8 @@ def _put_geometry(G, r, j, g):
     _put(o, 46, g[9])
     _put(o, 52, g[10])
     _put(o, 58, g[11])
+    _put(o, 64, g[12])
+    _put(o, 67, g[13])
 
 
 @jit
@@ -306,6 +308,12 @@ def _point_of(o, m):
 def _consts_of(o, m):
     b = 40 + 6 * m
     return (o[b], o[b + 1], o[b + 2], o[b + 3], o[b + 4], o[b + 5])
+
+
+@jit
+def _approach_of(o, m):
+    b = 64 + 3 * m
+    return (o[b], o[b + 1], o[b + 2])
 
 
 @jit
@@ -339,7 +347,7 @@ def b_start(G, inp, cc, reps):
                 o = G[r, j]
                 kap, cj0 = _kap_cj0(o, inp[r, j], cc)
                 nl, nr = PC._start(_point_of(o, 0), _point_of(o, 1), _point_of(o, 2), _point_of(o, 3), o[2], o[3],
-                                   kap, cj0, cc)
+                                   _approach_of(o, 0), _approach_of(o, 1), kap, cj0, cc)
                 acc += nl + nr
     return acc
 
@@ -354,9 +362,10 @@ def b_iteration(G, inp, cc, reps, S):
                 o = G[r, j]
                 kap, cj0 = _kap_cj0(o, inp[r, j], cc)
                 p0, p1, p2, p3 = _point_of(o, 0), _point_of(o, 1), _point_of(o, 2), _point_of(o, 3)
-                nl, nr = PC._start(p0, p1, p2, p3, o[2], o[3], kap, cj0, cc)
+                abL, abR = _approach_of(o, 0), _approach_of(o, 1)
+                nl, nr = PC._start(p0, p1, p2, p3, o[2], o[3], abL, abR, kap, cj0, cc)
                 res = PC._normal_forces(p0, p1, p2, p3, _consts_of(o, 0), _consts_of(o, 1), _consts_of(o, 2),
-                                        _consts_of(o, 3), o[2], o[3], kap, cj0, nl, nr, cc)
+                                        _consts_of(o, 3), o[2], o[3], abL, abR, kap, cj0, nl, nr, cc)
                 acc += res[4] + res[8]
                 s = S[r, j]
                 s[0], s[1], s[2], s[3], s[4] = res[0], res[1], res[2], res[3], res[12]
@@ -364,8 +373,25 @@ def b_iteration(G, inp, cc, reps, S):
 
 
 @jit
-def b_creep_law(G, S, cc, reps):
-    """One creep-law evaluation per loaded point at its final N: (time is per call, count)."""
+def creep_law_args(G, S, cc, F, R3):
+    """Each loaded point's N-independent creep-law factors F and cube root R3 at its final N."""
+    for r in range(G.shape[0]):
+        for j in range(4):
+            o = G[r, j]
+            for m in range(4):
+                N = S[r, j, m]
+                if N > 0.0:
+                    p = _point_of(o, m)
+                    f = PC._law_factors(p, _consts_of(o, m), cc)
+                    for k in range(11):
+                        F[r, j, m, k] = f[k]
+                    R3[r, j, m] = _cbrt(N, cc.cbrt_Q0, cc.Q0)
+
+
+@jit
+def b_creep_law(G, S, F, R3, cc, reps):
+    """One creep-law evaluation per loaded point at its final N, its factors and cube root
+    given (as in the iteration): (sum, count); the time is per evaluation."""
     acc = 0.0
     count = 0
     for _ in range(reps):
@@ -376,7 +402,10 @@ def b_creep_law(G, S, cc, reps):
                     N = S[r, j, m]
                     if N > 0.0:
                         p = _point_of(o, m)
-                        t = PC._creep(p[6], p[7], p[8], N, _cbrt(N, cc.cbrt_Q0, cc.Q0), _consts_of(o, m), cc)
+                        fr = F[r, j, m]
+                        f = (fr[0], fr[1], fr[2], fr[3], fr[4], fr[5], fr[6], fr[7], fr[8], fr[9], fr[10])
+                        n3 = R3[r, j, m]
+                        t = PC._creep(p[6], p[7], p[8], N, n3, 1.0 / n3, _consts_of(o, m), f, cc)
                         acc += t[1]
                         count += 1
     return acc, count
@@ -452,7 +481,10 @@ def profile_contact(path: str, speed_kmh: float = 120.0, duration: float = 10.0,
     circ_per: dict = {}
     b_geometry(inp, cc, 1, G)  # compile, and fill G and S; then interleave the measurements
     b_iteration(G, inp, cc, 1, S)
-    b_creep_law(G, S, cc, 1)
+    F = np.zeros((n, 4, 4, 11))
+    R3 = np.zeros((n, 4, 4))
+    creep_law_args(G, S, cc, F, R3)
+    b_creep_law(G, S, F, R3, cc, 1)
     b_cbrt(S, cc, 1)
     rounds: dict = {}
 
@@ -469,7 +501,7 @@ def profile_contact(path: str, speed_kmh: float = 120.0, duration: float = 10.0,
         add("start_balance_x4", timed(b_start, G, inp, cc, reps, repeat=1) / calls)
         add("start_and_iteration_x4", timed(b_iteration, G, inp, cc, reps, S, repeat=1) / calls)
         t0 = time.perf_counter()
-        _, count = b_creep_law(G, S, cc, reps)
+        _, count = b_creep_law(G, S, F, R3, cc, reps)
         add("creep_law_per_evaluation", (time.perf_counter() - t0) / max(count, 1))
         add("circ_polach_per_wheel", timed(b_wheel_creep, nfa, ccc, reps, repeat=1) / (cts.size * reps * 8))
         t0 = time.perf_counter()
@@ -503,14 +535,15 @@ def report_contact(p: dict) -> str:
     rows = [("table stage (lookups, Hertz/Kalker constants, creepages)", per["table_stage_x4"]),
             ("start balance (P = 0)", per["start_balance_x4"]),
             ("iteration (creep law, balances, second points)", per["iteration_x4"]),
-            (f"  of which creep law ({ev:.2f} evaluations/wheelset x {per['creep_law_per_evaluation'] * ns:.0f} ns)",
+            (f"  creep law alone ({ev:.2f} evaluations/wheelset x {per['creep_law_per_evaluation'] * ns:.0f} ns)",
              4 * ev * per["creep_law_per_evaluation"]),
             ("whole contact kernel x4", per["contact_loads_x4"]),
             ("circular: wheelset_loads x4", cper["wheelset_loads_x4"]),
-            (f"  of which Polach ({cev:.2f} evaluations/wheelset x {cper['polach_per_wheel'] * ns:.0f} ns)",
+            (f"  Polach alone, with its cube root ({cev:.2f} evaluations/wheelset x "
+             f"{cper['polach_per_wheel'] * ns:.0f} ns)",
              4 * cev * cper["polach_per_wheel"])]
     for name, v in rows:
-        lines.append(f"  {name:<66} {v * ns:7.0f} ns  {100 * v / rhs:5.1f} %")
+        lines.append(f"  {name:<74} {v * ns:7.0f} ns  {100 * v / rhs:5.1f} %")
     lines.append(f"  outer iterations per wheelset {p['mean_iterations']:.2f} (circular "
                  f"{p['circular_mean_iterations']:.2f}); per wheel: first point loaded {p['first_points_loaded']:.2f}, "
                  f"second candidate present {p['second_candidates_present']:.2f}, second point loaded "

@@ -54,7 +54,7 @@ from .._jit import njit
 from .fastsim import fastsim_creep
 from .hertz import ellipke_array
 from .kalker import _C11, _C22, _C23, _S, _lagrange_nu
-from .polach import linear_creep, polach_creep
+from .polach import linear_creep, polach_factors, polach_scaled
 from .wheelrail import ContactConstants, _cbrt, wheelset_loads
 
 FLANGE_ANGLE = 0.35  # [rad] (20 deg) a contact steeper than this is on the flange (reporting only)
@@ -245,6 +245,11 @@ def contact_from_table(cc: ContactConstants, df, E: float, nu: float, kalker=(No
 # --------------------------------------------------------------------------------------------
 # the kernel. The table is stored node by node, tab[i, row] (:func:`contact_from_table`): the two
 # grid nodes of a lookup are 2 x N_ROWS contiguous doubles, not N_ROWS pairs in separate rows.
+# Cost (tools/profile_rhs.py --profiles): latency-bound scalar code whose time is its divisions,
+# square roots, cube roots and the arctangent of the creep law; hence the constants of a point
+# (its creep-law factors, the second point's approach factors) are formed once per call, a cube
+# root is taken from the previous iterate's (two Halley steps) or, for a second point, from the
+# square root its load already has, and a balance without second points is solved in one step.
 
 
 @njit
@@ -273,32 +278,72 @@ def _consts(tab, b, i, w):
             t0[b + PT_C23] * wm + t1[b + PT_C23] * w, t0[b + PT_KS] * wm + t1[b + PT_KS] * w)
 
 
+ZERO11 = (0.0,) * 11
+
+
 @njit
-def _creep(nu_x, nu_y, nu_s, N, n3, k, c):
-    """Creep forces of one contact point at normal force N (n3 = N^(1/3) by :func:`_cbrt`);
-    k = :func:`_consts` of the point."""
+def _law_factors(p, k, c):
+    """The creep law's factors of a point that do not depend on N (:func:`.polach.polach_factors`;
+    zeros for the other laws, which take ``k`` at each N)."""
+    if c.fastsim_n > 0.0 or c.linear != 0.0:
+        return ZERO11
+    return polach_factors(p[6], p[7], p[8], k[0], k[1], c.mu, c.G, k[2], k[3], k[4], k[5])
+
+
+@njit
+def _creep(nu_x, nu_y, nu_s, N, n3, inv_n3, k, f, c):
+    """Creep forces of one contact point at normal force N (n3 = N^(1/3), inv_n3 = 1 / n3);
+    k = :func:`_consts`, f = :func:`_law_factors` of the point."""
     if N <= 0.0:
         return 0.0, 0.0
-    a = k[0] * n3
-    bb = k[1] * n3
     if c.fastsim_n > 0.0:
-        return fastsim_creep(nu_x, nu_y, nu_s, N, a, bb, c.mu, c.G, k[2], k[3], k[4], c.fastsim_n)
+        return fastsim_creep(nu_x, nu_y, nu_s, N, k[0] * n3, k[1] * n3, c.mu, c.G, k[2], k[3], k[4], c.fastsim_n)
     if c.linear != 0.0:
-        return linear_creep(nu_x, nu_y, nu_s, N, a, bb, c.G, k[2], k[3], k[4])
-    return polach_creep(nu_x, nu_y, nu_s, N, a, bb, c.mu, c.G, k[2], k[3], k[4], k[5])
+        return linear_creep(nu_x, nu_y, nu_s, N, k[0] * n3, k[1] * n3, c.G, k[2], k[3], k[4])
+    return polach_scaled(f, N, n3, inv_n3)
 
 
 @njit
-def _second(N1, n13, cd1, cg1, cd2, cg2, gap2):
-    """Normal force of a wheel's second point and its derivative d N2 / d N1, from its gap and
-    the first point's elastic approach (module docstring); n13 = N1^(1/3) by :func:`_cbrt`."""
+def _cbrt_near(N, y, cq, Q0):
+    """N^(1/3) from a nearby estimate y (the previous iterate's): one Halley step when
+    |y^3 - N| <= 1e-5 N, two when <= 1e-2 N (cubic convergence: both within 2 ulp), else
+    :func:`.wheelrail._cbrt`."""
+    if N <= 0.0:
+        return 0.0
+    y3 = y * y * y
+    err = abs(y3 - N)
+    if not err <= 1e-2 * N:
+        return _cbrt(N, cq, Q0)
+    if err > 1e-5 * N:
+        y = y * (y3 + 2.0 * N) / (2.0 * y3 + N)
+        y3 = y * y * y
+    return y * (y3 + 2.0 * N) / (2.0 * y3 + N)
+
+
+@njit
+def _approach(p_first, p_second, gap2):
+    """A wheel's second-point factors (A, B, A B) with A = cd_1 / cos gamma_1 (the first point's
+    vertical approach per N_1^(2/3)) and B = cos gamma_2 / cd_2; zeros without a second candidate."""
+    if gap2 >= NO_GAP:
+        return 0.0, 0.0, 0.0
+    A = p_first[5] / p_first[1]
+    B = p_second[1] / p_second[5]
+    return A, B, A * B
+
+
+@njit
+def _second(N1, n13, inv_n13, gap2, ab):
+    """Normal force of a wheel's second point, its derivative d N2 / d N1 and N2^(1/3), from its
+    gap and the first point's elastic approach (module docstring): delta_2 = (A N1^(2/3) - g2) B,
+    N2 = delta_2^(3/2); n13 = N1^(1/3), inv_n13 = 1 / n13, ab = :func:`_approach`."""
     if N1 <= 0.0 or gap2 >= NO_GAP:
-        return 0.0, 0.0
-    d2 = (cd1 * n13 * n13 / cg1 - gap2) * cg2 / cd2
+        return 0.0, 0.0, 0.0
+    A, B, AB = ab
+    d2 = (A * n13 * n13 - gap2) * B
     if d2 <= 0.0:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     sq = math.sqrt(d2)
-    return d2 * sq, sq * (cg2 / cd2) * (cd1 / cg1) / n13
+    return d2 * sq, sq * AB * inv_n13, sq
 
 
 @njit
@@ -339,46 +384,61 @@ def _gap_of(tab, b, i, w):
 
 
 @njit
-def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nl3, nr3, cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3,
-             gapR, Q0, tol, cq):
+def _inv(x):
+    return 1.0 / x if x > 0.0 else 0.0
+
+
+@njit
+def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nl3, nr3, gapL, gapR, abL, abR, Q0, tol, cq):
     """First points' normal forces (N_L, N_R) from the vertical (3.4) and roll (3.5) balances for
     given coefficients q, a of the four points (second points' loads N_2(N_1)): Newton's method
-    from (NL, NR) (nl3, nr3: their cube roots, read only where the wheel has a second point); a
-    lifted wheel carries nothing and the other takes the vertical balance alone."""
+    from (NL, NR) (nl3, nr3: their cube roots, read only where the wheel has a second point; the
+    balance is linear without second points and one step solves it); a lifted wheel carries
+    nothing and the other takes the vertical balance alone."""
     nl, nr = NL, NR
     two_l = gapL < NO_GAP
     two_r = gapR < NO_GAP
-    for k in range(20):  # Newton for the given P
-        if k:  # the cube roots at the start are the caller's
-            nl3 = _cbrt(nl, cq, Q0) if two_l else 0.0
-            nr3 = _cbrt(nr, cq, Q0) if two_r else 0.0
-        n1, d1 = _second(nl, nl3, cd0, cg0, cd1, cg1, gapL)
-        n3, d3 = _second(nr, nr3, cd2, cg2, cd3, cg3, gapR)
-        f1 = q0 * nl + q1 * n1 + q2 * nr + q3 * n3 - 2.0 * Q0
-        f2 = a0 * nl + a1 * n1 + a2 * nr + a3 * n3 + cj0
-        j11 = q0 + q1 * d1
-        j12 = q2 + q3 * d3
-        j21 = a0 + a1 * d1
-        j22 = a2 + a3 * d3
-        inv_det = 1.0 / (j11 * j22 - j12 * j21)
-        dl = (f1 * j22 - f2 * j12) * inv_det
-        dr = (f2 * j11 - f1 * j21) * inv_det
-        nl -= dl
-        nr -= dr
-        if nl < 0.0 or nr < 0.0:
-            break
-        if abs(dl) + abs(dr) <= 1e-2 * tol * Q0:
-            break
+    if not (two_l or two_r):
+        inv_det = 1.0 / (q0 * a2 - q2 * a0)
+        f1 = q0 * nl + q2 * nr - 2.0 * Q0
+        f2 = a0 * nl + a2 * nr + cj0
+        nl -= (f1 * a2 - f2 * q2) * inv_det
+        nr -= (f2 * q0 - f1 * a0) * inv_det
+    else:
+        for k in range(20):  # Newton for the given P
+            if k:  # the cube roots at the start are the caller's
+                if two_l:
+                    nl3 = _cbrt_near(nl, nl3, cq, Q0)
+                if two_r:
+                    nr3 = _cbrt_near(nr, nr3, cq, Q0)
+            n1, d1, _ = _second(nl, nl3, _inv(nl3) if two_l else 0.0, gapL, abL)
+            n3, d3, _ = _second(nr, nr3, _inv(nr3) if two_r else 0.0, gapR, abR)
+            f1 = q0 * nl + q1 * n1 + q2 * nr + q3 * n3 - 2.0 * Q0
+            f2 = a0 * nl + a1 * n1 + a2 * nr + a3 * n3 + cj0
+            j11 = q0 + q1 * d1
+            j12 = q2 + q3 * d3
+            j21 = a0 + a1 * d1
+            j22 = a2 + a3 * d3
+            inv_det = 1.0 / (j11 * j22 - j12 * j21)
+            dl = (f1 * j22 - f2 * j12) * inv_det
+            dr = (f2 * j11 - f1 * j21) * inv_det
+            nl -= dl
+            nr -= dr
+            if nl < 0.0 or nr < 0.0:
+                break
+            if abs(dl) + abs(dr) <= 1e-2 * tol * Q0:
+                break
     # a lifted wheel carries nothing: the vertical balance (3.4) on the other wheel alone
     if nl < 0.0 or nr < 0.0:
         if nl < 0.0:
-            nl, qa, qb, cdx, cgx, cdy, cgy, gx = 0.0, q2, q3, cd2, cg2, cd3, cg3, gapR
+            nl, qa, qb, gx, abx = 0.0, q2, q3, gapR, abR
             nx_ = NR if NR > 0.0 else Q0
         else:
-            nr, qa, qb, cdx, cgx, cdy, cgy, gx = 0.0, q0, q1, cd0, cg0, cd1, cg1, gapL
+            nr, qa, qb, gx, abx = 0.0, q0, q1, gapL, abL
             nx_ = NL if NL > 0.0 else Q0
         for _ in range(20):
-            n2, d2 = _second(nx_, _cbrt(nx_, cq, Q0) if gx < NO_GAP else 0.0, cdx, cgx, cdy, cgy, gx)
+            n3x = _cbrt(nx_, cq, Q0) if gx < NO_GAP else 0.0
+            n2, d2, _ = _second(nx_, n3x, _inv(n3x), gx, abx)
             step = (qa * nx_ + qb * n2 - 2.0 * Q0) / (qa + qb * d2)
             nx_ -= step
             if abs(step) <= 1e-2 * tol * Q0:
@@ -393,8 +453,9 @@ def _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nl3, nr3, cd0, cg0, cd
 @njit(inline="always")
 def _geometry(c, u, ud, yd, alpha, alphad, omega, V):
     """Everything the wheelset's loads take from the table at u = y - zeta (one index search):
-    (dphi/du, phi', gap_L, gap_R, p0, p1, p2, p3, k0, k1, k2, k3) with p = :func:`_point` and
-    k = :func:`_consts` of the points (0: L first, 1: L second, 2: R first, 3: R second).
+    (dphi/du, phi', gap_L, gap_R, p0, p1, p2, p3, k0, k1, k2, k3, ab_L, ab_R) with p =
+    :func:`_point`, k = :func:`_consts` of the points (0: L first, 1: L second, 2: R first,
+    3: R second) and ab = :func:`_approach` of the wheels.
 
     A wheel without a second candidate at this u (gap NO_GAP) never loads it: its geometry is
     not looked up and its p, k are zeros (they only ever multiply N_2 = 0 and dN_2/dN_1 = 0)."""
@@ -427,49 +488,56 @@ def _geometry(c, u, ud, yd, alpha, alphad, omega, V):
     else:
         p3 = zero9
         k3 = zero6
-    return dphi, phid, gapL, gapR, p0, p1, p2, p3, k0, k1, k2, k3
+    return (dphi, phid, gapL, gapR, p0, p1, p2, p3, k0, k1, k2, k3, _approach(p0, p1, gapL),
+            _approach(p2, p3, gapR))
 
 
 @njit(inline="always")
-def _start(p0, p1, p2, p3, gapL, gapR, kap, cj0, c):
+def _start(p0, p1, p2, p3, gapL, gapR, abL, abR, kap, cj0, c):
     """The first points' normal forces of the balance without creep (P = 0), which holds the
     geometric load transfer: the start of the iteration."""
-    _, cg0, sg0, e0_, h0, cd0, _, _, _ = p0
-    _, cg1, sg1, e1_, h1, cd1, _, _, _ = p1
-    _, cg2, sg2, e2_, h2, cd2, _, _, _ = p2
-    _, cg3, sg3, e3_, h3, cd3, _, _, _ = p3
+    _, cg0, sg0, e0_, h0, _, _, _, _ = p0
+    _, cg1, sg1, e1_, h1, _, _, _, _ = p1
+    _, cg2, sg2, e2_, h2, _, _, _, _ = p2
+    _, cg3, sg3, e3_, h3, _, _, _, _ = p3
     Q0 = c.Q0
     cq = c.cbrt_Q0
-    q03 = _cbrt(Q0, cq, Q0) if gapL < NO_GAP or gapR < NO_GAP else 0.0
     return _balance(cg0, cg1, cg2, cg3, h0 * sg0 - e0_ * cg0 - kap * sg0, h1 * sg1 - e1_ * cg1 - kap * sg1,
-                    -h2 * sg2 + e2_ * cg2 + kap * sg2, -h3 * sg3 + e3_ * cg3 + kap * sg3, cj0, Q0, Q0, q03, q03,
-                    cd0, cg0, cd1, cg1, gapL, cd2, cg2, cd3, cg3, gapR, Q0, c.tol, cq)
+                    -h2 * sg2 + e2_ * cg2 + kap * sg2, -h3 * sg3 + e3_ * cg3 + kap * sg3, cj0, Q0, Q0, cq, cq,
+                    gapL, gapR, abL, abR, Q0, c.tol, cq)
 
 
 @njit(inline="always")
-def _normal_forces(p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, kap, cj0, NL, NR, c):
+def _normal_forces(p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, abL, abR, kap, cj0, NL, NR, c):
     """The outer iteration (3.21) from the start (NL, NR): (N_0, N_1, N_2, N_3, T_x0 .. T_x3,
-    T_y0 .. T_y3, iterations, not_converged) with the creep forces at the final N. The cube root
-    of a first point's N is taken once and shared by its creep law, the second point's approach
-    and the next Newton start."""
-    _, cg0, sg0, e0_, h0, cd0, nx0, ny0, ns0 = p0
-    _, cg1, sg1, e1_, h1, cd1, nx1, ny1, ns1 = p1
-    _, cg2, sg2, e2_, h2, cd2, nx2, ny2, ns2 = p2
-    _, cg3, sg3, e3_, h3, cd3, nx3, ny3, ns3 = p3
+    T_y0 .. T_y3, iterations, not_converged) with the creep forces at the final N. A first
+    point's cube root is taken once per iterate (from the previous one) and shared by its creep
+    law, its second point and the next Newton start; a second point's is the square root of
+    its approach."""
+    _, cg0, sg0, e0_, h0, _, nx0, ny0, ns0 = p0
+    _, cg1, sg1, e1_, h1, _, nx1, ny1, ns1 = p1
+    _, cg2, sg2, e2_, h2, _, nx2, ny2, ns2 = p2
+    _, cg3, sg3, e3_, h3, _, nx3, ny3, ns3 = p3
+    f0 = _law_factors(p0, k0, c)
+    f2 = _law_factors(p2, k2, c)
+    f1 = _law_factors(p1, k1, c) if gapL < NO_GAP else ZERO11
+    f3 = _law_factors(p3, k3, c) if gapR < NO_GAP else ZERO11
     Q0 = c.Q0
     cq = c.cbrt_Q0
     nL3 = _cbrt(NL, cq, Q0)
     nR3 = _cbrt(NR, cq, Q0)
-    N1, dN1 = _second(NL, nL3, cd0, cg0, cd1, cg1, gapL)
-    N3, dN3 = _second(NR, nR3, cd2, cg2, cd3, cg3, gapR)
+    iL3 = _inv(nL3)
+    iR3 = _inv(nR3)
+    N1, _, s1 = _second(NL, nL3, iL3, gapL, abL)
+    N3, _, s3 = _second(NR, nR3, iR3, gapR, abR)
     it = 0
     not_converged = 0.0
     prev_change = 0.0
     while True:
-        Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, nL3, k0, c)
-        Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, _cbrt(N1, cq, Q0), k1, c)
-        Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, nR3, k2, c)
-        Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, _cbrt(N3, cq, Q0), k3, c)
+        Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, nL3, iL3, k0, f0, c)
+        Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, s1, _inv(s1), k1, f1, c)
+        Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, nR3, iR3, k2, f2, c)
+        Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, s3, _inv(s3), k3, f3, c)
         it += 1
         if it > c.max_iter:  # cut without meeting the tolerance (layout.LOAD_COLUMNS: not_converged)
             not_converged = 1.0
@@ -483,19 +551,20 @@ def _normal_forces(p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, kap, cj0, NL, NR,
         a1 = h1 * p1_ - e1_ * q1 - kap * p1_
         a2 = h2 * p2_ + e2_ * q2 - kap * p2_
         a3 = h3 * p3_ + e3_ * q3 - kap * p3_
-        nl, nr = _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nL3, nR3, cd0, cg0, cd1, cg1, gapL, cd2, cg2,
-                          cd3, cg3, gapR, Q0, c.tol, cq)
-        nL3 = _cbrt(nl, cq, Q0)
-        nR3 = _cbrt(nr, cq, Q0)
-        n1, d1 = _second(nl, nL3, cd0, cg0, cd1, cg1, gapL)
-        n3, d3 = _second(nr, nR3, cd2, cg2, cd3, cg3, gapR)
+        nl, nr = _balance(q0, q1, q2, q3, a0, a1, a2, a3, cj0, NL, NR, nL3, nR3, gapL, gapR, abL, abR, Q0, c.tol, cq)
+        nL3 = _cbrt_near(nl, nL3, cq, Q0)
+        nR3 = _cbrt_near(nr, nR3, cq, Q0)
+        iL3 = _inv(nL3)
+        iR3 = _inv(nR3)
+        n1, _, s1 = _second(nl, nL3, iL3, gapL, abL)
+        n3, _, s3 = _second(nr, nR3, iR3, gapR, abR)
         change = abs(nl - NL) + abs(nr - NR) + abs(n1 - N1) + abs(n3 - N3)
         NL, NR, N1, N3 = nl, nr, n1, n3
         if change <= c.tol * Q0 or change * change <= c.tol * Q0 * prev_change:
-            Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, nL3, k0, c)
-            Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, _cbrt(N1, cq, Q0), k1, c)
-            Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, nR3, k2, c)
-            Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, _cbrt(N3, cq, Q0), k3, c)
+            Tx0, Ty0 = _creep(nx0, ny0, ns0, NL, nL3, iL3, k0, f0, c)
+            Tx1, Ty1 = _creep(nx1, ny1, ns1, N1, s1, _inv(s1), k1, f1, c)
+            Tx2, Ty2 = _creep(nx2, ny2, ns2, NR, nR3, iR3, k2, f2, c)
+            Tx3, Ty3 = _creep(nx3, ny3, ns3, N3, s3, _inv(s3), k3, f3, c)
             break
         prev_change = change
     return NL, N1, NR, N3, Tx0, Tx1, Tx2, Tx3, Ty0, Ty1, Ty2, Ty3, float(it), not_converged
@@ -516,8 +585,8 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
     Three stages (timed apart by tools/profile_rhs.py --profiles): :func:`_geometry` (the table),
     :func:`_start` (the balance without creep), :func:`_normal_forces` (the iteration with the
     creep law)."""
-    dphi, phid, gapL, gapR, p0, p1, p2, p3, k0, k1, k2, k3 = _geometry(c, y - zeta, yd - zetad, yd, alpha, alphad,
-                                                                       omega, V)
+    dphi, phid, gapL, gapR, p0, p1, p2, p3, k0, k1, k2, k3, abL, abR = _geometry(c, y - zeta, yd - zetad, yd, alpha,
+                                                                                 alphad, omega, V)
     r0_, cg0, sg0, e0_, _, _, _, _, _ = p0
     r1_, cg1, sg1, e1_, _, _, _, _, _ = p1
     r2_, cg2, sg2, e2_, _, _, _, _, _ = p2
@@ -525,9 +594,9 @@ def profile_wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi
     gyro = c.J_yw * V / c.r0
     kap = c.J_xw * dphi / c.m_w
     cj0 = c.J_xw * dphi * (f_other / c.m_w - zetadd) - gyro * alphad - c.cz_roll * phi_bd - c.kz_roll * phi_b
-    NL, NR = _start(p0, p1, p2, p3, gapL, gapR, kap, cj0, c)
+    NL, NR = _start(p0, p1, p2, p3, gapL, gapR, abL, abR, kap, cj0, c)
     NL, N1, NR, N3, Tx0, Tx1, Tx2, Tx3, Ty0, Ty1, Ty2, Ty3, it, not_converged = _normal_forces(
-        p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, kap, cj0, NL, NR, c)
+        p0, p1, p2, p3, k0, k1, k2, k3, gapL, gapR, abL, abR, kap, cj0, NL, NR, c)
     # eq. 3.6 with the real angles, per point; the flange's lateral force reported as Y_sigma
     Yk0 = Ty0 * cg0 - NL * sg0
     Yk1 = Ty1 * cg1 - N1 * sg1
