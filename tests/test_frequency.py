@@ -331,9 +331,9 @@ def test_the_five_seed_studies_in_one_command_with_figures_from_the_worker(tmp_p
 
     import pandas as pd
 
-    from mbsrail.study import main
     from mbsrail.studies.figures import study_figure
     from mbsrail.studies.schema import load_study
+    from mbsrail.study import main
 
     names = ["speed", "k_yc", "c_yc", "k_yb", "c_yb"]
     out = tmp_path / "seed"
