@@ -149,11 +149,19 @@ class FigureWorker:
         return bool(self._jobs)
 
     def stop(self) -> None:
-        """End the worker now, without drawing what it has not drawn yet (it may still be
-        importing: a Ctrl-C must not wait for that)."""
+        """End the worker without waiting for it (it may still be importing: a Ctrl-C must not
+        wait for that). Without a job, EOF: it exits by itself once its imports are done; with
+        jobs it has not drawn yet, killed, so that no file appears after this."""
         if self.proc.poll() is None:
-            self.proc.kill()
-        self._finalizer()
+            if self._jobs:
+                self.proc.kill()
+            else:
+                try:
+                    if self.proc.stdin is not None:
+                        self.proc.stdin.close()
+                except OSError:
+                    pass
+        self._finalizer.detach()
 
     def wait(self, timeout: float = 120.0) -> Path | None:
         """The run's figure: :meth:`wait_all`'s first path, None if nothing was submitted."""

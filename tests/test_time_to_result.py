@@ -76,8 +76,8 @@ def test_figure_worker_without_a_job_exits(make_scene):
 
     worker = FigureWorker()
     proc = worker.proc
-    worker.wait()  # no job: ends the worker at once (killed: it may still be importing)
-    assert proc.wait(timeout=30) in (0, -9)
+    worker.wait()  # no job: ends the worker
+    assert proc.wait(timeout=30) == 0
 
 
 def test_figure_worker_draws_several_jobs_and_the_command_draws_what_it_could_not(make_scene, tmp_path):
