@@ -23,7 +23,7 @@ import numpy as np
 
 from .._jit import njit
 from .fastsim import fastsim_creep
-from .polach import linear_creep, polach_creep
+from .polach import linear_creep, polach_creep, polach_factors, polach_scaled
 
 
 class ContactConstants(NamedTuple):
@@ -124,6 +124,25 @@ def wheel_creep(nu_x, nu_y, nu_s, N, c):
 
 
 @njit
+def wheel_creep_factors(nu_x, nu_y, nu_s, c):
+    """What :func:`wheel_creep_at` keeps of a wheel's creepages during the normal-force
+    iteration (they do not change while N does): Polach's N-independent factors
+    (:func:`mbsrail.physics.polach.polach_factors`); FASTSIM and Kalker's linear law take the
+    creepages as they are (their first three entries)."""
+    return polach_factors(nu_x, nu_y, nu_s, c.ca, c.cb, c.mu, c.G, c.C11, c.C22, c.C23, c.K_S)
+
+
+@njit
+def wheel_creep_at(f, N, c):
+    """:func:`wheel_creep` at normal force N from :func:`wheel_creep_factors` ``f``: for Polach
+    the same forces to rounding, without recomputing the N-independent part at every iteration."""
+    if c.fastsim_n > 0.0 or c.linear != 0.0:
+        return wheel_creep(f[0], f[1], f[2], N, c)
+    n3 = _cbrt(N, c.cbrt_Q0, c.Q0)
+    return polach_scaled(f, N, n3, 1.0 / n3 if n3 > 0.0 else 0.0)
+
+
+@njit
 def polach_coefficients(T_y, N):
     """K nu_y/nu_c + K_s nu_s/nu_c of eq. 3.19: the Polach coefficients K, K_s of eq. 3.20
     weighted by the creepages, for one wheel.
@@ -174,9 +193,11 @@ def normal_forces(nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2, y_sig, f_other, ze
     N2 = Q0
     it = 0
     prev_change = 0.0
+    f1 = wheel_creep_factors(nu_x1, nu_y, nu_s1, c)  # once per call: only N changes below
+    f2 = wheel_creep_factors(nu_x2, nu_y, nu_s2, c)
     while True:
-        T_x1, T_y1 = wheel_creep(nu_x1, nu_y, nu_s1, N1, c)
-        T_x2, T_y2 = wheel_creep(nu_x2, nu_y, nu_s2, N2, c)
+        T_x1, T_y1 = wheel_creep_at(f1, N1, c)
+        T_x2, T_y2 = wheel_creep_at(f2, N2, c)
         it += 1
         if it > c.max_iter:
             return N1, N2, T_x1, T_y1, T_x2, T_y2, float(it), 1.0
@@ -192,8 +213,8 @@ def normal_forces(nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2, y_sig, f_other, ze
         # the iteration contracts geometrically: stop when the change, or the next change
         # predicted from the contraction ratio (change^2 / previous change), is within tolerance
         if change <= c.tol * Q0 or change * change <= c.tol * Q0 * prev_change:
-            T_x1, T_y1 = wheel_creep(nu_x1, nu_y, nu_s1, N1, c)
-            T_x2, T_y2 = wheel_creep(nu_x2, nu_y, nu_s2, N2, c)
+            T_x1, T_y1 = wheel_creep_at(f1, N1, c)
+            T_x2, T_y2 = wheel_creep_at(f2, N2, c)
             return N1, N2, T_x1, T_y1, T_x2, T_y2, float(it), 0.0
         prev_change = change
 
