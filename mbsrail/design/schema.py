@@ -118,7 +118,7 @@ class Stability(Strict):
     v_min_kmh: Annotated[float, Field(gt=0)] = Field(20.0, description="lowest speed of the critical-speed search")
     v_max_kmh: Annotated[float, Field(gt=0, le=600)] = Field(600.0, description="highest speed searched; above: 'above v_max'")
     scan_kmh: Annotated[float, Field(gt=0)] = Field(40.0, description="bracketing step of the search")
-    tol_kmh: Annotated[float, Field(gt=0)] = Field(0.5, description="brentq tolerance")
+    tol_kmh: Annotated[float, Field(gt=0)] = Field(0.5, description="tolerance of the critical speed (bisection)")
 
 
 class Packaging(Strict):
