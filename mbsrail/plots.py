@@ -110,31 +110,6 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.kill()
 
 
-_DETACHED: list[subprocess.Popen] = []
-_AT_EXIT = False
-
-
-def _detach(proc: subprocess.Popen) -> None:
-    """Keep a worker that is ending by itself referenced (a Popen collected while its process
-    runs is a ResourceWarning); the finished ones are reaped here, the rest at exit."""
-    global _AT_EXIT
-    if not _AT_EXIT:
-        import atexit
-
-        atexit.register(_end_detached)
-        _AT_EXIT = True
-    _DETACHED[:] = [p for p in _DETACHED if p.poll() is None]
-    _DETACHED.append(proc)
-
-
-def _end_detached() -> None:
-    for p in _DETACHED:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
-    _DETACHED.clear()
-
-
 class FigureWorker:
     """A process that draws figures: started early (it imports matplotlib meanwhile), given each
     figure's data when it is ready, waited for at the end. A job is (path, "module:function",
@@ -174,21 +149,16 @@ class FigureWorker:
         return bool(self._jobs)
 
     def stop(self) -> None:
-        """End the worker without waiting for it (it may still be importing: a Ctrl-C must not
-        wait for that). Without a job, EOF: it exits by itself once its imports are done (kept
-        in :data:`_DETACHED` until then); with jobs it has not drawn yet, killed, so that no file
-        appears after this."""
+        """End the worker now, without drawing what it has not drawn yet: a failed or interrupted
+        command, or one that draws nothing, does not wait for its imports (nor spend a core on them)."""
         if self.proc.poll() is None:
-            if self._jobs:
-                self.proc.kill()
-                self.proc.wait()
-            else:
-                try:
-                    if self.proc.stdin is not None:
-                        self.proc.stdin.close()
-                except OSError:
-                    pass
-                _detach(self.proc)
+            self.proc.kill()
+            self.proc.wait()
+        try:
+            if self.proc.stdin is not None:
+                self.proc.stdin.close()
+        except OSError:  # what it had not read yet: nobody reads it now
+            pass
         self._finalizer.detach()
 
     def wait(self, timeout: float = 120.0) -> Path | None:
@@ -199,8 +169,8 @@ class FigureWorker:
     def wait_all(self, timeout: float = 120.0) -> list[Path]:
         """Block until every submitted figure is written; draw here what the worker did not.
         Returns the paths in submission order (a figure that failed here too is missing there)."""
-        if not self._jobs:
-            self.stop()
+        if not self._jobs:  # EOF: the worker exits by itself (callers that must not wait: stop())
+            self._finalizer()
             return []
         try:
             if self.proc.stdin is not None:

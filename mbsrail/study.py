@@ -182,7 +182,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
         summary = r.outputs.get("summary") or X.finalise(r, status, figures=not (args.no_figures or execution.interrupted),
                                                          worker=worker)
     if worker is not None:  # the figures the worker drew, then each study's summary.json
-        worker.wait_all()
+        if worker.submitted:
+            worker.wait_all()
+        else:  # nothing to draw (interrupted, no figure): do not wait for its imports
+            worker.stop()
     for r in runs:
         X.complete(r, status)
     for r in runs:
