@@ -86,8 +86,10 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
     summary["figure"] = None
     if figures and loaded.study.report.figure and len(rows) and "statistics_error" not in summary:
         if worker is not None and stats.has_figure(loaded):
+            from .figures import figure_data
+
             tmp = fig_path.with_name(f".tmp-{os.getpid()}-{fig_path.name}")
-            worker.submit_job(tmp, "mbsrail.studies.figures:study_figure", loaded, pts, summary)
+            worker.submit_job(tmp, "mbsrail.studies.figures:render_study_figure", figure_data(loaded, pts, summary))
             run.pending = (tmp, fig_path, errors)
             return summary
         from .figures import study_figure
