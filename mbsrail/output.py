@@ -248,7 +248,8 @@ def write_summary(run_dir: Path, summary, files: dict[str, str] | None = None) -
     return path
 
 
-def _tmp_name(path: Path) -> Path:
+def temporary_name(path: Path) -> Path:
+    """The name a file is drawn under before it is put in place (beside it, this process's)."""
     return path.with_name(f".tmp-{os.getpid()}-{path.name}")
 
 
@@ -282,7 +283,7 @@ def write_run(run_dir: Path, scene: Scene, result: RunResult, summary, figure=No
         if scene.output.figure and result.t.size > 1:
             note(FIGURE)
             if figure is not None:
-                figure.submit(_tmp_name(run_dir / FIGURE), scene, result, sd)
+                figure.submit(temporary_name(run_dir / FIGURE), scene, result, sd)
                 drawing = figure
             else:
                 from .plots import floor_figure
@@ -331,7 +332,7 @@ def finish_run(run_dir: Path, figure=None, finalize=None, discard: bool = False,
         if discard:
             if figure is not None:
                 figure.stop()
-                _tmp_name(run_dir / FIGURE).unlink(missing_ok=True)
+                temporary_name(run_dir / FIGURE).unlink(missing_ok=True)
             return
         if figure is not None and not figure.submitted:
             figure.stop()

@@ -132,11 +132,11 @@ def _main(argv: list[str] | None, prog: str, stop: StopFlag) -> int:
     # its renderer up while this one imports numba and runs; ended at once if no figure is wanted
     from .plots import FigureWorker
 
-    figure: FigureWorker | None = FigureWorker()
+    figure = FigureWorker()
     try:
         return _run(args, stop, figure)
     finally:
-        if figure is not None and not figure.submitted:
+        if not figure.submitted:
             figure.stop()
 
 

@@ -179,8 +179,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
     code = EXIT_INTERRUPTED if execution.interrupted else EXIT_OK
     for r in runs:
         # after Ctrl-C the tables only (the figure comes with the --resume that completes it)
-        summary = r.outputs.get("summary") or X.finalise(r, status, figures=not (args.no_figures or execution.interrupted),
-                                                         worker=worker)
+        if not r.outputs.get("summary"):
+            X.finalise(r, status, figures=not (args.no_figures or execution.interrupted), worker=worker)
     if worker is not None:  # the figures the worker drew, then each study's summary.json
         if worker.submitted:
             worker.wait_all()

@@ -185,17 +185,6 @@ def min_damping(family: SpeedFamily, v_kmh: float) -> float:
     return float(np.min(-osc.real / np.abs(osc)))
 
 
-def _first_crossing(f, grid: np.ndarray, level: float, xtol: float) -> float | None:
-    from scipy.optimize import brentq
-
-    vals = np.array([f(v) for v in grid]) - level
-    idx = np.flatnonzero((vals[:-1] < 0) & (vals[1:] >= 0))
-    if not idx.size:
-        return None
-    k = int(idx[0])
-    return float(brentq(lambda v: f(v) - level, grid[k], grid[k + 1], xtol=xtol))
-
-
 def _branch_value(family: SpeedFamily, ref_vec: np.ndarray, what: str):
     """f(v): the real part or the damping ratio of the eigenvalue at v whose eigenvector is
     closest (MAC) to ``ref_vec``: one tracked branch between two grid speeds."""
@@ -300,8 +289,8 @@ def first_critical_speed(family: SpeedFamily, v_from: float, v_to: float, step: 
                          xtol: float = 0.01) -> tuple[float | None, str]:
     """(linear critical speed [km/h] or None, state): the lowest speed where the largest real part
     of all eigenvalues crosses zero, bracketed on a ``step`` grid of eigenvalues only (no
-    eigenvectors, no mode tracking, no naming) and solved by Brent's method on that largest real
-    part, which is continuous in V. While every mode is stable at ``v_from`` this is the
+    eigenvectors, no mode tracking, no naming) and solved by bisection on that largest real
+    part, which is continuous in V (:func:`_bisect_max_real`). While every mode is stable at ``v_from`` this is the
     crossing :func:`critical_speed` finds by tracking branches (the first branch to cross makes
     the largest real part cross; tests/test_stability.py compares the two); a vehicle already
     unstable at ``v_from`` goes to :func:`critical_speed` for its full verdict. The scan stops at

@@ -13,6 +13,7 @@ from ..output import (
     atomic_write_text,
     json_safe,
     release_run_dir,
+    temporary_name,
 )
 from .journal import META, POINTS_CSV, POINTS_PQ, SUMMARY, TABLE_CSV, TABLE_PQ, StudyRun
 from .schema import LoadedStudy
@@ -38,6 +39,14 @@ def _fallback_summary(rows: pd.DataFrame, loaded: LoadedStudy, error: str) -> di
             "statistics_error": error}
 
 
+def _attempt(errors: list[str], what: str, fn) -> None:
+    """Write one output; a failure is recorded in ``errors``, and the other outputs are still written."""
+    try:
+        fn()
+    except Exception as exc:  # noqa: BLE001 - reported in the summary and on stderr
+        errors.append(f"{what}: {type(exc).__name__}: {str(exc)[:300]}")
+
+
 def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> dict:
     """Write the sorted tables, the per-point table, the summary and the figure. Each file is
     written atomically and on its own: a file that cannot be written (a bad value, a full disk)
@@ -54,13 +63,8 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
     d = run.out_dir
     errors: list[str] = []
 
-    def attempt(what: str, fn) -> bool:
-        try:
-            fn()
-            return True
-        except Exception as exc:  # noqa: BLE001 - reported, the other outputs are still written
-            errors.append(f"{what}: {type(exc).__name__}: {str(exc)[:300]}")
-            return False
+    def attempt(what: str, fn) -> None:
+        _attempt(errors, what, fn)
 
     rows = run.journal.frame()
     typed = _typed(rows)
@@ -88,7 +92,7 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
         if worker is not None and stats.has_figure(loaded):
             from .figures import figure_data
 
-            tmp = fig_path.with_name(f".tmp-{os.getpid()}-{fig_path.name}")
+            tmp = temporary_name(fig_path)
             worker.submit_job(tmp, "mbsrail.studies.figures:render_study_figure", figure_data(loaded, pts, summary))
             run.pending = (tmp, fig_path, errors)
             return summary
@@ -127,10 +131,7 @@ def _write_summary_and_meta(run: StudyRun, status: str, errors: list[str]) -> No
     summary = run.outputs["summary"]
 
     def attempt(what: str, fn) -> None:
-        try:
-            fn()
-        except Exception as exc:  # noqa: BLE001 - reported below
-            errors.append(f"{what}: {type(exc).__name__}: {str(exc)[:300]}")
+        _attempt(errors, what, fn)
 
     if errors:
         summary["write_errors"] = list(errors)
