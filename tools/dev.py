@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
-"""One-command set-up for a fresh clone: ``python3 tools/dev.py run|test|shell ARGS``.
+"""One-command set-up for a fresh clone: ``python3 tools/dev.py run|test|lint|exec|lock ARGS``.
 
-Creates ``.venv`` from the repo's own ``pyproject.toml`` when it is missing or when
-``pyproject.toml`` changed since the last install, then runs the command inside it:
+Creates ``.venv`` when it is missing, or when ``pyproject.toml`` or ``requirements.lock`` changed
+since the last install, installing exactly the versions of ``requirements.lock`` (every package,
+the build backend and pip included), then runs the command inside it:
 
 - ``run [SCENE] [ARGS]``  -> ``python -m mbsrail.run SCENE`` (default ``scenes/ref.yaml``)
 - ``test [PYTEST ARGS]``  -> ``python -m pytest``
 - ``lint``               -> ``ruff check``, ``mypy`` and ``lint-imports`` (the import layers)
 - ``exec CMD ...``       -> any command with the venv's ``bin/`` first on PATH
+- ``lock``               -> re-resolve ``pyproject.toml`` in a scratch venv and rewrite ``requirements.lock``
 
 Only the standard library is used here, so it runs on a bare Python with pip and venv.
 """
@@ -25,10 +27,55 @@ VENV = Path(os.environ.get("MBSRAIL_VENV", ROOT / ".venv"))
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
 STAMP = VENV / ".mbsrail-installed"
+LOCK = ROOT / "requirements.lock"
+EXTRAS = "test"  # what the lock covers besides the package's own dependencies
 
 
 def _requirements_hash() -> str:
-    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+    h = hashlib.sha256((ROOT / "pyproject.toml").read_bytes())
+    h.update(LOCK.read_bytes())
+    return h.hexdigest()
+
+
+def _pip(py: Path) -> list[str]:
+    return [str(py), "-m", "pip", "install", "--disable-pip-version-check", "-q"]
+
+
+def _install(py: Path, locked: bool) -> None:
+    """pip, setuptools and wheel first (pinned when ``locked``), then the package in editable mode
+    without build isolation, so its build backend is the locked setuptools, not the newest one."""
+    pip = _pip(py)
+    if locked:
+        pins = {line.split("==")[0].lower(): line.strip() for line in LOCK.read_text().splitlines()
+                if "==" in line and not line.startswith("#")}
+        subprocess.run(pip + [pins["pip"]], check=True)
+        subprocess.run(pip + [pins["setuptools"], pins["wheel"], "-c", str(LOCK)], check=True)
+        subprocess.run(pip + ["--no-build-isolation", "-c", str(LOCK), "-e", f"{ROOT}[{EXTRAS}]"], check=True)
+    else:
+        subprocess.run(pip + ["--upgrade", "pip", "setuptools", "wheel"], check=True)
+        subprocess.run(pip + ["--no-build-isolation", "-e", f"{ROOT}[{EXTRAS}]"], check=True)
+
+
+def lock() -> int:
+    """Resolve the newest versions pyproject.toml allows in a scratch venv and write them, every
+    package pinned, to requirements.lock (review the diff, run the tests, commit both)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        scratch = Path(tmp) / "venv"
+        venv.EnvBuilder(with_pip=True).create(scratch)
+        py = scratch / ("Scripts" if os.name == "nt" else "bin") / "python"
+        print("[dev] resolving pyproject.toml in a scratch environment ...", flush=True)
+        _install(py, locked=False)
+        frozen = subprocess.run([str(py), "-m", "pip", "freeze", "--all", "--exclude-editable"],
+                                check=True, capture_output=True, text=True).stdout
+    pins = sorted((line for line in frozen.splitlines() if "==" in line), key=str.lower)
+    head = (f"# requirements.lock: every package of mbsrail[{EXTRAS}] pinned, with pip and the build backend.\n"
+            f"# Written by `python3 tools/dev.py lock` (Python {sys.version_info.major}.{sys.version_info.minor}, "
+            f"{sys.platform}); tools/dev.py and .ci/run install from it. Do not edit by hand.\n")
+    LOCK.write_text(head + "\n".join(pins) + "\n")
+    print(f"[dev] wrote {LOCK.name}: {len(pins)} packages", flush=True)
+    return 0
 
 
 def ensure_venv() -> None:
@@ -38,17 +85,17 @@ def ensure_venv() -> None:
     if not PY.exists():
         print(f"[dev] creating virtual environment {VENV.name}/", flush=True)
         venv.EnvBuilder(with_pip=True).create(VENV)
-    print("[dev] installing mbsrail and its dependencies (first time only) ...", flush=True)
-    pip = [str(PY), "-m", "pip", "install", "--disable-pip-version-check", "-q"]
-    subprocess.run(pip + ["--upgrade", "pip"], check=True)
-    subprocess.run(pip + ["-e", f"{ROOT}[test]"], check=True)
+    print(f"[dev] installing mbsrail and the versions of {LOCK.name} (first time only) ...", flush=True)
+    _install(PY, locked=True)
     STAMP.write_text(wanted)
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in {"run", "test", "exec", "lint"}:
+    if not argv or argv[0] not in {"run", "test", "exec", "lint", "lock"}:
         print(__doc__)
         return 2
+    if argv[0] == "lock":
+        return lock()
     ensure_venv()
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}")
     cmd, rest = argv[0], argv[1:]

@@ -31,6 +31,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -262,7 +263,7 @@ def responses(A: np.ndarray, E: np.ndarray, out: Outputs, omega: np.ndarray, off
             bm = sum(pw[k][:, None] * (d @ (Pinv @ E[k]).T) for k in range(3))  # modal inputs
             Xm = bm / (iw[:, None] - lam[None, :])
             return Xm @ (out.Cx @ P).T + (iw[:, None] * Xm) @ (out.Cxd @ P).T + direct
-    b = sum(pw[k][:, None] * (d @ E[k].T) for k in range(3))
+    b = cast(np.ndarray, sum(pw[k][:, None] * (d @ E[k].T) for k in range(3)))  # sum() starts at 0: an int to mypy
     M = iw[:, None, None] * np.eye(N_STATE)[None] - A[None]
     X = np.linalg.solve(M, b[..., None])[..., 0]  # (n, 38)
     return X @ out.Cx.T + (iw[:, None] * X) @ out.Cxd.T + direct
