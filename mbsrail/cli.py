@@ -1,4 +1,4 @@
-"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study|geometry|stability|compare|design ...``."""
+"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study|geometry|stability|compare|design|examples ...``."""
 from __future__ import annotations
 
 import importlib
@@ -14,6 +14,7 @@ COMMANDS = {
     "compare": ("mbsrail.compare", "frequency engine (tangent, statistical) vs the time-domain mean of N realisations"),
     "stability": ("mbsrail.stability.cli", "modes, root locus, linear and non-linear critical speed"),
     "design": ("mbsrail.design", "optimise, trade off or screen suspension designs on Dask"),
+    "examples": ("mbsrail.examples", "list the example scenes that ship with mbsrail, or copy them to a folder"),
 }
 
 

@@ -17,7 +17,8 @@ EXIT_OK, EXIT_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
 
 def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description="Run one mbsrail scene.")
-    p.add_argument("scene", help="scene file (YAML), e.g. scenes/ref.yaml")
+    p.add_argument("scene", help="scene file (YAML), e.g. scenes/ref.yaml, or the name of an example "
+                   "(mbsrail examples), e.g. ref")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set track.speed_kmh=160 (repeatable)")
     p.add_argument("--out", type=Path, default=None, help="run folder (default logs/<name>-<timestamp>)")
@@ -141,12 +142,13 @@ def _main(argv: list[str] | None, prog: str, stop: StopFlag) -> int:
 
 
 def _run(args, stop: StopFlag, figure) -> int:
+    from .examples import resolve_scene
     from .output import finish_run, open_run_dir, write_run
     from .scene import SceneError, load_scene
 
     _self_signal("start")
     try:
-        scene = load_scene(args.scene, args.overrides)
+        scene = load_scene(resolve_scene(args.scene), args.overrides)
         if scene.simulation.engine == "frequency" or not scene.output.figure:
             figure.stop()
             figure = None
