@@ -48,7 +48,10 @@ def command_of(name: str) -> str:
 def resolve_scene(arg: str) -> str:
     """``arg`` as given when such a path exists, else the file of the example of that name
     (``ref`` or ``ref.yaml``); an unknown name is returned unchanged for the loader to refuse."""
-    if Path(arg).exists():
+    try:
+        if Path(arg).exists():
+            return arg
+    except (OSError, ValueError):  # a name too long for the file system, a NUL byte: the loader words it
         return arg
     found = list_examples().get(arg.removesuffix(".yaml"))
     return str(found) if found is not None else arg

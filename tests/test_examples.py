@@ -52,6 +52,7 @@ def test_example_name_resolves_to_the_same_scene_as_its_path(tmp_path, monkeypat
     assert examples.resolve_scene("ref") == "ref"
     assert examples.resolve_scene("no_such_example") == "no_such_example"
     assert examples.resolve_scene("../scenes/ref") == "../scenes/ref"  # only listed names, no paths below the root
+    assert examples.resolve_scene("x" * 10000) == "x" * 10000  # too long a name for a path: the loader says so
 
 
 def test_run_refuses_an_unknown_name_like_a_missing_file(tmp_path, monkeypatch):
