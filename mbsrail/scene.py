@@ -126,9 +126,12 @@ class Kalker(Strict):
     """Kalker's creep coefficients. ``null`` entries are interpolated from Kalker's table
     (DOMAIN.md sec. 2) at the Hertz ellipse ratio a/b and Poisson's ratio nu."""
 
-    C11: Annotated[Pos, Field(ge=1e-3, le=100)] | None = None
-    C22: Annotated[Pos, Field(ge=1e-3, le=100)] | None = None
-    C23: Annotated[Pos, Field(ge=1e-3, le=100)] | None = None
+    C11: Annotated[Pos, Field(ge=1e-3, le=100)] | None = Field(
+        None, description="longitudinal creep coefficient C11 [-]; null: from Kalker's table")
+    C22: Annotated[Pos, Field(ge=1e-3, le=100)] | None = Field(
+        None, description="lateral creep coefficient C22 [-]; null: from Kalker's table")
+    C23: Annotated[Pos, Field(ge=1e-3, le=100)] | None = Field(
+        None, description="lateral/spin creep coefficient C23 [-]; null: from Kalker's table")
 
 
 class Contact(Strict):
@@ -142,11 +145,11 @@ class Contact(Strict):
     gamma_e: Annotated[Pos, Field(ge=1e-4, le=1)] | Literal["derived"] = Field(
         0.1237,
         description="equivalent conicity: a number, or 'derived' for eq. 3.10 with erratum E3 "
-        "(rho_w in the numerator, 0.1301 here). The default is the value the seed states.",
+        "(rho_w in the numerator, 0.1301 here). The default is the value the seed states [-]",
     )
-    mu: Pos = Field(0.36, ge=0.01, le=2, description="friction coefficient")
+    mu: Pos = Field(0.36, ge=0.01, le=2, description="friction coefficient [-]")
     E: Pos = Field(2.1e11, ge=1e6, le=1e13, description="Young's modulus of wheel and rail [Pa]")
-    nu: Annotated[Real, Field(ge=0.0, le=0.5)] = Field(0.3, description="Poisson's ratio")
+    nu: Annotated[Real, Field(ge=0.0, le=0.5)] = Field(0.3, description="Poisson's ratio [-]")
     G: Annotated[Pos, Field(ge=1e6, le=1e13)] | None = Field(None, description="shear modulus [Pa]; null: E/(2(1+nu))")
     Q_0: Annotated[Pos, Field(ge=1, le=1e7)] | None = Field(
         None, description="static wheel load [N]; null: (m_c + 2 m_b + 4 m_w) g / 8 (DOMAIN sec. 7)"
@@ -160,13 +163,14 @@ class Contact(Strict):
     )
     fastsim_grid: Annotated[Int, Field(ge=4, le=200)] = Field(
         20, description="creep_law 'fastsim': n strips x n elements of the contact ellipse (>= 4; "
-        "linear-limit error 1/(2 n^2): 0.13 % at 20)"
+        "linear-limit error 1/(2 n^2): 0.13 % at 20) [-]"
     )
     spin: bool = Field(True, description="include spin creepage (eq. 3.12)")
     kalker: Kalker = Field(default_factory=Kalker)
     normal_force_tol: Pos = Field(1e-6, ge=1e-15, le=1,
-                                  description="eq. 3.21 iteration stops when |dN1| + |dN2| <= tol Q0 (1e-6: 0.06 N)")
-    normal_force_max_iter: Annotated[Int, Field(ge=1, le=200)] = 50
+                                  description="eq. 3.21 iteration stops when |dN1| + |dN2| <= tol Q0 (1e-6: 0.06 N) [-]")
+    normal_force_max_iter: Annotated[Int, Field(ge=1, le=200)] = Field(
+        50, description="most iterations of eq. 3.21; a run that needs more warns [-]")
     geometry: Literal["circular", "profiles"] = Field(
         "circular",
         description="'circular': the seed's linearised circle-on-circle contact (r_0, gamma_0, rho_w, "
@@ -181,7 +185,7 @@ class Contact(Strict):
         "relative to the scene file; a file is inclined by contact.inclination too"
     )
     inclination: Inclination = Field(
-        0.025, description="rail inclination toward the track centre, tan(delta): 0.025, '1:40', '1/20'; 0 to 1:10"
+        0.025, description="rail inclination toward the track centre, tan(delta): 0.025, '1:40', '1/20'; 0 to 1:10 [-]"
     )
     nominal_radius: Annotated[Real, Field(ge=0.2, le=0.7)] = Field(
         0.460, description="wheel radius at the tape circle (y = 0 of the wheel profile) [m]"
@@ -203,16 +207,16 @@ class Irregularity(Strict):
     wavelength_min: Pos = Field(3.0, ge=0.5, le=1e4, description="shortest wavelength synthesised [m]")
     wavelength_max: Pos = Field(150.0, ge=0.5, le=1e4, description="longest wavelength synthesised [m]")
     harmonics: Annotated[Int, Field(ge=1, le=200000)] = Field(
-        1000, description="number of cosines N in eq. 2.1"
+        1000, description="number of cosines N in eq. 2.1 [-]"
     )
-    seed: Annotated[Int, Field(ge=0, le=2**63 - 1)] = Field(1, description="random phases: one realisation per seed")
+    seed: Annotated[Int, Field(ge=0, le=2**63 - 1)] = Field(1, description="random phases: one realisation per seed [-]")
     file: str | None = Field(
         None, description="measured alignment: CSV of position [m], lateral deviation [m]; "
         "replaces the synthesis (path relative to the scene file)"
     )
-    scale: Real = Field(1.0, ge=-1e3, le=1e3, description="multiplies the alignment (-1 mirrors it)")
+    scale: Real = Field(1.0, ge=-1e3, le=1e3, description="multiplies the alignment (-1 mirrors it) [-]")
     ramp_length: NonNeg = Field(
-        0.0, le=1e6, description="cosine fade-in over the first metres; 0 = the seed's step at x = 0 (eq. 2.2)"
+        0.0, le=1e6, description="cosine fade-in over the first metres [m]; 0 = the seed's step at x = 0 (eq. 2.2)"
     )
 
     @model_validator(mode="after")
@@ -239,7 +243,7 @@ class Track(Strict):
         None,
         description="time-varying speed: [[t, speed_kmh], ...], piecewise linear in t, held beyond the last "
         "time; times increasing from 0, speeds positive. The travelled distance (the integral of V) drives the "
-        "alignment lookup and V enters the creepages at every instant. null: constant track.speed_kmh",
+        "alignment lookup and V enters the creepages at every instant. null: constant track.speed_kmh [s, km/h]",
     )
 
     @model_validator(mode="after")
@@ -279,8 +283,10 @@ class Simulation(Strict):
         "coordinates locked by force-free constraints; about 20x faster) or 'tree' (one kinematic tree, "
         "21 minimal coordinates, the exact reference). Both meet the cross-check tolerances at a 5 ms step",
     )
-    rtol: Annotated[Pos, Field(ge=1e-14, le=1)] = 1e-6
-    atol: Annotated[Pos, Field(ge=1e-20, le=1)] = 1e-9
+    rtol: Annotated[Pos, Field(ge=1e-14, le=1)] = Field(
+        1e-6, description="relative tolerance of a solve_ivp integrator (not rk4) [-]")
+    atol: Annotated[Pos, Field(ge=1e-20, le=1)] = Field(
+        1e-9, description="absolute tolerance of a solve_ivp integrator (not rk4), in each state's unit [m, rad, m/s, rad/s]")
     max_flange_excess: Pos = Field(
         0.010, ge=1e-6, le=1,
         description="derailment bound: |y_w - zeta| beyond sigma/2 by more than this stops the run [m]",
@@ -344,7 +350,7 @@ class Output(Strict):
         "1.25 m above rail, CoM at r_0 + h_b1 + h_b2 + h_c = 2.21 m above rail",
     )
     y_q_limit: Pos = Field(
-        0.8, ge=1e-3, le=100, description="derailment quotient |Y/Q| above which the run warns (EN 14363's limit 0.8)"
+        0.8, ge=1e-3, le=100, description="derailment quotient |Y/Q| above which the run warns (EN 14363's limit 0.8) [-]"
     )
     figure: bool = Field(True, description="write the PNG figure of the floor accelerations")
     mcap: bool = Field(True, description="write logs/<run>/run.mcap")
@@ -353,9 +359,11 @@ class Output(Strict):
 
 
 class Scene(Strict):
-    schema_version: Literal[1] = 1
-    name: Annotated[str, Field(min_length=1, max_length=200)] = "scene"
-    description: Annotated[str, Field(max_length=100_000)] = ""
+    schema_version: Literal[1] = Field(1, description="version of the scene format; 1 is the only one")
+    name: Annotated[str, Field(min_length=1, max_length=200)] = Field(
+        "scene", description="names the run and its folder logs/<name>-<UTC time>")
+    description: Annotated[str, Field(max_length=100_000)] = Field(
+        "", description="free text about the scene (mbsrail examples lists it)")
     vehicle: Vehicle = Field(default_factory=Vehicle)
     contact: Contact = Field(default_factory=Contact)
     track: Track = Field(default_factory=Track)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""One-command set-up for a fresh clone: ``python3 tools/dev.py run|test|lint|exec|lock ARGS``.
+"""One-command set-up for a fresh clone: ``python3 tools/dev.py run|test|lint|docs|exec|lock ARGS``.
 
 Creates ``.venv`` when it is missing, or when ``pyproject.toml`` or ``requirements.lock`` changed
 since the last install, installing exactly the versions of ``requirements.lock`` (every package,
@@ -9,6 +9,7 @@ the build backend and pip included), then runs the command inside it:
 - ``test [PYTEST ARGS]``  -> ``python -m pytest``
 - ``lint``               -> ``ruff check``, ``mypy`` and ``lint-imports`` (the import layers)
 - ``exec CMD ...``       -> any command with the venv's ``bin/`` first on PATH
+- ``docs``               -> ``mkdocs build --strict``: the documentation site into ``site/``
 - ``lock``               -> re-resolve ``pyproject.toml`` in a scratch venv and rewrite ``requirements.lock``
 
 Only the standard library is used here, so it runs on a bare Python with pip and venv.
@@ -28,7 +29,7 @@ BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
 STAMP = VENV / ".mbsrail-installed"
 LOCK = ROOT / "requirements.lock"
-EXTRAS = "test"  # what the lock covers besides the package's own dependencies
+EXTRAS = "test,docs"  # what the lock covers besides the package's own dependencies
 
 
 def _requirements_hash() -> str:
@@ -91,7 +92,7 @@ def ensure_venv() -> None:
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in {"run", "test", "exec", "lint", "lock"}:
+    if not argv or argv[0] not in {"run", "test", "exec", "lint", "docs", "lock"}:
         print(__doc__)
         return 2
     if argv[0] == "lock":
@@ -105,6 +106,8 @@ def main(argv: list[str]) -> int:
         full = [str(PY), "-m", "mbsrail.run", *rest]
     elif cmd == "test":
         full = [str(PY), "-m", "pytest", *rest]
+    elif cmd == "docs":
+        full = [str(PY), "-m", "mkdocs", "build", "--strict", "--site-dir", str(ROOT / "site"), *rest]
     elif cmd == "lint":
         for check in (["ruff", "check", "mbsrail", "tests", "tools"], ["mypy"], ["lint-imports"]):
             print(f"[dev] {' '.join(check)}", flush=True)

@@ -1,0 +1,64 @@
+"""mkdocs hooks: the pages and figures that are generated, not written, on every build.
+
+- ``reference/scene.md`` from the scene schema (tools/gen_scene_reference.py), so the scene
+  reference cannot drift from mbsrail/scene.py;
+- ``figures/*.png``, drawn by the commands themselves on the shipped scenes (FIGURES), so every
+  figure shown is one the current code writes. They are cached in build/docs-figures/ under a hash
+  of the package's sources and the scenes, and redrawn when either changes.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from mkdocs.structure.files import File
+
+ROOT = Path(__file__).resolve().parent.parent
+CACHE = ROOT / "build" / "docs-figures"
+sys.path.insert(0, str(ROOT / "tools"))
+
+from gen_scene_reference import render  # noqa: E402
+
+# output folder -> the command (arguments of `python -m mbsrail.cli`) and the figures it writes
+FIGURES = {
+    "ref": (["run", "scenes/ref.yaml", "--set", "simulation.engine=reference", "--quiet"], ["floor_acceleration.png"]),
+    "freq": (["run", "scenes/ref.yaml", "--set", "simulation.engine=frequency", "--quiet"], ["psd.png"]),
+    "geometry": (["geometry", "scenes/ref_profiles.yaml"], ["profiles.png", "delta_r.png", "contact_angle.png",
+                                                            "contact_map.png"]),
+    "stability": (["stability", "scenes/ref.yaml", "--locus", "--no-rrd", "--quiet"], ["root_locus.png"]),
+}
+
+
+def _sources_hash() -> str:
+    h = hashlib.sha256(repr(FIGURES).encode())
+    for p in sorted([*(ROOT / "mbsrail").rglob("*.py"), *(ROOT / "scenes").rglob("*.yaml")]):
+        h.update(str(p.relative_to(ROOT)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _figures() -> dict[str, Path]:
+    """figure name -> PNG, drawn (once per source hash) by the commands of FIGURES."""
+    here = CACHE / _sources_hash()
+    if not (here / ".done").exists():
+        shutil.rmtree(CACHE, ignore_errors=True)
+        here.mkdir(parents=True)
+        env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(ROOT))
+        for folder, (args, _) in FIGURES.items():
+            cmd = [sys.executable, "-m", "mbsrail.cli", *args, "--out", str(here / folder)]
+            proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise RuntimeError(f"docs figures: {' '.join(args)} exited {proc.returncode}:\n{proc.stderr[-2000:]}")
+        (here / ".done").write_text("")
+    return {name: here / folder / name for folder, (_, names) in FIGURES.items() for name in names}
+
+
+def on_files(files, config):
+    files.append(File.generated(config, "reference/scene.md", content=render()))
+    for name, path in _figures().items():
+        files.append(File.generated(config, f"figures/{name}", abs_src_path=str(path)))
+    return files

@@ -1,0 +1,63 @@
+# The documentation site: python3 tools/dev.py docs (mkdocs build --strict into site/).
+# mkdocs-material: Markdown pages like the README, built-in search that works from the files
+# (offline), no JavaScript build step. mkdocstrings[python] reads the docstrings by static
+# analysis (griffe): the package is not imported, so no numba compilation or cache set-up runs.
+site_name: mbsrail
+site_description: Lateral dynamics and ride quality of railway vehicles
+docs_dir: docs
+site_dir: site
+strict: true
+use_directory_urls: false   # site/ opens from the file system too (file://.../index.html)
+exclude_docs: |
+  hooks.py
+hooks:
+  - docs/hooks.py
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+plugins:
+  - search
+  - offline
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            heading_level: 2
+markdown_extensions:
+  - tables
+  - admonition
+  - attr_list
+  - pymdownx.details
+  - pymdownx.superfences
+  - toc:
+      permalink: true
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - User guide:
+      - Runs and engines: guide/runs.md
+      - Viewer and replay: guide/viewer.md
+      - Parameter studies: guide/studies.md
+      - Stability: guide/stability.md
+      - The frequency engine: guide/frequency.md
+      - Suspension design: guide/design.md
+      - Profiles and contact geometry: guide/profiles.md
+      - Crosscheck and verification: guide/verification.md
+      - Speed: guide/speed.md
+  - Reference:
+      - Scene keys: reference/scene.md
+      - Seed equations and errata: reference/equations.md
+      - Python API: reference/api.md
+      - Code layout: reference/layout.md

@@ -1,0 +1,190 @@
+"""The documentation site (mkdocs.yml, docs/): the scene reference generated from the schema is
+complete, and the built site renders in headless Chromium (title, figures, internal links).
+
+The browser test needs ``chromium`` (``.ci/run`` installs it): in CI (CI=true) a missing browser
+fails the test, elsewhere it skips. ``MBSRAIL_KEEP_SCREENSHOT=DIR`` keeps the screenshots.
+"""
+from __future__ import annotations
+
+import html
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.parse
+import urllib.request
+from pathlib import Path
+
+import pytest
+from pydantic import Field
+from test_viewer_browser import DevTools, _chromium, _free_port, _kill_group  # the project's one DevTools client
+
+from mbsrail.scene import Scene, Strict
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools"))
+import gen_scene_reference as ref  # noqa: E402
+
+
+def _leaf_paths(model, prefix=""):
+    """Leaf keys by walking pydantic's JSON schema: a second route to the same set of keys."""
+    schema = model.model_json_schema()
+    defs = schema.get("$defs", {})
+
+    def walk(node, prefix):
+        for name, prop in node.get("properties", {}).items():
+            target = prop
+            for branch in [prop, *prop.get("anyOf", []), *prop.get("allOf", [])]:
+                if "$ref" in branch:
+                    target = defs[branch["$ref"].rpartition("/")[2]]
+            if "properties" in target:
+                yield from walk(target, f"{prefix}{name}.")
+            else:
+                yield f"{prefix}{name}"
+
+    return sorted(walk(schema, prefix))
+
+
+def test_every_scene_key_has_a_description_and_numbers_a_unit():
+    keys = ref.keys()
+    assert sorted(k.path for k in keys) == _leaf_paths(Scene)
+    missing = [k.path for k in keys if not k.description]
+    assert not missing, f"scene keys without a description in mbsrail/scene.py: {missing}"
+    no_unit = [k.path for k in keys if k.numeric and not k.unit]
+    assert not no_unit, f"numeric scene keys without a [unit] in their description: {no_unit}"
+
+
+def test_the_check_catches_a_key_without_description_or_unit():
+    class Probe(Strict):
+        speed: float = Field(1.0, ge=0, description="a speed")       # no unit
+        label: str = "x"                                              # no description
+        mass: float = Field(1.0, ge=0, description="a mass [kg]")
+
+    got = {k.path: k for k in ref.keys(Probe)}
+    assert got["speed"].numeric and got["speed"].unit is None
+    assert got["label"].description == "" and not got["label"].numeric
+    assert got["mass"].unit == "kg" and got["mass"].description == "a mass"
+
+
+def test_reference_page_lists_every_key_with_unit_range_and_default():
+    page = ref.render()
+    for k in ref.keys():
+        row = next((line for line in page.splitlines() if line.startswith(f"| `{k.path}` |")), None)
+        assert row is not None, k.path
+        if k.unit:
+            assert f"| {k.unit} |" in row
+    # spot values straight from the schema, not from the generator
+    row = next(line for line in page.splitlines() if line.startswith("| `vehicle.k_yc` |"))
+    field = Scene.model_fields["vehicle"].annotation.model_fields["k_yc"]
+    assert f"`{json.dumps(field.default)}`" in row and "| N/m |" in row and "0 to 1e+10" in row
+
+
+# --------------------------------------------------------------------------------------------
+# the built site in a browser
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("site")
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)], cwd=ROOT,
+                          capture_output=True, text=True, env=dict(os.environ, NO_MKDOCS_2_WARNING="1"))
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return out
+
+
+PAGE_STATE = """JSON.stringify({
+  title: document.title,
+  h1: (document.querySelector('article h1') || {}).textContent || '',
+  images: [...document.querySelectorAll('article img')].map(i => [i.src, i.complete, i.naturalWidth]),
+  links: [...document.querySelectorAll('a[href]')].map(a => a.href),
+})"""
+
+
+def _open(dt: DevTools, url: str) -> dict:
+    dt.call("Page.navigate", url=url)
+    end = time.monotonic() + 30
+    while time.monotonic() < end:
+        state = dt.call("Runtime.evaluate", expression="document.readyState")["result"]["value"]
+        if state == "complete":
+            break
+        time.sleep(0.2)
+    return json.loads(dt.call("Runtime.evaluate", expression=PAGE_STATE)["result"]["value"])
+
+
+def _ids(page: Path) -> set[str]:
+    return {html.unescape(m) for m in re.findall(r'\bid="([^"]+)"', page.read_text(encoding="utf-8"))}
+
+
+def _broken_links(links: list[str], site: Path) -> list[str]:
+    broken = []
+    for link in links:
+        url = urllib.parse.urlsplit(link)
+        if url.scheme != "file":
+            continue  # external links (the theme's) are not the site's to check
+        target = Path(urllib.parse.unquote(url.path))
+        if site.resolve() not in target.resolve().parents and target.resolve() != site.resolve():
+            broken.append(f"{link} (outside the site)")
+        elif target.is_dir():
+            target = target / "index.html"
+        if not target.is_file():
+            broken.append(link)
+        elif url.fragment and target.suffix == ".html" and urllib.parse.unquote(url.fragment) not in _ids(target):
+            broken.append(f"{link} (no such anchor)")
+    return broken
+
+
+@pytest.mark.slow
+def test_site_front_page_and_a_guide_page_render(site, tmp_path):
+    if _chromium() is None:
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail("chromium is not installed (.ci/run installs it with apt-get install chromium)")
+        pytest.skip("chromium not installed")
+    port = _free_port()
+    profile = tempfile.mkdtemp(prefix="mbsrail-chromium-")
+    cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--window-size=1280,900", "--allow-file-access-from-files",
+           f"--user-data-dir={profile}", "--remote-debugging-address=127.0.0.1", f"--remote-debugging-port={port}",
+           "about:blank"]
+    browser = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    keep = os.environ.get("MBSRAIL_KEEP_SCREENSHOT")
+    try:
+        targets, end = [], time.monotonic() + 30
+        while time.monotonic() < end and not targets:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=2) as r:
+                    targets = [t for t in json.load(r) if t.get("type") == "page"]
+            except OSError:
+                time.sleep(0.3)
+        assert targets, "Chromium's DevTools endpoint did not come up"
+        dt = DevTools(targets[0]["webSocketDebuggerUrl"])
+        try:
+            dt.call("Page.enable")
+            dt.call("Emulation.setDeviceMetricsOverride", width=1280, height=900, deviceScaleFactor=1, mobile=False)
+            pages = {"index.html": ("mbsrail", "mbsrail", "floor_acceleration.png"),
+                     "guide/profiles.html": ("Profiles and contact geometry - mbsrail",
+                                             "Wheel/rail profiles and contact geometry", "delta_r.png")}
+            for name, (title, h1, figure) in pages.items():
+                state = _open(dt, (site / name).resolve().as_uri())
+                assert state["title"] == title
+                assert state["h1"].strip().rstrip("¶").strip() == h1
+                drawn = [src for src, complete, width in state["images"] if complete and width > 100]
+                assert any(src.endswith(f"figures/{figure}") for src in drawn), state["images"]
+                assert len(drawn) == len(state["images"]), f"images that did not load: {state['images']}"
+                internal = [u for u in state["links"] if u.startswith("file:")]
+                assert len(internal) > 10, state["links"]  # the navigation at least
+                assert not _broken_links(state["links"], site), _broken_links(state["links"], site)
+                if keep:
+                    import base64
+
+                    png = base64.b64decode(dt.call("Page.captureScreenshot", format="png")["data"])
+                    Path(keep).mkdir(parents=True, exist_ok=True)
+                    (Path(keep) / (name.replace("/", "_") + ".png")).write_bytes(png)
+        finally:
+            dt.close()
+    finally:
+        _kill_group(browser)
+        shutil.rmtree(profile, ignore_errors=True)
