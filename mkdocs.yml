@@ -2,6 +2,10 @@
 # mkdocs-material: Markdown pages like the README, built-in search that works from the files
 # (offline), no JavaScript build step. mkdocstrings[python] reads the docstrings by static
 # analysis (griffe): the package is not imported, so no numba compilation or cache set-up runs.
+# Sphinx would need reStructuredText or MyST and autodoc imports the package. mkdocs-material 9.8
+# announces its end of life for May 2027, naming Zensical (same authors, reads this mkdocs.yml) as
+# its successor; the pages are plain Markdown and would carry over.
+# Generated at build time (docs/hooks.py): reference/scene.md from the schema, figures/*.png.
 site_name: mbsrail
 site_description: Lateral dynamics and ride quality of railway vehicles
 docs_dir: docs
@@ -10,6 +14,7 @@ strict: true
 use_directory_urls: false   # site/ opens from the file system too (file://.../index.html)
 exclude_docs: |
   hooks.py
+  griffe_roles.py
 hooks:
   - docs/hooks.py
 validation:
@@ -17,6 +22,8 @@ validation:
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
+extra_css:
+  - stylesheets/extra.css
 theme:
   name: material
   features:
@@ -30,6 +37,7 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions: [docs/griffe_roles.py:SphinxRolesAsCode]
             docstring_style: sphinx
             show_source: false
             show_root_heading: true

@@ -13,6 +13,7 @@ words the range in error messages.
 """
 from __future__ import annotations
 
+import html
 import json
 import re
 import sys
@@ -106,7 +107,8 @@ def keys(model: type[BaseModel] = Scene, prefix: str = "") -> list[Key]:
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    """Markdown table cell: a description's <name> or <= is text, not HTML."""
+    return html.escape(text, quote=False).replace("|", "\\|").replace("\n", " ")
 
 
 def render() -> str:
