@@ -2,7 +2,7 @@
 complete, and the built site renders in headless Chromium (title, figures, internal links).
 
 The browser test needs ``chromium`` (``.ci/run`` installs it): in CI (CI=true) a missing browser
-fails the test, elsewhere it skips. ``MBSRAIL_KEEP_SCREENSHOT=DIR`` keeps the screenshots.
+fails the test, elsewhere it skips (tests/browser.py). ``MBSRAIL_KEEP_SCREENSHOT=DIR`` keeps the screenshots.
 """
 from __future__ import annotations
 
@@ -10,18 +10,14 @@ import html
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
-import tempfile
-import time
 import urllib.parse
-import urllib.request
 from pathlib import Path
 
 import pytest
+from browser import browser, open_page
 from pydantic import Field
-from test_viewer_browser import DevTools, _chromium, _free_port, _kill_group  # the project's one DevTools client
 
 from mbsrail.scene import Scene, Strict
 
@@ -96,23 +92,12 @@ def site(tmp_path_factory) -> Path:
     return out
 
 
-PAGE_STATE = """JSON.stringify({
+PAGE_STATE = """({
   title: document.title,
   h1: (document.querySelector('article h1') || {}).textContent || '',
   images: [...document.querySelectorAll('article img')].map(i => [i.src, i.complete, i.naturalWidth]),
   links: [...document.querySelectorAll('a[href]')].map(a => a.href),
 })"""
-
-
-def _open(dt: DevTools, url: str) -> dict:
-    dt.call("Page.navigate", url=url)
-    end = time.monotonic() + 30
-    while time.monotonic() < end:
-        state = dt.call("Runtime.evaluate", expression="document.readyState")["result"]["value"]
-        if state == "complete":
-            break
-        time.sleep(0.2)
-    return json.loads(dt.call("Runtime.evaluate", expression=PAGE_STATE)["result"]["value"])
 
 
 def _ids(page: Path) -> set[str]:
@@ -138,53 +123,23 @@ def _broken_links(links: list[str], site: Path) -> list[str]:
 
 
 @pytest.mark.slow
-def test_site_front_page_and_a_guide_page_render(site, tmp_path):
-    if _chromium() is None:
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail("chromium is not installed (.ci/run installs it with apt-get install chromium)")
-        pytest.skip("chromium not installed")
-    port = _free_port()
-    profile = tempfile.mkdtemp(prefix="mbsrail-chromium-")
-    cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync", "--window-size=1280,900", "--allow-file-access-from-files",
-           f"--user-data-dir={profile}", "--remote-debugging-address=127.0.0.1", f"--remote-debugging-port={port}",
-           "about:blank"]
-    browser = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+def test_site_front_page_and_a_guide_page_render(site):
     keep = os.environ.get("MBSRAIL_KEEP_SCREENSHOT")
-    try:
-        targets, end = [], time.monotonic() + 30
-        while time.monotonic() < end and not targets:
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=2) as r:
-                    targets = [t for t in json.load(r) if t.get("type") == "page"]
-            except OSError:
-                time.sleep(0.3)
-        assert targets, "Chromium's DevTools endpoint did not come up"
-        dt = DevTools(targets[0]["webSocketDebuggerUrl"])
-        try:
-            dt.call("Page.enable")
-            dt.call("Emulation.setDeviceMetricsOverride", width=1280, height=900, deviceScaleFactor=1, mobile=False)
-            pages = {"index.html": ("mbsrail", "mbsrail", "floor_acceleration.png"),
-                     "guide/profiles.html": ("Profiles and contact geometry - mbsrail",
-                                             "Wheel/rail profiles and contact geometry", "delta_r.png")}
-            for name, (title, h1, figure) in pages.items():
-                state = _open(dt, (site / name).resolve().as_uri())
-                assert state["title"] == title
-                assert state["h1"].strip().rstrip("¶").strip() == h1
-                drawn = [src for src, complete, width in state["images"] if complete and width > 100]
-                assert any(src.endswith(f"figures/{figure}") for src in drawn), state["images"]
-                assert len(drawn) == len(state["images"]), f"images that did not load: {state['images']}"
-                internal = [u for u in state["links"] if u.startswith("file:")]
-                assert len(internal) > 10, state["links"]  # the navigation at least
-                assert not _broken_links(state["links"], site), _broken_links(state["links"], site)
-                if keep:
-                    import base64
-
-                    png = base64.b64decode(dt.call("Page.captureScreenshot", format="png")["data"])
-                    Path(keep).mkdir(parents=True, exist_ok=True)
-                    (Path(keep) / (name.replace("/", "_") + ".png")).write_bytes(png)
-        finally:
-            dt.close()
-    finally:
-        _kill_group(browser)
-        shutil.rmtree(profile, ignore_errors=True)
+    pages = {"index.html": ("mbsrail", "mbsrail", "floor_acceleration.png"),
+             "guide/profiles.html": ("Profiles and contact geometry - mbsrail",
+                                     "Wheel/rail profiles and contact geometry", "delta_r.png")}
+    with browser(1280, 900) as dt:
+        for name, (title, h1, figure) in pages.items():
+            open_page(dt, (site / name).resolve().as_uri())
+            state = dt.evaluate(PAGE_STATE)
+            assert state["title"] == title
+            assert state["h1"].strip().rstrip("¶").strip() == h1
+            drawn = [src for src, complete, width in state["images"] if complete and width > 100]
+            assert any(src.endswith(f"figures/{figure}") for src in drawn), state["images"]
+            assert len(drawn) == len(state["images"]), f"images that did not load: {state['images']}"
+            internal = [u for u in state["links"] if u.startswith("file:")]
+            assert len(internal) > 10, state["links"]  # the navigation at least
+            assert not _broken_links(state["links"], site), _broken_links(state["links"], site)
+            if keep:  # copies to look at
+                Path(keep).mkdir(parents=True, exist_ok=True)
+                (Path(keep) / (name.replace("/", "_") + ".png")).write_bytes(dt.screenshot())
