@@ -185,3 +185,27 @@ def test_console_script_dispatches_examples(capsys):
     assert Path(capsys.readouterr().out.strip()) == SCENES / "hunting.yaml"
     assert cli.main(["--help"]) == 0
     assert "examples" in capsys.readouterr().out
+
+
+def _references(data, key=""):
+    """(key, value) of every file reference in a scene, study or design mapping."""
+    if isinstance(data, dict):
+        for k, v in data.items():
+            yield from _references(v, f"{key}.{k}" if key else k)
+    elif isinstance(data, str) and key.rpartition(".")[2] in {"base", "wheel", "rail", "file"}:
+        yield key, data
+
+
+def test_every_file_an_example_refers_to_is_inside_the_shipped_tree():
+    from mbsrail.yamlio import load_file
+
+    seen = 0
+    for path in SCENES.rglob("*.yaml"):
+        for key, value in _references(load_file(path)):
+            if key.endswith(("wheel", "rail")) and value in ("S1002", "60E1", "UIC60"):
+                continue  # built-in profiles
+            target = (path.parent / value).resolve()
+            assert target.is_file(), f"{path.relative_to(ROOT)}: {key} = {value} does not exist"
+            assert SCENES.resolve() in target.parents, f"{path.relative_to(ROOT)}: {key} = {value} leaves scenes/"
+            seen += 1
+    assert seen >= 10  # the studies' and designs' base: ../ref.yaml at least

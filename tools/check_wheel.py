@@ -95,7 +95,7 @@ def install(wheel: Path, tmp: Path) -> Path:
     env_dir = tmp / "venv"
     venv.EnvBuilder(with_pip=True).create(env_dir)
     py = env_dir / ("Scripts" if os.name == "nt" else "bin") / "python"
-    cmd = [str(py), "-m", "pip", "install", "--disable-pip-version-check", "-q", str(wheel)]
+    cmd = [str(py), "-m", "pip", "install", "--disable-pip-version-check", "-q", "--no-compile", str(wheel)]
     if LOCK.exists():
         cmd += ["-c", str(LOCK)]
     step(f"pip install the wheel into a fresh venv{' (-c requirements.lock)' if LOCK.exists() else ''}", cmd, tmp)
@@ -120,11 +120,13 @@ def use(py: Path, tmp: Path) -> dict:
 
     copy = work / "my-examples"
     step("mbsrail examples --copy", [mbsrail, "examples", "--copy", str(copy)], work, env)
-    shipped = sorted(p.relative_to(ROOT / "scenes") for p in (ROOT / "scenes").rglob("*.yaml"))
-    copied = sorted(p.relative_to(copy) for p in copy.rglob("*.yaml"))
-    expect(copied == shipped, f"the copy differs from scenes/: {copied} vs {shipped}")
+    # every file of scenes/ (a profile or CSV a scene refers to as well as the YAML) is in the wheel
+    shipped = sorted(p.relative_to(ROOT / "scenes") for p in (ROOT / "scenes").rglob("*") if p.is_file())
+    copied = sorted(p.relative_to(copy) for p in copy.rglob("*") if p.is_file())
+    expect(copied == shipped, f"the installed examples differ from scenes/: {copied} vs {shipped}")
     n = step("every copied example loads", [str(py), "-c", LOAD_ALL, str(copy)], work, env).strip().splitlines()[-1]
-    expect(int(n) == len(shipped), f"{n} of {len(shipped)} examples loaded")
+    n_yaml = sum(p.suffix == ".yaml" for p in shipped)
+    expect(int(n) == n_yaml, f"{n} of {n_yaml} examples loaded")
 
     t0 = time.perf_counter()
     step("mbsrail run ref (2 s)", [mbsrail, "run", "ref", *RUN_ARGS, "--out", "run"], work, env)
@@ -141,7 +143,7 @@ def use(py: Path, tmp: Path) -> dict:
     step("python -m mbsrail.run ref (frequency engine)",
          [str(py), "-m", "mbsrail.run", "ref", "--set", "simulation.engine=frequency", "--quiet", "--out", "freq"], work, env)
     expect(json.loads((work / "freq" / "summary.json").read_text()).get("status") == "ok", "frequency run not ok")
-    return {"examples": len(shipped), "run_wall_s": round(wall, 1), "rms": rms}
+    return {"examples": n_yaml, "run_wall_s": round(wall, 1), "rms": rms}
 
 
 def main(argv: list[str] | None = None) -> int:
