@@ -21,6 +21,11 @@ from .channels import FLOOR_POINTS
 from .results import RunResult
 
 COLOURS = {"centre": "tab:blue", "front": "tab:red", "rear": "tab:green"}
+# (colour, line style) of wheelsets 1-4: the hue tells the axle's place in its bogie (leading
+# blue, trailing orange), shade and style the bogie (front dark and solid, rear light and dashed,
+# drawn thinner): wheelsets 1 and 3 (2 and 4) move nearly alike, and a light dashed line stays
+# visible over a dark solid one where they coincide
+WHEELSET_STYLES = (("#1f77b4", "-"), ("#ff7f0e", "-"), ("#9ecae1", (0, (4, 2))), ("#fdae6b", (0, (4, 2))))
 
 
 def pyplot():
@@ -95,6 +100,45 @@ def render_floor_figure(path: Path, data: dict) -> None:
         ax_f.set_ylim(peak * 1e-8, peak * 3)  # eight decades below the peak: the rest is round-off
         ax_f.legend(fontsize=8)
     ax_f.grid(alpha=0.3, which="both")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def psd_figure(path: Path, scene, resp) -> None:
+    """The frequency engine's spectra (``psd.png``): the floor accelerations at the three
+    points with their r.m.s., EN 12299 W_d-weighted r.m.s. [m/s²] and Sperling's W_z
+    (dimensionless), the two bogie frames, and y - zeta of the four wheelsets against the
+    alignment. ``resp``: a :class:`mbsrail.engines.frequency.FrequencyResponse`."""
+    plt = pyplot()
+
+    fig, (ax, ax3, ax2) = plt.subplots(3, 1, figsize=(10, 11), constrained_layout=True)
+    for p in FLOOR_POINTS:
+        c = resp.comfort[p]
+        ax.semilogy(resp.f, resp.psd[f"floor/{p}/a_y"], color=COLOURS[p],
+                    label=f"{p}: r.m.s. {resp.rms[f'floor/{p}/a_y']:.4f} m/s², W_d-weighted r.m.s. "
+                          f"{c['wd_rms']:.4f} m/s², Sperling W_z {c['sperling_wz']:.2f} [-]")
+    top = max(float(np.max(resp.psd[f"floor/{p}/a_y"])) for p in FLOOR_POINTS)
+    ax.set_ylim(top * 1e-6, top * 3)
+    ax.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]",
+           title=f"{scene.name}: {scene.track.speed_kmh:g} km/h, frequency engine ({resp.method} linearisation), "
+                 f"{scene.track.irregularity.spectrum} alignment")
+    for i, ls in ((1, "-"), (2, (0, (4, 2)))):
+        ax3.semilogy(resp.f, resp.psd[f"bogie{i}/a_y"], lw=1.6 if i == 1 else 1.1, ls=ls,
+                     color="tab:blue" if i == 1 else "tab:orange",
+                     label=f"bogie {i} frame (r.m.s. {resp.rms[f'bogie{i}/a_y']:.3f} m/s²)")
+    ax3.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]", title="bogie-frame lateral accelerations")
+    for j in range(1, 5):
+        colour, ls = WHEELSET_STYLES[j - 1]
+        ax2.semilogy(resp.f, np.sqrt(resp.psd[f"wheelset{j}/y_rel"]) * 1e3, color=colour, ls=ls,
+                     lw=2.2 if j <= 2 else 1.2, label=f"wheelset {j} y − ζ (r.m.s. "
+                     f"{resp.rms[f'wheelset{j}/y_rel'] * 1e3:.2f} mm)")
+    ax2.semilogy(resp.f, np.sqrt(resp.psd["wheelset1/zeta"]) * 1e3, color="k", lw=0.8, ls=":",
+                 label=f"alignment ζ (r.m.s. {resp.rms['wheelset1/zeta'] * 1e3:.2f} mm)")
+    ax2.set(xlabel="frequency [Hz]", ylabel="sqrt(PSD) [mm/√Hz]",
+            title="wheelsets relative to the rail (front bogie dark and solid, rear bogie light and dashed)")
+    for a in (ax, ax3, ax2):
+        a.legend(fontsize=8)
+        a.grid(alpha=0.3, which="both")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
