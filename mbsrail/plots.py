@@ -38,6 +38,27 @@ def pyplot():
     return plt
 
 
+def parameter_unit(key: str) -> str | None:
+    """The unit of a scene key (``vehicle.k_yc`` -> ``N/m``) as the scene schema's description
+    states it in brackets at its end; None when the key or a bracketed unit is not found."""
+    import re
+
+    # here, not at the top: the figure worker imports this module and must not pay for the
+    # schema (pydantic, 0.2 s); the callers that label axes by scene key have it loaded already
+    from .scene import Scene
+
+    model: object = Scene
+    field = None
+    for part in key.split("."):
+        fields = getattr(model, "model_fields", None)
+        if not fields or part not in fields:
+            return None
+        field = fields[part]
+        model = field.annotation
+    m = re.search(r"\[([^\[\]]+)\]\s*$", (field.description or "") if field is not None else "")
+    return m.group(1) if m else None
+
+
 def welch_psd(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
     """One-sided PSD by Welch's method with the defaults of ``scipy.signal.welch`` (periodic Hann
     window, 50 % overlap, segment means removed, density scaling, segments averaged), in numpy:

@@ -72,8 +72,8 @@ def mode_lines(locus: Locus) -> list[ModeLine]:
     drawn with it. Colour: the tab20 pair of the family (a name without "in phase"/"in
     antiphase"), dark for its first mode, light for the second, and so on; line style: solid
     and thick for a family's first mode, dashed for its second, dotted for its third...; a line
-    that coincides with one drawn before it in that style (:func:`coincide`) takes the next
-    free style, so a thin dashed line runs over a thick solid one."""
+    that coincides with one drawn before it (:func:`coincide`) is never solid and never in the
+    style of the one below, so a thin broken line runs over a thick one."""
     lam = locus.eigenvalues
     upper = lam.imag > OSC_TOL * np.abs(lam)
     groups: list[list[int]] = []
@@ -113,21 +113,29 @@ def mode_lines(locus: Locus) -> list[ModeLine]:
             seen[name] = seen.get(name, 0) + 1
             label += f" [{seen[name]}]"
         ln = ModeLine(name, g, label, plt.cm.tab20((2 * hue + member % 2) % 20), "-", 0.0, zeta, freq)
-        # the family member's style, else the first one no line it coincides with has: each
-        # stays visible over the other, and the legend tells a family's modes apart
-        taken = {other.dashes for other in lines if coincide(ln, other)}
-        pref = STYLES[member % len(STYLES)]
-        ln.dashes, ln.width = pref if pref[0] not in taken else next((s for s in STYLES if s[0] not in taken), pref)
+        # the family member's style; a line over one drawn before it (it is drawn on top) takes
+        # a broken style none of those has, so the line below shows through its gaps; never the
+        # style of a line of the same colour (the legend tells them apart)
+        avoid = {other.dashes for other in lines if other.colour == ln.colour}
+        under = [other for other in lines if coincide(ln, other)]
+        if under:
+            avoid |= {other.dashes for other in under} | {"-"}
+        ln.dashes, ln.width = next((st for st in (STYLES[member % len(STYLES)], *STYLES) if st[0] not in avoid),
+                                   STYLES[member % len(STYLES)])
         lines.append(ln)
     return lines
 
 
 def coincide(a: ModeLine, b: ModeLine) -> bool:
-    """Whether two drawn modes lie on top of each other (within 1 % in frequency and 0.005 in
-    damping ratio) at three speeds or more: the second would hide the first if drawn alike."""
+    """Whether two drawn modes lie on top of each other in either panel (within 1 % in
+    frequency, or within 0.005 in damping ratio) over a fifth of the speeds where both are drawn
+    and three speeds at least: the second would hide the first there if drawn alike (two
+    curves that merely cross are not)."""
     both = np.isfinite(a.freq) & np.isfinite(b.freq)
-    close = both & (np.abs(a.freq - b.freq) <= 0.01 * np.abs(a.freq)) & (np.abs(a.zeta - b.zeta) <= 0.005)
-    return int(close.sum()) >= 3
+    n = int(both.sum())
+    close_f = int((both & (np.abs(a.freq - b.freq) <= 0.01 * np.abs(a.freq))).sum())
+    close_z = int((both & (np.abs(a.zeta - b.zeta) <= 0.005)).sum())
+    return max(close_f, close_z) >= max(3, 0.2 * n)
 
 
 def least_damping_spans(speeds: np.ndarray, lines: list[ModeLine],

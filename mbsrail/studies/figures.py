@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..plots import COLOURS, pyplot
+from ..plots import COLOURS, parameter_unit, pyplot
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -21,16 +21,30 @@ if TYPE_CHECKING:
     from .schema import LoadedStudy
 
 LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
-UNITS = {"track.speed_kmh": "km/h", "vehicle.k_yc": "N/m", "vehicle.k_yb": "N/m", "vehicle.c_yc": "N s/m",
-         "vehicle.c_yb": "N s/m"}
 MARKERS = {"centre": "o", "front": "s", "rear": "^"}
 
 
 def _xlabel(key: str) -> str:
+    """The swept key's axis label with its unit from the scene schema (``[-]`` for a key the
+    schema gives none, e.g. a count or a ratio)."""
     sym = key.split(".")[-1]
     name = {"speed_kmh": "speed"}.get(sym, sym)
-    unit = UNITS.get(key)
-    return f"{name} [{unit}]" if unit else key
+    return f"{name} [{parameter_unit(key) or '-'}]"
+
+
+def _log_ticks(ax, x: np.ndarray) -> None:
+    """Ticks at 1, 2 and 5 times the powers of ten within the swept range, labelled plainly
+    (matplotlib's minor labels of a range of one or two decades run into each other)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+
+    lo, hi = float(np.nanmin(x)), float(np.nanmax(x))
+    ticks = [m * 10.0 ** e for e in range(int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi))) + 1)
+             for m in (1, 2, 5) if lo / 1.05 <= m * 10.0 ** e <= hi * 1.05]
+    if len(ticks) >= 2:
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def figure_data(loaded: LoadedStudy, pts: pd.DataFrame, summary: dict) -> dict | None:
@@ -74,7 +88,7 @@ def figure_data(loaded: LoadedStudy, pts: pd.DataFrame, summary: dict) -> dict |
             "minima": [m for m in summary.get("minima") or [] if m["key"] == key and m["fixed"] == fixed
                        and m.get("value") is not None and not m.get("at_boundary")],
         })
-    return {"key": key, "log": loaded.scales.get(key) == "log", "points": list(rep.points),
+    return {"key": key, "xlabel": _xlabel(key), "log": loaded.scales.get(key) == "log", "points": list(rep.points),
             "confidence": rep.confidence, "title": title, "speed_kmh": base.track.speed_kmh,
             "twin": "critical_speed_kmh" in pts.columns, "groups": groups}
 
@@ -84,12 +98,15 @@ def render_study_figure(path: Path, data: dict) -> None:
     plt = pyplot()
     groups = data["groups"]
     n = len(groups)
-    height = 5.2 * n
+    # inches: each axes, the gap below it (tick labels, x label, the legend, the next title), the
+    # margins; the legend sits below its axes, where no line (of either y axis) can cross it
+    ax_h, gap, bottom, top = 4.1, 2.3, 1.4, 0.55
+    height = n * ax_h + (n - 1) * gap + bottom + top
     fig, axes = plt.subplots(n, 1, figsize=(8.5, height), squeeze=False)
-    # fixed margins (inches), not constrained_layout: its pass measured every tick label again and
-    # was half of a figure's render; the right margin holds the critical-speed axis when there is one
-    fig.subplots_adjust(left=0.95 / 8.5, right=1 - (0.8 if data["twin"] else 0.25) / 8.5, bottom=0.6 / height,
-                        top=1 - 0.55 / height, hspace=1.1 / 5.2)
+    # fixed margins, not constrained_layout: its pass measured every tick label again and was
+    # half of a figure's render; the right margin holds the critical-speed axis when there is one
+    fig.subplots_adjust(left=0.95 / 8.5, right=1 - (0.8 if data["twin"] else 0.25) / 8.5, bottom=bottom / height,
+                        top=1 - top / height, hspace=gap / ax_h)
     for ax, g in zip(axes[:, 0], groups):
         x = g["x"]
         for p in data["points"]:
@@ -117,7 +134,8 @@ def render_study_figure(path: Path, data: dict) -> None:
                             f" ({int(data['confidence'] * 100)} % interval)" if err is not None else ""))
         if data["log"]:
             ax.set_xscale("log")
-        ax.set_xlabel(_xlabel(data["key"]))
+            _log_ticks(ax, x)
+        ax.set_xlabel(data["xlabel"])
         ax.set_ylabel("R.M.S. lateral acceleration [m/s²]")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3, which="both")
@@ -126,11 +144,13 @@ def render_study_figure(path: Path, data: dict) -> None:
         if g["vc"] is not None:  # issue 10: the comfort/stability trade-off on a twin axis
             ax2 = ax.twinx()
             h2 = ax2.plot(x, g["vc"], color="k", ls="--", marker="x", ms=5, lw=1.2, label="linear critical speed")
-            ax2.axhline(data["speed_kmh"], color="0.5", lw=0.8, ls=":")
+            h3 = ax2.axhline(data["speed_kmh"], color="0.5", lw=0.8, ls=":")
             ax2.set_ylabel("linear critical speed [km/h]")
             ax2.set_ylim(bottom=0)
-            handles, labels = handles + h2, labels + ["linear critical speed (right axis)"]
-        ax.legend(handles, labels, fontsize=8, loc="best")
+            handles = handles + h2 + [h3]
+            labels = labels + ["linear critical speed (right axis)", f"service speed {data['speed_kmh']:g} km/h (right axis)"]
+        ax.legend(handles, labels, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.6 / ax_h), ncol=3,
+                  frameon=False)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
