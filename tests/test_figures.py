@@ -27,7 +27,7 @@ from mbsrail.design import figures as DF  # noqa: E402
 from mbsrail.plots import WHEELSET_STYLES, parameter_unit, psd_figure, render_floor_figure  # noqa: E402
 from mbsrail.stability import figures as SF  # noqa: E402
 from mbsrail.stability.locus import DAMPING_MARGIN, SpeedFamily, critical_speed, root_locus, speed_grid  # noqa: E402
-from mbsrail.studies.figures import _xlabel, render_study_figure  # noqa: E402
+from mbsrail.studies.figures import key_label, render_study_figure  # noqa: E402
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 UNIT = re.compile(r"\[[^\[\]]+\]")
@@ -518,7 +518,7 @@ def test_parallel_and_convergence_units(tmp_path, capture):
 def test_study_figure_units_and_legend_clear_of_the_lines(tmp_path, capture):
     x = np.geomspace(1.25e6, 5e7, 8)
     series = {p: (0.1 + 0.01 * i + 0 * x, 0.09 + 0 * x, 0.12 + 0 * x) for i, p in enumerate(FLOOR_POINTS)}
-    data = {"key": "vehicle.k_xb", "xlabel": _xlabel("vehicle.k_xb"), "log": True, "points": list(FLOOR_POINTS),
+    data = {"key": "vehicle.k_xb", "xlabel": key_label("vehicle.k_xb"), "log": True, "points": list(FLOOR_POINTS),
             "confidence": 0.95, "title": "t", "speed_kmh": 200.0, "twin": True,
             "groups": [{"extra": "", "x": x, "series": series, "crit": [(float(v), 0.12) for v in x], "vc": 200 + 0 * x + x / 1e6,
                         "migrations": [], "minima": []}]}

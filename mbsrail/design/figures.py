@@ -139,7 +139,7 @@ def _improvement_note(ref: dict | None, best: dict | None, y_q: str, y_label: st
     text = (f"chosen design: {name} {b:.4g}, reference {a:.4g}: improvement {imp:+.1f} %\n"
             f"(improvement = (reference − design)/reference for a minimised quantity: positive = better)")
     if imp < 0:
-        return f"WORSE than the reference in {name} ({imp:+.1f} %): chosen for its other objectives\n" + text
+        return f"WORSE than the reference in {name} ({imp:+.1f} %)\n" + text
     return text
 
 

@@ -24,7 +24,7 @@ LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "abo
 MARKERS = {"centre": "o", "front": "s", "rear": "^"}
 
 
-def _xlabel(key: str) -> str:
+def key_label(key: str) -> str:
     """The swept key's axis label with its unit from the scene schema (``[-]`` for a key the
     schema gives none, e.g. a count or a ratio)."""
     sym = key.split(".")[-1]
@@ -88,7 +88,7 @@ def figure_data(loaded: LoadedStudy, pts: pd.DataFrame, summary: dict) -> dict |
             "minima": [m for m in summary.get("minima") or [] if m["key"] == key and m["fixed"] == fixed
                        and m.get("value") is not None and not m.get("at_boundary")],
         })
-    return {"key": key, "xlabel": _xlabel(key), "log": loaded.scales.get(key) == "log", "points": list(rep.points),
+    return {"key": key, "xlabel": key_label(key), "log": loaded.scales.get(key) == "log", "points": list(rep.points),
             "confidence": rep.confidence, "title": title, "speed_kmh": base.track.speed_kmh,
             "twin": "critical_speed_kmh" in pts.columns, "groups": groups}
 
