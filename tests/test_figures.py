@@ -240,7 +240,7 @@ def test_locus_least_damping_text_follows_the_data(tmp_path, capture, family):
     crit100 = critical_speed(family, 100.0, 350.0, 5.0)
     assert "already at 100 km/h" in crit100["note"]
     _, ax_z, _ = _locus_fig(tmp_path, capture, loc, crit100)
-    text = "\n".join(t.get_text() for t in ax_z.texts)
+    text = ax_z.get_legend().get_title().get_text()
     assert "100.0 (range start)" in text
     lam = loc.eigenvalues
     osc = _oscillating(loc)

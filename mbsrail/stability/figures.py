@@ -234,9 +234,10 @@ def locus_figure(path: Path, locus: Locus, crit: dict, title: str) -> Path:
     if v5 is not None:
         ax_z.plot([v5], [DAMPING_MARGIN], "kv", ms=7, ls="none",
                   label=f"the unstable mode's damping ratio reaches {DAMPING_MARGIN * 100:g} % at {v5:.1f} km/h")
-    # lower left: below zero at low speeds no mode runs (a stable vehicle there is the premise)
-    ax_z.text(0.01, 0.02, _damping_text(v, lines), transform=ax_z.transAxes, va="bottom", ha="left", fontsize=8,
-              bbox={"facecolor": "white", "edgecolor": "0.6", "alpha": 0.9})
+    # a legend without entries, for its placement: "best" keeps the box off the curves
+    note = ax_z.legend([], [], title=_damping_text(v, lines), loc="best", title_fontsize=8, alignment="left",
+                       framealpha=0.9, edgecolor="0.6")
+    note.set_zorder(10)
     zs = np.concatenate([ln.zeta for ln in lines]) if lines else np.zeros(1)
     fs = np.concatenate([ln.freq for ln in lines]) if lines else np.ones(1)
     z_lo, z_hi = float(np.nanmin(zs)), float(np.nanmax(zs))
