@@ -190,9 +190,12 @@ def test_locus_draws_each_oscillating_pair_once_and_only_where_it_oscillates(tmp
         want = np.sort(np.abs(lam[k, osc[k]].imag) / (2 * np.pi))[::2]  # pairs: each frequency twice
         got = np.sort(drawn[k][np.isfinite(drawn[k])])
         np.testing.assert_allclose(got, want, rtol=1e-9)
-    for line in ax_z.lines:
-        if "creep" in line.get_label():
-            assert "oscillating" in line.get_label() and "(real)" not in line.get_label(), line.get_label()
+    modes = [line for line in ax_z.lines if len(line.get_xdata()) == locus.speeds_kmh.size]
+    assert any("creep" in line.get_label() for line in modes)  # real at the naming speed, oscillating elsewhere
+    for line in modes:
+        assert "(real)" not in line.get_label(), line.get_label()
+        if not np.isfinite(np.asarray(line.get_ydata(), float)).all():  # an arc, not a line across the range
+            assert "oscillating" in line.get_label(), line.get_label()
 
 
 def test_locus_legend_entries_are_visible_and_distinct(tmp_path, capture, locus, crit):

@@ -106,9 +106,12 @@ def mode_lines(locus: Locus) -> list[ModeLine]:
             zeta[m] = -lam[m, br].real / np.abs(lam[m, br])
             freq[m] = lam[m, br].imag / (2 * np.pi)
         label = name
+        where = _fmt_spans(_spans(locus.speeds_kmh, mask))
         if "(real)" in name:  # named where it does not oscillate: say where it does (what is drawn)
             at = f" at {v_name:g} km/h" if v_name is not None else ""
-            label = name.replace(" (real)", "") + f" (real{at}; oscillating {_fmt_spans(_spans(locus.speeds_kmh, mask))})"
+            label = name.replace(" (real)", "") + f" (real{at}; oscillating {where})"
+        elif not mask.all():  # real somewhere in the range: say where it is drawn
+            label += f" (oscillating {where})"
         if count[name] > 1:  # nearly equal modes of one name (front and rear bogie): tell them apart
             seen[name] = seen.get(name, 0) + 1
             label += f" [{seen[name]}]"
