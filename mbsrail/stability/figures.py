@@ -359,12 +359,14 @@ def ramp_figure(path: Path, history: dict, result: dict, title: str, window_s: f
                                                       f"{result.get('rate_kmh_per_s', float('nan')):g} km/h/s")
     state = f"  [{result['state']}]" if "state" in result else ""
     ax_e.set(xlabel="time [s]", ylabel="envelope of y − ζ [mm]", title=title + state)
-    ax_y.set(xlabel="time [s]", ylabel="y − ζ [mm]",
-             title=f"the four wheelsets within {window_s:g} s of the {'crossing' if k is not None else 'end'}")
+    ax_y.set(xlabel=f"time [s]: the four wheelsets within {window_s:g} s of the "
+                    f"{'crossing' if k is not None else 'end of the run'}", ylabel="y − ζ [mm]")
     ax_v.set(xlabel="time [s]", ylabel="speed [km/h]")
     for ax in (ax_e, ax_y, ax_v):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right", ncol=2 if ax is ax_y else 1)
+    ax_e.legend(fontsize=8, loc="best")
+    ax_y.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, frameon=False)  # cycles fill it
+    ax_v.legend(fontsize=8, loc="best")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
