@@ -315,9 +315,10 @@ def _ramp_history(fs=100.0, v_from=300.0, rate=2.0, v_c=258.0, hold=6.0):
     amp = np.where(v > v_c, 6.5e-3, 6.5e-3 * np.exp(-(v_c - v)))  # collapses below v_c
     ys = {f"wheelset{j}": amp * np.sin(2 * np.pi * 5.0 * t + (0.1 if j > 2 else 0.0)) for j in range(1, 5)}
     env = np.array([np.max(np.abs(ys["wheelset1"][max(0, i - 25):i + 25])) for i in range(t.size)])
-    k = int(np.flatnonzero((t >= hold) & (env < 0.5 * env[int(hold * fs)]))[0])
+    below = np.flatnonzero((t >= hold) & (env < 0.5 * env[int(hold * fs)]))
     result = {"from_kmh": v_from, "to_kmh": 200.0, "rate_kmh_per_s": rate, "state": "limit cycle dies",
-              "critical_speed_kmh": float(v[k]), "limit_cycle_amplitude_at_start_mm": float(env[int(hold * fs)] * 1e3)}
+              "critical_speed_kmh": float(v[below[0]]) if below.size else None,
+              "limit_cycle_amplitude_at_start_mm": float(env[int(hold * fs)] * 1e3)}
     return {"t_s": t, "speed_kmh": v, "y_rel_m": ys, "envelope_m": env}, result
 
 
@@ -338,6 +339,18 @@ def test_ramp_figure_marks_the_crossing_and_tells_wheelsets_apart(tmp_path, capt
     assert len({(line.get_color(), line.get_linestyle()) for line in wheelsets}) == 4
     t_win = np.asarray(wheelsets[0].get_xdata(), float)
     assert t_win.min() <= hist["t_s"][k] <= t_win.max() and t_win.max() - t_win.min() <= 4.0 + 1e-9
+
+
+def test_ramp_figure_when_the_cycle_survives(tmp_path, capture):
+    """No crossing (the limit cycle survives the ramp): no critical-speed mark, the wheelsets
+    shown at the end of the run."""
+    hist, result = _ramp_history(v_c=150.0)
+    result.update(critical_speed_kmh=None, state="the limit cycle survives down to 200 km/h")
+    SF.ramp_figure(tmp_path / "ramp.png", hist, result, "test ramp")
+    ax_e, ax_y, ax_v = capture[-1].axes
+    assert not [line for line in ax_e.lines + ax_v.lines if "critical" in line.get_label() or "dies" in line.get_label()]
+    assert "end of the run" in ax_y.get_xlabel()
+    assert max(ax_y.lines[0].get_xdata()) == pytest.approx(hist["t_s"][-1])
 
 
 def test_ramp_history_round_trip(tmp_path):
