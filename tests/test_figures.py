@@ -103,9 +103,9 @@ def _visible_handle(h) -> bool:
     if isinstance(h, Line2D):
         line = h.get_linestyle() not in ("None", "", " ", "none") and h.get_linewidth() > 0
         marker = h.get_marker() not in (None, "None", "", " ", "none") and h.get_markersize() > 0
-        return line or marker
+        return bool(line or marker)
     if isinstance(h, PathCollection):
-        return len(h.get_paths()) > 0 and (np.atleast_1d(h.get_sizes()) > 0).all()
+        return len(h.get_paths()) > 0 and bool((np.atleast_1d(h.get_sizes()) > 0).all())
     return True  # patches (bars), error-bar containers
 
 
