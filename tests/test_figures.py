@@ -455,29 +455,38 @@ def test_front_reference_infeasible_failed_shown_and_worse_design_warned(tmp_pat
     assert matplotlib.colors.to_hex(ax._left_title.get_color()) == matplotlib.colors.to_hex("tab:red")
 
 
+def _design_docs() -> list[Path]:
+    root = README.parent
+    return [README, *sorted((root / "docs").rglob("*.md"))] if (root / "docs").is_dir() else [README]
+
+
 def test_improvement_sign_convention_matches_readme():
-    """improvement = (reference - design)/reference, positive = better: the README's design
-    table (Table 1 row, the design's row, its improvement row) follows it."""
+    """improvement = (reference - design)/reference, positive = better: the design table of the
+    README (and of any docs page holding it: Table 1 row, a design's row, its improvement row)
+    follows it, and no page states the improvement as a negative change."""
     assert DF.improvement_percent(0.1, 0.08) == pytest.approx(20.0)
     assert DF.improvement_percent(250.0, 300.0, "max") == pytest.approx(20.0)
-    rows = [ln for ln in README.read_text().splitlines() if ln.startswith("| ")]
 
     def cells(line):
         return [c.strip() for c in line.strip("|").split("|")]
 
-    ref = next(cells(r) for r in rows if cells(r)[0] == "Table 1")
-    checked = 0
-    for i, r in enumerate(rows):
-        c = cells(r)
-        if c[0] in ("lateral.yaml", "pareto.yaml (chosen)") and cells(rows[i + 1])[0] == "improvement":
-            imp = cells(rows[i + 1])
-            for j in range(6, 10):  # centre, front, rear, W_d crit.
-                stated = float(imp[j].replace("%", "").replace("−", "-"))
-                assert DF.improvement_percent(float(ref[j]), float(c[j])) == pytest.approx(stated, abs=0.15), (c[0], j)
-                checked += 1
-    assert checked == 8
-    text = README.read_text()
-    assert "improvement over Table 1 +20.5 / +21.6 / +23.5 %" in " ".join(text.split())  # the prose: the same sign
+    checked, prose = 0, 0
+    for page in _design_docs():
+        text = page.read_text()
+        flat = " ".join(text.split())
+        assert not re.search(r"floor r\.m\.s\. −\d[^%]*% \(centre / front / rear\) against Table 1", flat), page
+        prose += "improvement over Table 1 +20.5 / +21.6 / +23.5 %" in flat
+        rows = [ln for ln in text.splitlines() if ln.startswith("| ")]
+        ref = next((cells(r) for r in rows if cells(r)[0] == "Table 1"), None)
+        for i, r in enumerate(rows[:-1]):
+            c = cells(r)
+            if ref is not None and c[0] in ("lateral.yaml", "pareto.yaml (chosen)") and cells(rows[i + 1])[0] == "improvement":
+                imp = cells(rows[i + 1])
+                for j in range(6, 10):  # centre, front, rear, W_d crit.
+                    stated = float(imp[j].replace("%", "").replace("−", "-"))
+                    assert DF.improvement_percent(float(ref[j]), float(c[j])) == pytest.approx(stated, abs=0.15), (page, j)
+                    checked += 1
+    assert checked >= 8 and prose >= 1
 
 
 def test_sobol_morris_labels_neither_overlap_nor_run_off(tmp_path, capture):
