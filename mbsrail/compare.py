@@ -82,10 +82,11 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
 def frequency(scene, method: str) -> dict[str, Any]:
     import mbsrail
 
-    from .engines.frequency import frequency_model, respond
+    from .engines.frequency import respond
+    from .model import build_model
 
     sc = mbsrail.load_scene(scene, {"simulation.engine": "frequency", "simulation.linearisation": method})
-    r = respond(frequency_model(sc))
+    r = respond(build_model(sc, alignment=False))
     return {"rms": r.rms_floor, "wall_time_s": r.wall_time_s, "iterations": r.gains.get("iterations"),
             "gains": r.gains.get("per_wheelset")}
 

@@ -45,8 +45,9 @@ class FrequencyRun(Run):
         return write_frequency_run(open_run_dir(Path(run_dir), self.scene.name, overwrite=overwrite), self)
 
 
-def _max_entries(resp, T: float, scene) -> dict:
-    """Expected maxima over the statistics window (Davenport, Gaussian): the time-domain keys."""
+def _max_entries(resp, T: float, cc) -> dict:
+    """Expected maxima over the statistics window (Davenport, Gaussian): the time-domain keys;
+    ``cc`` the model's contact constants (the static wheel load Q0, the flange clearance)."""
     from .engines.frequency import expected_max
 
     f, wf = resp.f, resp.weights
@@ -57,13 +58,9 @@ def _max_entries(resp, T: float, scene) -> dict:
         rate = math.sqrt(max(float(wf @ (w2 * resp.psd[name])), 0.0))
         return expected_max(s, rate, T)
 
-    cc_Q0 = None
     out: dict[str, Any] = {"max_abs_lateral_acceleration": {p: emax(f"floor/{p}/a_y") for p in FLOOR_POINTS},
-           "max_abs_y_rel": {f"wheelset{j}": emax(f"wheelset{j}/y_rel") for j in range(1, 5)}}
-    from .model import contact_constants
-
-    cc_Q0 = contact_constants(scene)[0]
-    Q0, half, k_yr = cc_Q0.Q0, cc_Q0.half_sigma, cc_Q0.k_yr
+                           "max_abs_y_rel": {f"wheelset{j}": emax(f"wheelset{j}/y_rel") for j in range(1, 5)}}
+    Q0, half = cc.Q0, cc.half_sigma
     ymax = max(emax(f"wheelset{j}/wheel{k}/Y") for j in range(1, 5) for k in (1, 2))
     qmax = max(emax(f"wheelset{j}/wheel{k}/Q") for j in range(1, 5) for k in (1, 2))
     out["max_abs_guidance_force_N"] = ymax
@@ -76,7 +73,6 @@ def _max_entries(resp, T: float, scene) -> dict:
         f"wheelset{j}": (math.erfc(half / (math.sqrt(2) * resp.rms[f"wheelset{j}/y_rel"]))
                          if resp.rms[f"wheelset{j}/y_rel"] > 0 else 0.0)
         for j in range(1, 5)}
-    del k_yr
     return out
 
 
@@ -95,7 +91,8 @@ def _hunting_f0(scene: Scene, resp) -> float | None:
     return hunting_frequency(scene, lin)
 
 
-def summary_of(scene: Scene, resp, derived: dict) -> Summary:
+def summary_of(scene: Scene, resp, model) -> Summary:
+    derived = model.derived
     sim = scene.simulation
     T = sim.duration - sim.transient
     rms = resp.rms_floor
@@ -106,7 +103,7 @@ def summary_of(scene: Scene, resp, derived: dict) -> Summary:
         "statistics_window_s": [float(sim.transient), float(sim.duration)],
         "rms_lateral_acceleration": rms, "critical_point": resp.critical_point,
         "comfort": resp.comfort,
-        **_max_entries(resp, T, scene),
+        **_max_entries(resp, T, model.contact),
         "derived": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in derived.items()},
         "engine_info": {"frequencies": resp.info.get("frequencies")},
     }
@@ -161,9 +158,10 @@ def simulate_frequency(scene: Scene, raise_unstable: bool = False) -> FrequencyR
     vehicle unstable at the scene's speed gives status ``failed`` with the unstable mode and the
     linear critical speed in the message (or raises :class:`UnstableError`, ``raise_unstable``)."""
     from .engines.base import Samples
-    from .engines.frequency import UnstableError, frequency_model, respond
+    from .engines.frequency import UnstableError, respond
+    from .model import build_model
 
-    model = frequency_model(scene)
+    model = build_model(scene, alignment=False)
     empty = Samples.empty()
     try:
         resp = respond(model)
@@ -176,7 +174,7 @@ def simulate_frequency(scene: Scene, raise_unstable: bool = False) -> FrequencyR
                             model=model)
     result = RunResult(t=empty.t, channels=empty.channels(scene), status=Status.OK, message="",
                        wall_time_s=resp.wall_time_s, engine="frequency", info={})
-    return FrequencyRun(scene=scene, result=result, summary=summary_of(scene, resp, model.derived), model=model,
+    return FrequencyRun(scene=scene, result=result, summary=summary_of(scene, resp, model), model=model,
                         response=resp)
 
 

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 import mbsrail
+from mbsrail.engines import _linearised as fl
 from mbsrail.engines import frequency as fr
 from mbsrail.engines._equivalent import deadzone_gain, gaussian_gain, polach_gains
+from mbsrail.model import build_model
 from mbsrail.physics.track import A_HIGH, A_LOW, band_variance
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,7 +25,7 @@ def scene(**ov):
 
 
 def respond(sc, level=1):
-    return fr.respond(fr.frequency_model(sc), level=level)
+    return fr.respond(build_model(sc, alignment=False), level=level)
 
 
 # ------------------------------------------------------------------------------------------
@@ -33,8 +35,8 @@ def respond(sc, level=1):
 def test_jacobian_is_the_reference_engines_linearisation():
     sc = scene()
     lin = mbsrail.linearize(sc, engine="reference")
-    J, _, _ = fr.jacobians(fr.frequency_model(sc))
-    A, E = fr.input_matrices_of(J)
+    J, _, _ = fl.jacobians(build_model(sc, alignment=False))
+    A, E = fl.input_matrices_of(J)
     assert np.allclose(A, lin.A, rtol=0, atol=1e-9 * np.abs(lin.A).max())
     for k in range(3):
         assert np.allclose(E[k], lin.E[k], rtol=0, atol=1e-9 * max(np.abs(lin.E[k]).max(), 1.0))
@@ -48,13 +50,13 @@ def test_linearize_through_the_frequency_engine_delegates_to_the_reference_engin
 
 def test_modal_and_direct_solve_give_the_same_transfer_functions():
     sc = scene()
-    m = fr.frequency_model(sc)
-    J, LJ, NJ = fr.jacobians(m)
-    A, E = fr.input_matrices_of(J)
-    out = fr.output_matrices(sc, LJ, NJ)
-    w = np.linspace(*fr.band_omega(sc), 57)
-    H1 = fr.responses(A, E, out, w, m.offsets, m.V)
-    H2 = fr.responses(A, E, out, w, m.offsets, m.V, modal=False)
+    m = build_model(sc, alignment=False)
+    J, LJ, NJ = fl.jacobians(m)
+    A, E = fl.input_matrices_of(J)
+    out = fl.output_matrices(sc, LJ, NJ)
+    w = np.linspace(*fl.band_omega(sc), 57)
+    H1 = fl.responses(A, E, out, w, m.offsets, m.V)
+    H2 = fl.responses(A, E, out, w, m.offsets, m.V, modal=False)
     scale = np.abs(H2).max(axis=0)
     ok = scale > 0
     assert np.max(np.abs(H1 - H2)[:, ok] / scale[ok]) < 1e-9
@@ -111,11 +113,11 @@ def test_a_single_wheelset_transfer_function_matches_the_nonlinear_engines_impul
     Y = np.exp(-1j * np.outer(w, t)) @ y * dt
     Z = a * (s / V) * math.sqrt(2 * math.pi) * np.exp(-0.5 * (w * s / V) ** 2)  # |FT| of zeta(V t) at wheelset 1
     fq = respond(scene(track__speed_kmh=V_kmh, **{k.replace(".", "__"): v for k, v in LINEAR.items()}))
-    m = fr.frequency_model(fq.scene)
-    J, LJ, NJ = fr.jacobians(m)
-    A, E = fr.input_matrices_of(J)
-    out = fr.output_matrices(fq.scene, LJ, NJ)
-    H = fr.responses(A, E, out, w, m.offsets, m.V)[:, out.index("wheelset3/y")]
+    m = build_model(fq.scene, alignment=False)
+    J, LJ, NJ = fl.jacobians(m)
+    A, E = fl.input_matrices_of(J)
+    out = fl.output_matrices(fq.scene, LJ, NJ)
+    H = fl.responses(A, E, out, w, m.offsets, m.V)[:, out.index("wheelset3/y")]
     err = np.abs(np.abs(Y) / Z / np.abs(H) - 1)
     assert err.max() < 0.01, (f[np.argmax(err)], err.max())
 

@@ -41,7 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-grid", action="store_true")
     a = ap.parse_args(argv)
     from mbsrail.compare import time_domain
-    from mbsrail.engines.frequency import frequency_model, respond
+    from mbsrail.engines.frequency import respond
+    from mbsrail.model import build_model
 
     base = mbsrail.load_scene(a.scene, {"output.mcap": False})
     res = {}
@@ -49,7 +50,7 @@ def main(argv=None) -> int:
         sc = mbsrail.load_scene(base, {"simulation.engine": "frequency", "simulation.linearisation": method})
         mbsrail.simulate(sc)  # loads the compiled code
         res[method] = best(lambda sc=sc: mbsrail.simulate(sc))
-        m = frequency_model(sc)
+        m = build_model(sc, alignment=False)
         eng = best(lambda m=m: respond(m))
         print(f"{method:<11}: mbsrail.simulate {res[method][0] * 1e3:6.1f} ms wall ({res[method][1] * 1e3:.1f} ms CPU); "
               f"respond() {eng[0] * 1e3:.1f} ms", flush=True)

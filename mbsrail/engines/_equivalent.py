@@ -29,6 +29,8 @@ import numpy as np
 
 from .._jit import njit
 from ..physics.polach import polach_creep
+from ._linearised import assemble, input_matrices_of, output_matrices, spectral
+from ._stability_probe import stable_or_raise
 
 GH_NODES = 48
 _GH_X, _GH_W = np.polynomial.hermite_e.hermegauss(GH_NODES)  # probabilists': weight exp(-x^2/2)
@@ -90,8 +92,6 @@ def _sigmas(var: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
 
 
 def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_iter: int = 50) -> dict:
-    from .frequency import _spectral, _stable_or_raise, assemble, input_matrices_of, output_matrices
-
     scene, cc = model.scene, model.contact
     polach = cc.linear == 0.0
     base = cc._replace(linear=1.0, half_sigma=0.0)
@@ -105,8 +105,8 @@ def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_i
         A, E = input_matrices_of(J)
         out = output_matrices(scene, LJ, NJ)
         eig = np.linalg.eig(A)
-        _stable_or_raise(model, eig[0], ccs)
-        f, wf, H, G, var, lam = _spectral(scene, A, E, out, model.offsets, psd_fn, level, eig)
+        stable_or_raise(model, eig[0], ccs)
+        f, wf, H, G, var, lam = spectral(scene, A, E, out, model.offsets, psd_fn, level, eig)
         sig = _sigmas(var, out.names)
         change: float | None = None if prev is None else float(np.max(np.abs(sig / np.where(prev > 0, prev, 1.0) - 1.0)))
         iterations.append({"iteration": it, "max_relative_change": change,

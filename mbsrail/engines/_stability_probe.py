@@ -8,11 +8,31 @@ from __future__ import annotations
 import numpy as np
 
 from ..layout import DOF_NAMES, N_DOF, N_STATE
+from ._linearised import assemble
+
+
+class UnstableError(Exception):
+    """The vehicle is unstable at the scene's speed: no stationary response (exit code 3)."""
+
+
+def stable_or_raise(model, lam: np.ndarray, ccs=None) -> None:
+    """Raise :class:`UnstableError` naming the unstable mode and the linear critical speed if an
+    eigenvalue ``lam`` of the linear vehicle (contact ``ccs`` per wheelset) has Re > 0."""
+    re = lam.real
+    k = int(np.argmax(re))
+    if re[k] <= 1e-9 * max(1.0, abs(lam[k])):
+        return
+    what = describe_mode(model, lam[k], ccs)
+    vc = critical_speed_kmh(model, ccs)
+    vc_s = f"{vc:.1f} km/h" if vc is not None else "below 5 km/h"
+    raise UnstableError(
+        f"the linearised vehicle is unstable at {model.V * 3.6:g} km/h, so it has no stationary "
+        f"response: {what} (lambda = {lam[k].real:.3g} {'+' if lam[k].imag >= 0 else '-'} {abs(lam[k].imag):.3g}i 1/s, "
+        f"{abs(lam[k].imag) / (2 * np.pi):.2f} Hz). Linear critical speed {vc_s}: run below it, or use a "
+        f"time-domain engine (simulation.engine: reference) for the limit cycle")
 
 
 def _max_real(model, V: float, ccs=None) -> float:
-    from .frequency import assemble
-
     ccs = ccs or [model.contact] * 4
     J = assemble(model, ccs, V)[0]
     lam = np.linalg.eigvals(J[:, :N_STATE])
@@ -35,8 +55,6 @@ def critical_speed_kmh(model, ccs=None, v_min_kmh: float = 5.0, tol_kmh: float =
 
 def describe_mode(model, lam: complex, ccs=None) -> str:
     """'mode dominated by wheelset1/y, bogie1/alpha' from the eigenvector of ``lam``."""
-    from .frequency import assemble
-
     ccs = ccs or [model.contact] * 4
     A = assemble(model, ccs)[0][:, :N_STATE]
     w, v = np.linalg.eig(A)

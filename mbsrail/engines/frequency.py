@@ -27,6 +27,7 @@ by their Gaussian-equivalent gains under the response's own standard deviations 
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -34,251 +35,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._jit import njit
-from ..channels import FLOOR_POINTS, floor_points
-from ..layout import AC, DOF_NAMES, LOAD, N_DOF, N_LOAD, N_STATE, PC, SPIN_NAMES, WHEELSET_Y, YC, bogie_index
-from ..physics.wheelrail import creepages
+from ..channels import FLOOR_POINTS
+from ..comfort import sperling_lateral_gain, wd_gain
+from ..layout import N_STATE
+from ..physics.track import SPECTRUM_LEVELS, ore_b176_psd
 from ..scene import SceneError
-from .reference import rhs_at
+from . import reference
+from ._equivalent import statistical_solution
+from ._linearised import input_matrices_of, jacobians, output_matrices, spectral
+from ._stability_probe import UnstableError, stable_or_raise
+
+__all__ = ["ENGINE", "NAME", "FrequencyResponse", "UnstableError", "expected_max", "respond"]
 
 NAME = "frequency"
-NQ = N_DOF
-N_IN = 12  # zeta, zeta', zeta'' under the 4 wheelsets
-N_COL = N_STATE + N_IN  # 50 columns of every Jacobian
-N_NU = 3  # creepages per wheelset: nu_x1, nu_x2, nu_y
-EPS = 1e-7  # central-difference step, as mbsrail.engines.reference.jacobian
-# quadrature grid density (level 1); tests/test_frequency.py checks that level 2 changes < 0.1 %
-GRID = {"log": 16, "linear": 24, "per_period": 3, "per_mode": 8}
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(3)  # 3 Gauss points per panel: error O(h^6)
 
 
-class UnstableError(Exception):
-    """The vehicle is unstable at the scene's speed: no stationary response (exit code 3)."""
-
-
-# ------------------------------------------------------------------------------------------
-# linearisation
-
-
-@njit
-def _jacobians(V, minv, K, C, cc, eps, J, LJ, NJ):
-    """Central differences about centred running of x' (J, 38 x 50), the wheel loads (LJ,
-    4 x N_LOAD x 50) and the creepages (NJ, 4 x 3 x 50) with respect to [x (38), zeta (4),
-    zeta' (4), zeta'' (4)]."""
-    x = np.zeros(N_STATE)
-    z = np.zeros(3 * 4)
-    xd = np.empty(N_STATE)
-    loads = np.empty((4, N_LOAD))
-    for col in range(N_COL):
-        for side in range(2):
-            s = eps if side == 0 else -eps
-            w = 0.5 / eps if side == 0 else -0.5 / eps
-            if col < N_STATE:
-                x[col] = s
-            else:
-                z[col - N_STATE] = s
-            zeta = z[0:4].copy()
-            zetad = z[4:8].copy()
-            zetadd = z[8:12].copy()
-            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads)
-            for i in range(N_STATE):
-                J[i, col] += w * xd[i]
-            for j in range(4):
-                for k in range(N_LOAD):
-                    LJ[j, k, col] += w * loads[j, k]
-                iy = 9 + 2 * j
-                u = x[iy] - zeta[j]
-                nx1, nx2, ny, ns1, ns2, g1, g2 = creepages(u, x[NQ + iy], zetad[j], x[iy + 1], x[NQ + iy + 1],
-                                                            x[2 * NQ + j], V, cc)
-                NJ[j, 0, col] += w * nx1
-                NJ[j, 1, col] += w * nx2
-                NJ[j, 2, col] += w * ny
-            if col < N_STATE:
-                x[col] = 0.0
-            else:
-                z[col - N_STATE] = 0.0
-
-
-def jacobians(model, V: float | None = None, cc=None):
-    """(J, LJ, NJ) of :func:`_jacobians` for the model (or the speed ``V``, contact constants ``cc``)."""
-    J = np.zeros((N_STATE, N_COL))
-    LJ = np.zeros((4, N_LOAD, N_COL))
-    NJ = np.zeros((4, N_NU, N_COL))
-    _jacobians(float(model.V if V is None else V), model.minv, model.K, model.C,
-               model.contact if cc is None else cc, EPS, J, LJ, NJ)
-    return J, LJ, NJ
-
-
-def wheelset_rows(j: int) -> list[int]:
-    """Rows of x' that wheelset j's contact loads enter: y'', alpha'', omega'."""
-    iy = WHEELSET_Y[j]
-    return [NQ + iy, NQ + iy + 1, 2 * NQ + j]
-
-
-def assemble(model, ccs, V: float | None = None):
-    """Jacobians with wheelset j's contact described by ``ccs[j]`` (the suspension rows are the
-    same for every j; the rows of wheelset j's accelerations and its loads come from ccs[j])."""
-    if all(c is ccs[0] for c in ccs):
-        return jacobians(model, V, ccs[0])
-    J = np.zeros((N_STATE, N_COL))
-    LJ = np.zeros((4, N_LOAD, N_COL))
-    NJ = np.zeros((4, N_NU, N_COL))
-    for j, c in enumerate(ccs):
-        Jj, LJj, NJj = jacobians(model, V, c)
-        if j == 0:
-            J[:] = Jj
-        rows = wheelset_rows(j)
-        J[rows] = Jj[rows]
-        LJ[j], NJ[j] = LJj[j], NJj[j]
-    return J, LJ, NJ
-
-
-# ------------------------------------------------------------------------------------------
-# outputs
-
-
-@dataclass(frozen=True)
-class Outputs:
-    """y = Cx x + Cxd x' + D0 zeta + D1 zeta' + D2 zeta'' for named outputs."""
-
-    names: tuple[str, ...]
-    Cx: np.ndarray  # (n, 38)
-    Cxd: np.ndarray  # (n, 38)
-    D: np.ndarray  # (3, n, 4)
-
-    def index(self, name: str) -> int:
-        return self.names.index(name)
-
-
-WHEEL_OUT = ("X", "Y", "Q")
-LOAD_OUT = {"X": ("X1", "X2"), "Y": ("Y1", "Y2"), "Q": ("Q1", "Q2")}
-
-
-def output_matrices(scene, LJ: np.ndarray, NJ: np.ndarray) -> Outputs:
-    names: list[str] = []
-    Cx, Cxd, D = [], [], []
-
-    def add(name, cx=None, cxd=None, d=None):
-        names.append(name)
-        Cx.append(np.zeros(N_STATE) if cx is None else cx)
-        Cxd.append(np.zeros(N_STATE) if cxd is None else cxd)
-        D.append(np.zeros((3, 4)) if d is None else d)
-
-    def unit(i):
-        e = np.zeros(N_STATE)
-        e[i] = 1.0
-        return e
-
-    def lin(row):  # a (50,) Jacobian row -> (cx, d)
-        return row[:N_STATE].copy(), row[N_STATE:].reshape(3, 4).copy()
-
-    h = scene.output.floor_height
-    for p, xp in floor_points(scene).items():
-        # seed sign convention, results.floor_acceleration: y'' + x_p alpha'' - h phi''
-        add(f"floor/{p}/a_y", cxd=unit(NQ + YC) + xp * unit(NQ + AC) - h * unit(NQ + PC))
-    for i in range(2):
-        add(f"bogie{i + 1}/a_y", cxd=unit(NQ + bogie_index(i)[0]))
-    for i, n in enumerate(DOF_NAMES):
-        add(n, cx=unit(i))
-    for j, n in enumerate(SPIN_NAMES):
-        add(n, cx=unit(2 * NQ + j))
-    for j in range(4):
-        w = f"wheelset{j + 1}"
-        dz = np.zeros((3, 4))
-        dz[0, j] = 1.0
-        add(f"{w}/zeta", d=dz)
-        add(f"{w}/y_rel", cx=unit(WHEELSET_Y[j]), d=-dz)
-        for k in (1, 2):
-            for q in WHEEL_OUT:
-                add(f"{w}/wheel{k}/{q}", *_cx_d(lin(LJ[j, LOAD[LOAD_OUT[q][k - 1]]])))
-        add(f"{w}/sum_Y", *_cx_d(lin(LJ[j, LOAD["F_y"]])))
-        add(f"{w}/Y_sigma", *_cx_d(lin(LJ[j, LOAD["Y_sigma"]])))
-        for m, q in enumerate(("nu_x1", "nu_x2", "nu_y")):
-            add(f"{w}/{q}", *_cx_d(lin(NJ[j, m])))
-    return Outputs(tuple(names), np.array(Cx), np.array(Cxd), np.transpose(np.array(D), (1, 0, 2)))
-
-
-def _cx_d(pair):
-    cx, d = pair
-    return cx, None, d
-
-
-# ------------------------------------------------------------------------------------------
-# spectra
-
-
-def band_omega(scene) -> tuple[float, float]:
-    """Temporal angular-frequency band [rad/s] of the scene's alignment."""
-    irr = scene.track.irregularity
-    return 2 * np.pi / irr.wavelength_max * scene.speed, 2 * np.pi / irr.wavelength_min * scene.speed
-
-
-def frequency_grid(scene, eigenvalues: np.ndarray, offsets: np.ndarray, level: int = 1) -> np.ndarray:
-    """Angular frequencies [rad/s] over the band: a log and a linear grid (the wheelbase filters
-    exp(-i omega x_j/V) oscillate with period 2 pi V / x_j, resolved by >= 40 points), plus
-    Cauchy-spaced points around every oscillatory mode, omega_d + |Re lambda| tan(theta), which
-    put equal shares of a resonance's |H|^2 between neighbouring points."""
-    lo, hi = band_omega(scene)
-    V = scene.speed
-    longest = max(float(np.max(offsets)), 1.0)
-    n_lin = int(max(GRID["linear"], GRID["per_period"] * (hi - lo) / (2 * np.pi * V / longest))) * level
-    parts = [np.geomspace(lo, hi, GRID["log"] * level), np.linspace(lo, hi, n_lin)]
-    theta = np.linspace(-0.5 * np.pi, 0.5 * np.pi, GRID["per_mode"] * level + 2)[1:-1]
-    for lam in eigenvalues:
-        wd, s = abs(lam.imag), abs(lam.real)
-        if wd <= 0 or s <= 0 or wd < lo - 20 * s or wd > hi + 20 * s:
-            continue
-        parts.append(wd + s * np.tan(theta))
-    w = np.concatenate(parts + [np.array([lo, hi])])
-    w = np.unique(w[(w >= lo) & (w <= hi)])
-    return w
-
-
-def quadrature(breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes and weights of 3-point Gauss-Legendre on every panel between the breakpoints."""
-    a, b = breaks[:-1], breaks[1:]
-    mid, half = 0.5 * (a + b), 0.5 * (b - a)
-    nodes = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
-    weights = (half[:, None] * _GL_W[None, :]).ravel()
-    return nodes, weights
-
-
-def responses(A: np.ndarray, E: np.ndarray, out: Outputs, omega: np.ndarray, offsets: np.ndarray, V: float,
-              modal: bool = True, eig: tuple | None = None) -> np.ndarray:
-    """H (n_omega, n_outputs): complex response of each output to a unit harmonic alignment
-    Z e^{i omega t} at the first wheelset, the others delayed by x_j / V.
-
-    Modal form (A = P diag(lambda) P^-1, a few matrix products for all frequencies) unless the
-    eigenvectors are ill-conditioned; then, or with ``modal=False``, one complex solve per
-    frequency of (i omega I - A) X = b."""
-    iw = 1j * omega
-    d = np.exp(-iw[:, None] * offsets[None, :] / V)  # (n, 4) delays
-    pw = np.stack([np.ones_like(iw), iw, iw * iw])  # (3, n): zeta, zeta', zeta''
-    direct = sum(pw[k][:, None] * (d @ out.D[k].T) for k in range(3))
-    if modal:
-        lam, P = np.linalg.eig(A) if eig is None else eig
-        if np.linalg.cond(P) < 1e8:
-            Pinv = np.linalg.inv(P)
-            bm = sum(pw[k][:, None] * (d @ (Pinv @ E[k]).T) for k in range(3))  # modal inputs
-            Xm = bm / (iw[:, None] - lam[None, :])
-            return Xm @ (out.Cx @ P).T + (iw[:, None] * Xm) @ (out.Cxd @ P).T + direct
-    b = sum(pw[k][:, None] * (d @ E[k].T) for k in range(3))
-    M = iw[:, None, None] * np.eye(N_STATE)[None] - A[None]
-    X = np.linalg.solve(M, b[..., None])[..., 0]  # (n, 38)
-    return X @ out.Cx.T + (iw[:, None] * X) @ out.Cxd.T + direct
-
-
-def input_matrices_of(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(A (38, 38), E (3, 38, 4)) from the 50-column Jacobian."""
-    return J[:, :N_STATE], J[:, N_STATE:].reshape(N_STATE, 3, 4).transpose(1, 0, 2)
-
-
-def input_psd(scene, model=None):
+def input_psd(scene):
     """The alignment's one-sided wavenumber PSD S(Omega) [m^2/(rad/m)] as a function, and a
     description. ORE B176 (low, high or custom A), or Welch's estimate from a measured file
     (``spectrum: file``); ``scale`` multiplies the alignment, so S by scale^2."""
-    from ..physics.track import SPECTRUM_LEVELS, ore_b176_psd
-
     irr = scene.track.irregularity
     s2 = irr.scale**2
     if irr.spectrum == "none":
@@ -306,10 +81,6 @@ def welch_psd(path: str, s2: float = 1.0):
             "welch_resolution_rad_per_m": 2 * np.pi / (nseg * dx), "welch_segments": int(2 * xs.size / nseg - 1),
             "sample_spacing_m": dx}
     return (lambda Om_q: s2 * np.interp(Om_q, Om, S_om, left=0.0, right=0.0)), info
-
-
-def _trapz(y: np.ndarray, x: np.ndarray, axis: int = 0) -> np.ndarray:
-    return np.trapezoid(y, x, axis=axis)
 
 
 # ------------------------------------------------------------------------------------------
@@ -357,41 +128,9 @@ class FrequencyResponse:
         return self.H[:, self.names.index(name)]
 
 
-def _spectral(scene, A, E, out, offsets, psd_fn, level: int = 1, eig=None):
-    """(f, H, G (n, outputs) one-sided PSD per Hz, variance per output, eigenvalues)."""
-    V = scene.speed
-    lam, P = np.linalg.eig(A) if eig is None else eig
-    w, wts = quadrature(frequency_grid(scene, lam, offsets, level))
-    H = responses(A, E, out, w, offsets, V, eig=(lam, P))
-    S = psd_fn(w / V) / V  # per rad/s
-    G = np.abs(H) ** 2 * S[:, None] * 2 * np.pi  # per Hz
-    f, wf = w / (2 * np.pi), wts / (2 * np.pi)
-    var = wf @ G
-    return f, wf, H, G, var, lam
-
-
-def _stable_or_raise(model, lam: np.ndarray, cc_list=None) -> None:
-    re = lam.real
-    k = int(np.argmax(re))
-    if re[k] <= 1e-9 * max(1.0, abs(lam[k])):
-        return
-    from ._stability_probe import critical_speed_kmh, describe_mode
-
-    what = describe_mode(model, lam[k], cc_list)
-    vc = critical_speed_kmh(model, cc_list)
-    vc_s = f"{vc:.1f} km/h" if vc is not None else "below 5 km/h"
-    raise UnstableError(
-        f"the linearised vehicle is unstable at {model.scene.track.speed_kmh:g} km/h, so it has no stationary "
-        f"response: {what} (lambda = {lam[k].real:.3g} {'+' if lam[k].imag >= 0 else '-'} {abs(lam[k].imag):.3g}i 1/s, "
-        f"{abs(lam[k].imag) / (2 * np.pi):.2f} Hz). Linear critical speed {vc_s}: run below it, or use a "
-        f"time-domain engine (simulation.engine: reference) for the limit cycle")
-
-
 def comfort_from_psd(f: np.ndarray, wf: np.ndarray, G: np.ndarray) -> dict:
     """EN 12299 W_d-weighted r.m.s. and Sperling's W_z from a one-sided acceleration PSD G(f)
     [(m/s^2)^2/Hz], exact (no windowing): sqrt(int |W_d|^2 G df), (2 int B_y^2 G_cm df)^0.15."""
-    from ..comfort import sperling_lateral_gain, wd_gain
-
     wd = float(np.sqrt(wf @ (wd_gain(f) ** 2 * G)))
     wz = float((2.0 * (wf @ (sperling_lateral_gain(f) ** 2 * G * 1e4))) ** 0.15)
     return {"wd_rms": wd, "continuous_comfort_p95": None, "continuous_comfort_windows": 0, "sperling_wz": wz}
@@ -410,21 +149,6 @@ def expected_max(sigma: float, sigma_rate: float, T: float) -> float:
     return float(sigma * (r + 0.5772 / r))
 
 
-def frequency_model(scene):
-    """The model without an alignment grid (the frequency engine never synthesises one)."""
-    from ..model import Model, contact_constants, initial_state
-    from ..physics import suspension
-    from ..physics.track import AlignmentGrid, wheelset_offsets
-
-    v = scene.vehicle
-    cc, derived = contact_constants(scene)
-    K, C = suspension.stiffness_damping(v)
-    z = np.zeros(4)
-    return Model(scene=scene, V=scene.speed, mass=suspension.mass_diagonal(v), K=K, C=C, contact=cc,
-                 track=AlignmentGrid(z, z, z, 1.0), offsets=wheelset_offsets(v.a_c, v.a_b),
-                 x0=initial_state(scene), derived=derived)
-
-
 _BLAS = None
 
 
@@ -439,8 +163,6 @@ def _one_blas_thread():
             _BLAS = ThreadpoolController()
         return _BLAS.limit(limits=1, user_api="blas")
     except Exception:  # noqa: BLE001 - no threadpoolctl: correct, only slower
-        import contextlib
-
         return contextlib.nullcontext()
 
 
@@ -455,18 +177,16 @@ def _respond(model, level: int, keep_H: bool) -> FrequencyResponse:
     scene = model.scene
     check_supported(model)
     method = getattr(scene.simulation, "linearisation", "tangent")
-    psd_fn, psd_info = input_psd(scene, model)
+    psd_fn, psd_info = input_psd(scene)
     if method == "statistical":
-        from ._equivalent import statistical_solution
-
         sol = statistical_solution(model, psd_fn, level)
     else:
         J, LJ, NJ = jacobians(model)
         A, E = input_matrices_of(J)
         out = output_matrices(scene, LJ, NJ)
         eig = np.linalg.eig(A)
-        _stable_or_raise(model, eig[0])
-        f, wf, H, G, var, lam = _spectral(scene, A, E, out, model.offsets, psd_fn, level, eig)
+        stable_or_raise(model, eig[0])
+        f, wf, H, G, var, lam = spectral(scene, A, E, out, model.offsets, psd_fn, level, eig)
         sol = {"f": f, "wf": wf, "H": H, "G": G, "var": var, "lam": lam, "out": out, "iterations": [], "gains": {},
                "A": A}
     out, f, G, var = sol["out"], sol["f"], sol["G"], sol["var"]
@@ -513,9 +233,7 @@ def check_supported(model) -> None:
 
 
 def linearize(model):
-    from .reference import linearize as _lin
-
-    lin = _lin(model)
+    lin = reference.linearize(model)
     return dataclasses.replace(lin, engine=NAME)
 
 

@@ -1,0 +1,259 @@
+"""The frequency engine's linear vehicle: the Jacobians of the assembled model's right-hand side
+(:func:`mbsrail.engines.reference.rhs_at`, the same as the reference engine's), the output
+matrices, the quadrature grid and the transfer functions (the equations are in
+:mod:`mbsrail.engines.frequency`). Shared by the engine, its statistical linearisation
+(:mod:`._equivalent`) and its instability message (:mod:`._stability_probe`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._jit import njit
+from ..channels import floor_points
+from ..layout import AC, DOF_NAMES, LOAD, N_DOF, N_LOAD, N_STATE, PC, SPIN_NAMES, WHEELSET_Y, YC, bogie_index
+from ..physics.wheelrail import creepages
+from .reference import rhs_at
+
+NQ = N_DOF
+N_IN = 12  # zeta, zeta', zeta'' under the 4 wheelsets
+N_COL = N_STATE + N_IN  # 50 columns of every Jacobian
+N_NU = 3  # creepages per wheelset: nu_x1, nu_x2, nu_y
+EPS = 1e-7  # central-difference step, as mbsrail.engines.reference.jacobian
+# quadrature grid density (level 1); tests/test_frequency.py checks that level 2 changes < 0.1 %
+GRID = {"log": 16, "linear": 24, "per_period": 3, "per_mode": 8}
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(3)  # 3 Gauss points per panel: error O(h^6)
+
+
+@njit
+def _jacobians(V, minv, K, C, cc, eps, J, LJ, NJ):
+    """Central differences about centred running of x' (J, 38 x 50), the wheel loads (LJ,
+    4 x N_LOAD x 50) and the creepages (NJ, 4 x 3 x 50) with respect to [x (38), zeta (4),
+    zeta' (4), zeta'' (4)]."""
+    x = np.zeros(N_STATE)
+    z = np.zeros(3 * 4)
+    xd = np.empty(N_STATE)
+    loads = np.empty((4, N_LOAD))
+    for col in range(N_COL):
+        for side in range(2):
+            s = eps if side == 0 else -eps
+            w = 0.5 / eps if side == 0 else -0.5 / eps
+            if col < N_STATE:
+                x[col] = s
+            else:
+                z[col - N_STATE] = s
+            zeta = z[0:4].copy()
+            zetad = z[4:8].copy()
+            zetadd = z[8:12].copy()
+            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads)
+            for i in range(N_STATE):
+                J[i, col] += w * xd[i]
+            for j in range(4):
+                for k in range(N_LOAD):
+                    LJ[j, k, col] += w * loads[j, k]
+                iy = 9 + 2 * j
+                u = x[iy] - zeta[j]
+                nx1, nx2, ny, ns1, ns2, g1, g2 = creepages(u, x[NQ + iy], zetad[j], x[iy + 1], x[NQ + iy + 1],
+                                                            x[2 * NQ + j], V, cc)
+                NJ[j, 0, col] += w * nx1
+                NJ[j, 1, col] += w * nx2
+                NJ[j, 2, col] += w * ny
+            if col < N_STATE:
+                x[col] = 0.0
+            else:
+                z[col - N_STATE] = 0.0
+
+
+def jacobians(model, V: float | None = None, cc=None):
+    """(J, LJ, NJ) of :func:`_jacobians` for the model (or the speed ``V``, contact constants ``cc``)."""
+    J = np.zeros((N_STATE, N_COL))
+    LJ = np.zeros((4, N_LOAD, N_COL))
+    NJ = np.zeros((4, N_NU, N_COL))
+    _jacobians(float(model.V if V is None else V), model.minv, model.K, model.C,
+               model.contact if cc is None else cc, EPS, J, LJ, NJ)
+    return J, LJ, NJ
+
+
+def wheelset_rows(j: int) -> list[int]:
+    """Rows of x' that wheelset j's contact loads enter: y'', alpha'', omega'."""
+    iy = WHEELSET_Y[j]
+    return [NQ + iy, NQ + iy + 1, 2 * NQ + j]
+
+
+def assemble(model, ccs, V: float | None = None):
+    """Jacobians with wheelset j's contact described by ``ccs[j]`` (the suspension rows are the
+    same for every j; the rows of wheelset j's accelerations and its loads come from ccs[j])."""
+    if all(c is ccs[0] for c in ccs):
+        return jacobians(model, V, ccs[0])
+    J = np.zeros((N_STATE, N_COL))
+    LJ = np.zeros((4, N_LOAD, N_COL))
+    NJ = np.zeros((4, N_NU, N_COL))
+    for j, c in enumerate(ccs):
+        Jj, LJj, NJj = jacobians(model, V, c)
+        if j == 0:
+            J[:] = Jj
+        rows = wheelset_rows(j)
+        J[rows] = Jj[rows]
+        LJ[j], NJ[j] = LJj[j], NJj[j]
+    return J, LJ, NJ
+
+
+# ------------------------------------------------------------------------------------------
+# outputs
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """y = Cx x + Cxd x' + D0 zeta + D1 zeta' + D2 zeta'' for named outputs."""
+
+    names: tuple[str, ...]
+    Cx: np.ndarray  # (n, 38)
+    Cxd: np.ndarray  # (n, 38)
+    D: np.ndarray  # (3, n, 4)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+
+WHEEL_OUT = ("X", "Y", "Q")
+LOAD_OUT = {"X": ("X1", "X2"), "Y": ("Y1", "Y2"), "Q": ("Q1", "Q2")}
+
+
+def output_matrices(scene, LJ: np.ndarray, NJ: np.ndarray) -> Outputs:
+    names: list[str] = []
+    Cx, Cxd, D = [], [], []
+
+    def add(name, cx=None, cxd=None, d=None):
+        names.append(name)
+        Cx.append(np.zeros(N_STATE) if cx is None else cx)
+        Cxd.append(np.zeros(N_STATE) if cxd is None else cxd)
+        D.append(np.zeros((3, 4)) if d is None else d)
+
+    def unit(i):
+        e = np.zeros(N_STATE)
+        e[i] = 1.0
+        return e
+
+    def lin(row):  # a (50,) Jacobian row -> (cx, d)
+        return row[:N_STATE].copy(), row[N_STATE:].reshape(3, 4).copy()
+
+    h = scene.output.floor_height
+    for p, xp in floor_points(scene).items():
+        # seed sign convention, results.floor_acceleration: y'' + x_p alpha'' - h phi''
+        add(f"floor/{p}/a_y", cxd=unit(NQ + YC) + xp * unit(NQ + AC) - h * unit(NQ + PC))
+    for i in range(2):
+        add(f"bogie{i + 1}/a_y", cxd=unit(NQ + bogie_index(i)[0]))
+    for i, n in enumerate(DOF_NAMES):
+        add(n, cx=unit(i))
+    for j, n in enumerate(SPIN_NAMES):
+        add(n, cx=unit(2 * NQ + j))
+    for j in range(4):
+        w = f"wheelset{j + 1}"
+        dz = np.zeros((3, 4))
+        dz[0, j] = 1.0
+        add(f"{w}/zeta", d=dz)
+        add(f"{w}/y_rel", cx=unit(WHEELSET_Y[j]), d=-dz)
+        for k in (1, 2):
+            for q in WHEEL_OUT:
+                add(f"{w}/wheel{k}/{q}", *_cx_d(lin(LJ[j, LOAD[LOAD_OUT[q][k - 1]]])))
+        add(f"{w}/sum_Y", *_cx_d(lin(LJ[j, LOAD["F_y"]])))
+        add(f"{w}/Y_sigma", *_cx_d(lin(LJ[j, LOAD["Y_sigma"]])))
+        for m, q in enumerate(("nu_x1", "nu_x2", "nu_y")):
+            add(f"{w}/{q}", *_cx_d(lin(NJ[j, m])))
+    return Outputs(tuple(names), np.array(Cx), np.array(Cxd), np.transpose(np.array(D), (1, 0, 2)))
+
+
+def _cx_d(pair):
+    cx, d = pair
+    return cx, None, d
+
+
+# ------------------------------------------------------------------------------------------
+# spectra
+
+
+def band_omega(scene) -> tuple[float, float]:
+    """Temporal angular-frequency band [rad/s] of the scene's alignment."""
+    irr = scene.track.irregularity
+    return 2 * np.pi / irr.wavelength_max * scene.speed, 2 * np.pi / irr.wavelength_min * scene.speed
+
+
+def frequency_grid(scene, eigenvalues: np.ndarray, offsets: np.ndarray, level: int = 1) -> np.ndarray:
+    """Angular frequencies [rad/s] over the band: a log and a linear grid (the wheelbase filters
+    exp(-i omega x_j/V) oscillate with period 2 pi V / x_j, resolved by >= 40 points), plus
+    Cauchy-spaced points around every oscillatory mode, omega_d + |Re lambda| tan(theta), which
+    put equal shares of a resonance's |H|^2 between neighbouring points."""
+    lo, hi = band_omega(scene)
+    V = scene.speed
+    longest = max(float(np.max(offsets)), 1.0)
+    n_lin = int(max(GRID["linear"], GRID["per_period"] * (hi - lo) / (2 * np.pi * V / longest))) * level
+    parts = [np.geomspace(lo, hi, GRID["log"] * level), np.linspace(lo, hi, n_lin)]
+    theta = np.linspace(-0.5 * np.pi, 0.5 * np.pi, GRID["per_mode"] * level + 2)[1:-1]
+    for lam in eigenvalues:
+        wd, s = abs(lam.imag), abs(lam.real)
+        if wd <= 0 or s <= 0 or wd < lo - 20 * s or wd > hi + 20 * s:
+            continue
+        parts.append(wd + s * np.tan(theta))
+    w = np.concatenate(parts + [np.array([lo, hi])])
+    w = np.unique(w[(w >= lo) & (w <= hi)])
+    return w
+
+
+def quadrature(breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of 3-point Gauss-Legendre on every panel between the breakpoints."""
+    a, b = breaks[:-1], breaks[1:]
+    mid, half = 0.5 * (a + b), 0.5 * (b - a)
+    nodes = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
+    weights = (half[:, None] * _GL_W[None, :]).ravel()
+    return nodes, weights
+
+
+def responses(A: np.ndarray, E: np.ndarray, out: Outputs, omega: np.ndarray, offsets: np.ndarray, V: float,
+              modal: bool = True, eig: tuple | None = None) -> np.ndarray:
+    """H (n_omega, n_outputs): complex response of each output to a unit harmonic alignment
+    Z e^{i omega t} at the first wheelset, the others delayed by x_j / V.
+
+    Modal form (A = P diag(lambda) P^-1, a few matrix products for all frequencies) unless the
+    eigenvectors are ill-conditioned; then, or with ``modal=False``, one complex solve per
+    frequency of (i omega I - A) X = b."""
+    iw = 1j * omega
+    d = np.exp(-iw[:, None] * offsets[None, :] / V)  # (n, 4) delays
+    pw = np.stack([np.ones_like(iw), iw, iw * iw])  # (3, n): zeta, zeta', zeta''
+    direct = _harmonic_input(pw, d, out.D)
+    if modal:
+        lam, P = np.linalg.eig(A) if eig is None else eig
+        if np.linalg.cond(P) < 1e8:
+            Pinv = np.linalg.inv(P)
+            bm = _harmonic_input(pw, d, [Pinv @ E[k] for k in range(3)])  # modal inputs
+            Xm = bm / (iw[:, None] - lam[None, :])
+            return Xm @ (out.Cx @ P).T + (iw[:, None] * Xm) @ (out.Cxd @ P).T + direct
+    b = _harmonic_input(pw, d, E)
+    M = iw[:, None, None] * np.eye(N_STATE)[None] - A[None]
+    X = np.linalg.solve(M, b[..., None])[..., 0]  # (n, 38)
+    return X @ out.Cx.T + (iw[:, None] * X) @ out.Cxd.T + direct
+
+
+def _harmonic_input(pw: np.ndarray, d: np.ndarray, B) -> np.ndarray:
+    """sum_k (i omega)^k d B[k]^T (n, rows): what zeta, zeta', zeta'' of the delayed unit harmonic
+    put into rows of B[k] (rows x 4)."""
+    return pw[0][:, None] * (d @ B[0].T) + pw[1][:, None] * (d @ B[1].T) + pw[2][:, None] * (d @ B[2].T)
+
+
+def input_matrices_of(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A (38, 38), E (3, 38, 4)) from the 50-column Jacobian."""
+    return J[:, :N_STATE], J[:, N_STATE:].reshape(N_STATE, 3, 4).transpose(1, 0, 2)
+
+
+def spectral(scene, A, E, out, offsets, psd_fn, level: int = 1, eig=None):
+    """(f [Hz], quadrature weights in f, H, G (n, outputs) one-sided PSD per Hz, variance per
+    output, eigenvalues) of the linear vehicle (A, E) on the alignment PSD ``psd_fn``."""
+    V = scene.speed
+    lam, P = np.linalg.eig(A) if eig is None else eig
+    w, wts = quadrature(frequency_grid(scene, lam, offsets, level))
+    H = responses(A, E, out, w, offsets, V, eig=(lam, P))
+    S = psd_fn(w / V) / V  # per rad/s
+    G = np.abs(H) ** 2 * S[:, None] * 2 * np.pi  # per Hz
+    f, wf = w / (2 * np.pi), wts / (2 * np.pi)
+    var = wf @ G
+    return f, wf, H, G, var, lam
