@@ -82,11 +82,10 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
 def frequency(scene, method: str) -> dict[str, Any]:
     import mbsrail
 
-    from .engines.frequency import respond
-    from .model import build_model
+    from .engines.frequency import model_of, respond
 
     sc = mbsrail.load_scene(scene, {"simulation.engine": "frequency", "simulation.linearisation": method})
-    r = respond(build_model(sc, alignment=False))
+    r = respond(model_of(sc))
     return {"rms": r.rms_floor, "wall_time_s": r.wall_time_s, "iterations": r.gains.get("iterations"),
             "gains": r.gains.get("per_wheelset")}
 

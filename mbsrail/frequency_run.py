@@ -114,7 +114,9 @@ def summary_of(scene: Scene, resp, model) -> Summary:
     if p_max > 1e-3:
         d["warnings"].append(
             f"flange contact: |y_w - zeta| exceeds sigma/2 {p_max:.1%} of the time (Gaussian estimate)"
-            + ("; the tangent linearisation leaves the flange out, use simulation.linearisation: statistical"
+            + ("; the table linearised at contact.equivalent_amplitude has no flange contact (the time-domain "
+               "engines have it)" if scene.contact.geometry == "profiles" else
+               "; the tangent linearisation leaves the flange out, use simulation.linearisation: statistical"
                if resp.method == "tangent" else "; the flange is in as its equivalent spring"))
     if scene.output.stability.enabled:  # the EN 14363 quantities, as the time-domain runs report them
         from .criteria import assess_spectrum
@@ -158,10 +160,9 @@ def simulate_frequency(scene: Scene, raise_unstable: bool = False) -> FrequencyR
     vehicle unstable at the scene's speed gives status ``failed`` with the unstable mode and the
     linear critical speed in the message (or raises :class:`UnstableError`, ``raise_unstable``)."""
     from .engines.base import Samples
-    from .engines.frequency import UnstableError, respond
-    from .model import build_model
+    from .engines.frequency import UnstableError, model_of, respond
 
-    model = build_model(scene, alignment=False)
+    model = model_of(scene)
     empty = Samples.empty()
     try:
         resp = respond(model)

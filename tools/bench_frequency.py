@@ -41,8 +41,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-grid", action="store_true")
     a = ap.parse_args(argv)
     from mbsrail.compare import time_domain
-    from mbsrail.engines.frequency import respond
-    from mbsrail.model import build_model
+    from mbsrail.engines.frequency import model_of, respond
 
     base = mbsrail.load_scene(a.scene, {"output.mcap": False})
     res = {}
@@ -50,7 +49,7 @@ def main(argv=None) -> int:
         sc = mbsrail.load_scene(base, {"simulation.engine": "frequency", "simulation.linearisation": method})
         mbsrail.simulate(sc)  # loads the compiled code
         res[method] = best(lambda sc=sc: mbsrail.simulate(sc))
-        m = build_model(sc, alignment=False)
+        m = model_of(sc)
         eng = best(lambda m=m: respond(m))
         print(f"{method:<11}: mbsrail.simulate {res[method][0] * 1e3:6.1f} ms wall ({res[method][1] * 1e3:.1f} ms CPU); "
               f"respond() {eng[0] * 1e3:.1f} ms", flush=True)

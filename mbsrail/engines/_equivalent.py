@@ -29,6 +29,7 @@ import numpy as np
 
 from .._jit import njit
 from ..physics.polach import polach_creep
+from ..physics.profile_contact import NPT, PT_C11, PT_C22, PT_C23, ProfileContact
 from ._linearised import assemble, input_matrices_of, output_matrices, spectral
 from ._stability_probe import stable_or_raise
 
@@ -91,16 +92,33 @@ def _sigmas(var: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return out
 
 
+def equivalent_contact(cc, g_x: float, g_y: float, k_flange: float):
+    """The contact ``cc`` with Kalker's linear law scaled by (g_x, g_y) and the flange as a linear
+    spring ``k_flange`` (half clearance 0). On a contact-geometry table the scaled coefficients are
+    the table's own, per contact point and lateral position."""
+    eq = cc._replace(linear=1.0, half_sigma=0.0)._replace(C11=cc.C11 * g_x, C22=cc.C22 * g_y, C23=cc.C23 * g_y,
+                                                           k_yr=k_flange)
+    if isinstance(cc, ProfileContact):
+        tab = cc.tab.copy()  # type: ignore[attr-defined]  # fields computed at import (profile_contact)
+        for b in range(0, 4 * NPT, NPT):
+            tab[:, b + PT_C11] *= g_x
+            tab[:, b + PT_C22] *= g_y
+            tab[:, b + PT_C23] *= g_y
+        eq = eq._replace(tab=tab)
+    return eq
+
+
 def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_iter: int = 50) -> dict:
     scene, cc = model.scene, model.contact
     polach = cc.linear == 0.0
-    base = cc._replace(linear=1.0, half_sigma=0.0)
+    # a table has no flange spring: its flange is a contact point (physics/profile_contact.py)
+    k_flange = 0.0 if isinstance(cc, ProfileContact) else cc.k_yr
     gains = np.tile([1.0, 1.0, 0.0], (4, 1))  # g_x, g_y, k_flange_eq per wheelset
     prev = None
     iterations = []
     relax = 1.0
     for it in range(1, max_iter + 1):
-        ccs = [base._replace(C11=cc.C11 * g[0], C22=cc.C22 * g[1], C23=cc.C23 * g[1], k_yr=g[2]) for g in gains]
+        ccs = [equivalent_contact(cc, *g) for g in gains]
         J, LJ, NJ = assemble(model, ccs)
         A, E = input_matrices_of(J)
         out = output_matrices(scene, LJ, NJ)
@@ -120,7 +138,7 @@ def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_i
         new = np.empty_like(gains)
         for j in range(4):
             gx, gy = polach_gains(sig[j, 0], sig[j, 1], cc) if polach else (1.0, 1.0)
-            new[j] = gx, gy, deadzone_gain(sig[j, 2], cc.k_yr, cc.half_sigma)
+            new[j] = gx, gy, deadzone_gain(sig[j, 2], k_flange, cc.half_sigma)
         gains = relax * new + (1 - relax) * gains
         prev = sig
     else:

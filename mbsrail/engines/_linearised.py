@@ -13,7 +13,8 @@ import numpy as np
 from .._jit import njit
 from ..channels import floor_points
 from ..layout import AC, DOF_NAMES, LOAD, N_DOF, N_LOAD, N_STATE, PC, SPIN_NAMES, WHEELSET_Y, YC, bogie_index
-from ..physics.wheelrail import creepages
+from ..physics.profile_contact import NPT, PT_R, ProfileContact
+from ..physics.wheelrail import ContactConstants, creepages
 from .reference import rhs_at
 
 NQ = N_DOF
@@ -27,10 +28,10 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(3)  # 3 Gauss points per panel: e
 
 
 @njit
-def _jacobians(V, minv, K, C, cc, eps, J, LJ, NJ):
+def _jacobians(V, minv, K, C, cc, cn, eps, J, LJ, NJ):
     """Central differences about centred running of x' (J, 38 x 50), the wheel loads (LJ,
-    4 x N_LOAD x 50) and the creepages (NJ, 4 x 3 x 50) with respect to [x (38), zeta (4),
-    zeta' (4), zeta'' (4)]."""
+    4 x N_LOAD x 50) and the creepages (NJ, 4 x 3 x 50, seed eqs 3.7-3.13 with the circular
+    constants ``cn`` of the contact ``cc``) with respect to [x (38), zeta (4), zeta' (4), zeta'' (4)]."""
     x = np.zeros(N_STATE)
     z = np.zeros(3 * 4)
     xd = np.empty(N_STATE)
@@ -55,7 +56,7 @@ def _jacobians(V, minv, K, C, cc, eps, J, LJ, NJ):
                 iy = 9 + 2 * j
                 u = x[iy] - zeta[j]
                 nx1, nx2, ny, ns1, ns2, g1, g2 = creepages(u, x[NQ + iy], zetad[j], x[iy + 1], x[NQ + iy + 1],
-                                                            x[2 * NQ + j], V, cc)
+                                                            x[2 * NQ + j], V, cn)
                 NJ[j, 0, col] += w * nx1
                 NJ[j, 1, col] += w * nx2
                 NJ[j, 2, col] += w * ny
@@ -70,9 +71,29 @@ def jacobians(model, V: float | None = None, cc=None):
     J = np.zeros((N_STATE, N_COL))
     LJ = np.zeros((4, N_LOAD, N_COL))
     NJ = np.zeros((4, N_NU, N_COL))
-    _jacobians(float(model.V if V is None else V), model.minv, model.K, model.C,
-               model.contact if cc is None else cc, EPS, J, LJ, NJ)
+    cc = model.contact if cc is None else cc
+    _jacobians(float(model.V if V is None else V), model.minv, model.K, model.C, cc, creepage_constants(cc), EPS,
+               J, LJ, NJ)
     return J, LJ, NJ
+
+
+def table_conicity(cc) -> float:
+    """The rolling-radius difference's slope d(r_L - r_R)/du / 2 at u = 0 of a contact-geometry
+    table (:data:`~mbsrail.physics.profile_contact.ProfileContact`): for the table linearised at an
+    amplitude (``contact.equivalent_amplitude``) the equivalent conicity tan(gamma_e) there."""
+    i0 = int(round(-cc.u0 / cc.du))
+    tab = cc.tab
+    r_l, r_r = tab[:, PT_R], tab[:, 2 * NPT + PT_R]
+    return float(((r_l[i0 + 1] - r_l[i0 - 1]) - (r_r[i0 + 1] - r_r[i0 - 1])) / (4.0 * cc.du))
+
+
+def creepage_constants(cc) -> ContactConstants:
+    """The circular constants whose seed creepages (3.7-3.13) linearise those of ``cc``: ``cc``
+    itself, or for a table its centred values with the table's conicity (the rolling-radius
+    difference's slope enters nu_x as the conicity does)."""
+    if isinstance(cc, ProfileContact):
+        return ContactConstants(*cc[:len(ContactConstants._fields)])._replace(gamma_e=table_conicity(cc))
+    return cc
 
 
 def wheelset_rows(j: int) -> list[int]:

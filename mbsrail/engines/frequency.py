@@ -24,6 +24,11 @@ grid twice as fine changes no r.m.s. by more than 0.1 % (tests/test_frequency.py
 ``simulation.linearisation: statistical`` replaces the creep-force slopes and the flange spring
 by their Gaussian-equivalent gains under the response's own standard deviations (see
 :mod:`mbsrail.engines._equivalent`) and iterates to a fixed point.
+
+On ``contact.geometry: profiles`` the model is the reference engine's on the contact-geometry
+table linearised by its first harmonic at ``contact.equivalent_amplitude`` (default 3 mm,
+:data:`EQUIVALENT_AMPLITUDE_M`): the equivalent conicity at that amplitude and the table's contact
+constants (Hertz, Kalker per point), one contact point per wheel (so no flange contact).
 """
 from __future__ import annotations
 
@@ -38,16 +43,37 @@ import numpy as np
 from ..channels import FLOOR_POINTS
 from ..comfort import sperling_lateral_gain, wd_gain
 from ..layout import N_STATE
+from ..model import Model, build_model
+from ..physics.profile_contact import ProfileContact
 from ..physics.track import SPECTRUM_LEVELS, ore_b176_psd
 from ..scene import SceneError
 from . import reference
 from ._equivalent import statistical_solution
-from ._linearised import input_matrices_of, jacobians, output_matrices, spectral
+from ._linearised import input_matrices_of, jacobians, output_matrices, spectral, table_conicity
 from ._stability_probe import UnstableError, stable_or_raise
 
-__all__ = ["ENGINE", "NAME", "FrequencyResponse", "UnstableError", "expected_max", "respond"]
+__all__ = ["ENGINE", "NAME", "FrequencyResponse", "UnstableError", "expected_max", "model_of", "respond"]
 
 NAME = "frequency"
+# On contact.geometry: profiles the linear vehicle needs the table linearised at an amplitude (its
+# local slope at u = 0 changes abruptly near S1002/60E1's centre jump): contact.equivalent_amplitude,
+# or EN 15302's reference amplitude, whose tan(gamma_e) the summary reports as gamma_e
+EQUIVALENT_AMPLITUDE_M = 0.003
+
+
+def linear_scene(scene):
+    """``scene`` as the frequency engine linearises it: on profiles without
+    ``contact.equivalent_amplitude``, the table at :data:`EQUIVALENT_AMPLITUDE_M`."""
+    c = scene.contact
+    if c.geometry != "profiles" or c.equivalent_amplitude is not None:
+        return scene
+    return scene.model_copy(update={"contact": c.model_copy(update={"equivalent_amplitude": EQUIVALENT_AMPLITUDE_M})})
+
+
+def model_of(scene) -> Model:
+    """The assembled model (:func:`mbsrail.model.build_model`, no alignment grid: the spectrum is
+    the input) of :func:`linear_scene`."""
+    return build_model(linear_scene(scene), alignment=False)
 
 
 def input_psd(scene):
@@ -198,6 +224,9 @@ def _respond(model, level: int, keep_H: bool) -> FrequencyResponse:
                                2 * np.pi / scene.track.irregularity.wavelength_min],
             "band_hz": [float(f[0]), float(f[-1])], "frequencies": int(f.size), "quadrature": "Gauss-Legendre, 3 per panel",
             **psd_info}
+    if isinstance(model.contact, ProfileContact):
+        info.update(equivalent_amplitude_m=scene.contact.equivalent_amplitude,
+                    tan_gamma_e_linearised=table_conicity(model.contact))
     resp = FrequencyResponse(scene=scene, method=method, f=f, weights=sol["wf"], psd=psd, rms=rms, comfort=comfort,
                              eigenvalues=sol["lam"], iterations=sol["iterations"], gains=sol["gains"], info=info,
                              H=sol["H"] if keep_H else None, names=names, A=sol.get("A"))
@@ -227,6 +256,10 @@ def check_supported(model) -> None:
     if sim.initial:
         raise SceneError("simulation.initial: the frequency engine computes the stationary response, which has no "
                          "initial condition; remove simulation.initial, or use simulation.engine: reference for a transient")
+    if scene.contact.geometry == "profiles" and scene.contact.equivalent_amplitude is None:
+        raise SceneError("contact.geometry: profiles: the frequency engine linearises the table at an amplitude; "
+                         "set contact.equivalent_amplitude (m), or build the model with "
+                         "mbsrail.engines.frequency.model_of(scene) (3 mm by default)")
     if sim.exudyn_formulation == "tree":
         raise SceneError("simulation.exudyn_formulation: 'tree' belongs to the exudyn engine; the frequency engine "
                          "linearises the reference equations. Remove the key, or use simulation.engine: exudyn")
