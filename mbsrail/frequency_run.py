@@ -12,20 +12,29 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from .api import Run
-from .channels import FLOOR_POINTS
+from .channels import FLOOR_POINTS, unit_of
+from .criteria import assess_spectrum, hunting_frequency
+from .engines.base import Samples
+from .engines.frequency import FrequencyResponse, UnstableError, expected_max, model_of, respond
+from .linear import LinearModel
+from .output import SUMMARY, atomic_write, open_run_dir, release_run_dir, sync_dir, temporary_name, write_run, write_summary
+from .output import _float_column as float_column
+from .physics import suspension
+from .plots import psd_figure
 from .results import RunResult, Status
-from .scene import Scene, SceneError, provenance
+from .scene import Scene, SceneError, parse_override, provenance
 from .summary import Summary
 
-if TYPE_CHECKING:
-    from .engines.frequency import FrequencyResponse
-
 SPECTRA = "spectra.parquet"
+PSD_FIGURE = "psd.png"
 
 
 @dataclass
@@ -40,16 +49,12 @@ class FrequencyRun(Run):
         return self.response.spectra()
 
     def save(self, run_dir: str | Path, overwrite: bool = False) -> dict[str, Path]:
-        from .output import open_run_dir
-
         return write_frequency_run(open_run_dir(Path(run_dir), self.scene.name, overwrite=overwrite), self)
 
 
 def _max_entries(resp, T: float, cc) -> dict:
     """Expected maxima over the statistics window (Davenport, Gaussian): the time-domain keys;
     ``cc`` the model's contact constants (the static wheel load Q0, the flange clearance)."""
-    from .engines.frequency import expected_max
-
     f, wf = resp.f, resp.weights
     w2 = (2 * np.pi * f) ** 2
 
@@ -81,10 +86,6 @@ def _hunting_f0(scene: Scene, resp) -> float | None:
     as :func:`mbsrail.criteria.hunting_frequency` finds it), without linearising again."""
     if resp.A is None or scene.output.stability.hunting_frequency_hz is not None:
         return None
-    from .criteria import hunting_frequency
-    from .linear import LinearModel
-    from .physics import suspension
-
     M = np.diag(np.concatenate([suspension.mass_diagonal(scene.vehicle), np.full(4, scene.vehicle.J_yw)]))
     zero = np.zeros_like(M)
     lin = LinearModel(speed_kmh=scene.track.speed_kmh, engine="frequency", M=M, C=zero, K=zero, A=resp.A)
@@ -107,7 +108,7 @@ def summary_of(scene: Scene, resp, model) -> Summary:
         "derived": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in derived.items()},
         "engine_info": {"frequencies": resp.info.get("frequencies")},
     }
-    from .runner import warnings
+    from .runner import warnings  # the command layer (runner imports this module): not at the top
 
     d["warnings"] = warnings(scene, d)
     p_max = max(d["flange_contact_probability"].values())
@@ -119,8 +120,6 @@ def summary_of(scene: Scene, resp, model) -> Summary:
                "; the tangent linearisation leaves the flange out, use simulation.linearisation: statistical"
                if resp.method == "tangent" else "; the flange is in as its equivalent spring"))
     if scene.output.stability.enabled:  # the EN 14363 quantities, as the time-domain runs report them
-        from .criteria import assess_spectrum
-
         try:
             d["instability"] = assess_spectrum(scene, resp.f, resp.psd, resp.weights, derived, f0=_hunting_f0(scene, resp))
             if not d["instability"]["stable"]:
@@ -159,9 +158,6 @@ def simulate_frequency(scene: Scene, raise_unstable: bool = False) -> FrequencyR
     """The frequency engine's :class:`FrequencyRun`. Unsupported input raises SceneError; a
     vehicle unstable at the scene's speed gives status ``failed`` with the unstable mode and the
     linear critical speed in the message (or raises :class:`UnstableError`, ``raise_unstable``)."""
-    from .engines.base import Samples
-    from .engines.frequency import UnstableError, model_of, respond
-
     model = model_of(scene)
     empty = Samples.empty()
     try:
@@ -180,13 +176,9 @@ def simulate_frequency(scene: Scene, raise_unstable: bool = False) -> FrequencyR
 
 
 def write_spectra(path: Path, scene: Scene, resp) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from .channels import unit_of
-
     cols = {"f": resp.f, "weight": resp.weights}
     cols.update(resp.psd)
+
     def unit(k: str) -> str:
         q = k.rsplit("/", 1)[-1]
         return "N" if q == "sum_Y" else ("-" if q.startswith("nu_") else unit_of(k) or "-")
@@ -194,67 +186,83 @@ def write_spectra(path: Path, scene: Scene, resp) -> None:
     units = {k: f"({unit(k)})^2/Hz" for k in resp.psd}
     meta = {"mbsrail": json.dumps({**provenance(scene), "method": resp.method, "units": units,
                                    "note": "one-sided PSD per Hz on the quadrature nodes; variance = sum(weight * psd)"})}
-    table = pa.table({k: np.asarray(v, dtype=np.float64) for k, v in cols.items()}).replace_schema_metadata(meta)
-    pq.write_table(table, path, compression="zstd")
+    # Table.from_arrays of buffers: pa.table(dict) imports pandas (0.14-0.8 s) to check for its types
+    table = pa.Table.from_arrays([float_column(v) for v in cols.values()], names=list(cols))
+    pq.write_table(table.replace_schema_metadata(meta), path, compression="zstd")
 
 
-def psd_figure(path: Path, scene: Scene, resp) -> None:
-    from .plots import COLOURS, pyplot
-
-    plt = pyplot()
-
-    fig, (ax, ax3, ax2) = plt.subplots(3, 1, figsize=(10, 10), constrained_layout=True)
-    for p in FLOOR_POINTS:
-        ax.semilogy(resp.f, resp.psd[f"floor/{p}/a_y"], color=COLOURS[p],
-                    label=f"{p}  (r.m.s. {resp.rms[f'floor/{p}/a_y']:.4f} m/s², W_d {resp.comfort[p]['wd_rms']:.4f}, "
-                          f"W_z {resp.comfort[p]['sperling_wz']:.2f})")
-    for i in (1, 2):
-        ax3.semilogy(resp.f, resp.psd[f"bogie{i}/a_y"], lw=1.0, ls="-" if i == 1 else "--",
-                     label=f"bogie {i} frame (r.m.s. {resp.rms[f'bogie{i}/a_y']:.3f} m/s²)")
-    ax3.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]", title="bogie-frame lateral accelerations")
-    ax3.legend(fontsize=8)
-    ax3.grid(alpha=0.3, which="both")
-    top = max(float(np.max(resp.psd[f"floor/{p}/a_y"])) for p in FLOOR_POINTS)
-    ax.set_ylim(top * 1e-6, top * 3)
-    ax.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]",
-           title=f"{scene.name}: {scene.track.speed_kmh:g} km/h, frequency engine ({resp.method} linearisation), "
-                 f"{scene.track.irregularity.spectrum} alignment")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3, which="both")
-    for j in range(1, 5):
-        ax2.semilogy(resp.f, np.sqrt(resp.psd[f"wheelset{j}/y_rel"]) * 1e3, lw=0.9, label=f"wheelset {j} y - ζ "
-                     f"(r.m.s. {resp.rms[f'wheelset{j}/y_rel'] * 1e3:.2f} mm)")
-    ax2.semilogy(resp.f, np.sqrt(resp.psd["wheelset1/zeta"]) * 1e3, color="k", lw=0.8, ls=":",
-                 label=f"alignment ζ (r.m.s. {resp.rms['wheelset1/zeta'] * 1e3:.2f} mm)")
-    ax2.set(xlabel="frequency [Hz]", ylabel="sqrt(PSD) [mm/√Hz]", title="wheelsets relative to the rail")
-    ax2.legend(fontsize=8)
-    ax2.grid(alpha=0.3, which="both")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def psd_figure_data(scene: Scene, resp) -> tuple[SimpleNamespace, SimpleNamespace]:
+    """Plain stand-ins for (scene, resp) with what :func:`mbsrail.plots.psd_figure` draws: the
+    figure worker gets them (pickled) and needs neither the scene's schema nor the engine."""
+    keys = [f"floor/{p}/a_y" for p in FLOOR_POINTS] + ["bogie1/a_y", "bogie2/a_y", "wheelset1/zeta"] + [
+        f"wheelset{j}/y_rel" for j in range(1, 5)]
+    sc = SimpleNamespace(name=scene.name, track=SimpleNamespace(
+        speed_kmh=scene.track.speed_kmh, irregularity=SimpleNamespace(spectrum=scene.track.irregularity.spectrum)))
+    r = SimpleNamespace(f=resp.f, method=resp.method, psd={k: resp.psd[k] for k in keys},
+                        rms={k: resp.rms[k] for k in keys}, comfort=resp.comfort)
+    return sc, r
 
 
-def write_frequency_run(run_dir: Path, run: FrequencyRun) -> dict[str, Path]:
-    from .output import atomic_write, release_run_dir, sync_dir, write_run, write_summary
-
+def write_frequency_run(run_dir: Path, run: FrequencyRun, figure=None) -> dict[str, Path]:
+    """The run folder, each file atomically and ``summary.json`` last; an error (disk full ...)
+    propagates and leaves no summary.json (a folder without one is incomplete) and no temporary file. ``figure``: a
+    :class:`~mbsrail.plots.FigureWorker` (started with the command, it has matplotlib imported by
+    now) draws psd.png while the spectra are written."""
     assert run.response is not None  # simulate_frequency sets it
+    resp = run.response
+    draw = run.scene.output.figure and any(resp.rms[f"floor/{p}/a_y"] > 0 for p in FLOOR_POINTS)
     try:
-        paths = write_run(run_dir, run.scene, run.result, run.summary, release=False)
-        paths["spectra"] = atomic_write(run_dir / SPECTRA, lambda tmp: write_spectra(tmp, run.scene, run.response))
-        if run.scene.output.figure and any(run.response.rms[f"floor/{p}/a_y"] > 0 for p in FLOOR_POINTS):
-            paths["figure"] = atomic_write(run_dir / "psd.png", lambda tmp: psd_figure(tmp, run.scene, run.response))
-        write_summary(run_dir, run.summary, {k: p.name for k, p in paths.items()})
+        if draw and figure is not None:  # drawn into atomic_write's temporary name (temporary_name)
+            figure.submit_job(temporary_name(run_dir / PSD_FIGURE), "mbsrail.plots:psd_figure",
+                              *psd_figure_data(run.scene, resp))
+        paths = {"spectra": atomic_write(run_dir / SPECTRA, lambda tmp: write_spectra(tmp, run.scene, resp))}
+        if draw:
+            paths["figure"] = atomic_write(run_dir / PSD_FIGURE, lambda tmp: _draw(tmp, run, figure))
+        paths = write_run(run_dir, run.scene, run.result, run.summary, release=False) | paths
+        write_summary(run_dir, run.summary, {k: p.name for k, p in paths.items()})  # with the spectra and figure
         sync_dir(run_dir)
+    except BaseException:
+        if figure is not None and figure.submitted:  # end the drawing before removing its file
+            figure.stop()
+            temporary_name(run_dir / PSD_FIGURE).unlink(missing_ok=True)
+        (run_dir / SUMMARY).unlink(missing_ok=True)
+        raise
     finally:
+        if figure is not None and not figure.submitted:
+            figure.stop()
         release_run_dir(run_dir)
     return paths
 
 
-def run_command(scene: Scene, out: Path | None, quiet: bool, overwrite: bool = False) -> int:
-    """The run command's frequency branch: exit 0, 2 (input) or 3 (unstable: no stationary response)."""
-    from .engines.frequency import UnstableError
-    from .output import open_run_dir
+def _draw(tmp: Path, run: FrequencyRun, figure) -> None:
+    """psd.png at ``tmp``: the worker's (it draws here what it could not), or drawn in this process."""
+    if figure is None:
+        psd_figure(tmp, *psd_figure_data(run.scene, run.response))
+        return
+    figure.wait()
+    if not tmp.is_file():
+        raise OSError(f"the figure {tmp.name} was not drawn")
 
+
+def refuse_time_outputs(scene: Scene, live: bool = False, overrides: list[str] | tuple[str, ...] = ()) -> None:
+    """SceneError for what asks for a time history the frequency engine does not have: ``--live``,
+    and ``--set output.mcap=true`` (not the scene's own ``output.mcap``: its default, on, is for the
+    time-domain engines, and every resolved scene.yaml of a run spells it out)."""
+    if live:
+        raise SceneError("--live: the frequency engine has no time history to stream; drop --live, or use "
+                         "--set simulation.engine=reference to watch the run")
+    if scene.output.mcap and any(parse_override(o)[0] == ["output", "mcap"] for o in overrides):
+        raise SceneError("--set output.mcap=true: the frequency engine has no time history, so it writes no MCAP "
+                         "log (the spectra are in spectra.parquet); drop it, or use --set simulation.engine=reference")
+
+
+def run_command(scene: Scene, out: Path | None, quiet: bool, overwrite: bool = False, live: bool = False,
+                figure=None, overrides: list[str] | tuple[str, ...] = ()) -> int:
+    """The run command's frequency branch: exit 0, 2 (input) or 3 (unstable: no stationary response).
+    ``figure``: the command's :class:`~mbsrail.plots.FigureWorker`, or None (drawn here);
+    ``live``, ``overrides``: the command's --live and --set."""
     try:
+        refuse_time_outputs(scene, live, overrides)
         run = simulate_frequency(scene, raise_unstable=True)
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -268,12 +276,12 @@ def run_command(scene: Scene, out: Path | None, quiet: bool, overwrite: bool = F
         print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
-        write_frequency_run(run_dir, run)
+        write_frequency_run(run_dir, run, figure)
     except OSError as exc:
         print(f"error: could not write the run folder {run_dir}: {exc}", file=sys.stderr)
         return 3
     if not quiet:
-        from .run import print_table
+        from .run import print_table  # the command layer (run imports this module): not at the top
 
         s = {k: v for k, v in run.summary.to_dict().items() if k != "max_flange_force_N"}  # null here
         print_table(s, run_dir)

@@ -18,8 +18,23 @@ def _channels() -> int:
     return len(channel_names())
 
 
+def _frequency_estimate(scene) -> dict:
+    """The frequency engine builds no time series and no alignment, and takes no steps: its
+    arrays are the transfer functions and spectra on the quadrature nodes (3 per panel between
+    the grid points of engines/_linearised.frequency_grid: log, linear and 8 per mode) and, if the
+    modal form is ill-conditioned, one (38 x 38) complex matrix per node."""
+    irr, v = scene.track.irregularity, scene.vehicle
+    longest = 2 * v.a_c + 2 * v.a_b
+    n_lin = max(24.0, 3 * longest * (1 / irr.wavelength_min - 1 / irr.wavelength_max))
+    nodes = 3 * (16 + n_lin + 8 * 38 + 2)
+    return {"output_bytes": nodes * (3 * 16 * _channels() + 16 * 38 * 38), "track_bytes": 0.0, "steps": 0.0,
+            "stat_samples": math.inf}
+
+
 def estimate(scene) -> dict:
     """Bytes of the largest arrays of a run of ``scene`` and its number of steps."""
+    if scene.simulation.engine == "frequency":
+        return _frequency_estimate(scene)
     sim, irr, v = scene.simulation, scene.track.irregularity, scene.vehicle
     n_out = math.floor(sim.duration * sim.output_rate) + 1
     # the engine's output, the results table and the run folder's frame each hold one copy

@@ -99,6 +99,45 @@ def render_floor_figure(path: Path, data: dict) -> None:
     plt.close(fig)
 
 
+def psd_figure(path: Path, scene, resp) -> None:
+    """The frequency engine's spectra (``psd.png``). ``scene``, ``resp``: the scene and its
+    :class:`mbsrail.engines.frequency.FrequencyResponse`, or plain stand-ins with the attributes used
+    here (:func:`mbsrail.frequency_run.psd_figure_data`, what the figure worker gets)."""
+    plt = pyplot()
+
+    # fixed margins, as the floor figure's: constrained_layout measured every tick label of the
+    # three log axes again, 0.45 of 1.05 s CPU of the render (the run command waits for it)
+    fig, (ax, ax3, ax2) = plt.subplots(3, 1, figsize=(10, 10))
+    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.05, top=0.965, hspace=0.32)
+    for p in FLOOR_POINTS:
+        ax.semilogy(resp.f, resp.psd[f"floor/{p}/a_y"], color=COLOURS[p],
+                    label=f"{p}  (r.m.s. {resp.rms[f'floor/{p}/a_y']:.4f} m/s², W_d {resp.comfort[p]['wd_rms']:.4f}, "
+                          f"W_z {resp.comfort[p]['sperling_wz']:.2f})")
+    for i in (1, 2):
+        ax3.semilogy(resp.f, resp.psd[f"bogie{i}/a_y"], lw=1.0, ls="-" if i == 1 else "--",
+                     label=f"bogie {i} frame (r.m.s. {resp.rms[f'bogie{i}/a_y']:.3f} m/s²)")
+    ax3.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]", title="bogie-frame lateral accelerations")
+    ax3.legend(fontsize=8)
+    ax3.grid(alpha=0.3, which="both")
+    top = max(float(np.max(resp.psd[f"floor/{p}/a_y"])) for p in FLOOR_POINTS)
+    ax.set_ylim(top * 1e-6, top * 3)
+    ax.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]",
+           title=f"{scene.name}: {scene.track.speed_kmh:g} km/h, frequency engine ({resp.method} linearisation), "
+                 f"{scene.track.irregularity.spectrum} alignment")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    for j in range(1, 5):
+        ax2.semilogy(resp.f, np.sqrt(resp.psd[f"wheelset{j}/y_rel"]) * 1e3, lw=0.9, label=f"wheelset {j} y - ζ "
+                     f"(r.m.s. {resp.rms[f'wheelset{j}/y_rel'] * 1e3:.2f} mm)")
+    ax2.semilogy(resp.f, np.sqrt(resp.psd["wheelset1/zeta"]) * 1e3, color="k", lw=0.8, ls=":",
+                 label=f"alignment ζ (r.m.s. {resp.rms['wheelset1/zeta'] * 1e3:.2f} mm)")
+    ax2.set(xlabel="frequency [Hz]", ylabel="sqrt(PSD) [mm/√Hz]", title="wheelsets relative to the rail")
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3, which="both")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _stop(proc: subprocess.Popen) -> None:
     """End a worker that got no job (the command failed before its results): EOF makes it exit."""
     assert proc.stdin is not None  # started with stdin=PIPE

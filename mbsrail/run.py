@@ -147,13 +147,14 @@ def _run(args, stop: StopFlag, figure) -> int:
     _self_signal("start")
     try:
         scene = load_scene(args.scene, args.overrides)
-        if scene.simulation.engine == "frequency" or not scene.output.figure:
+        if not scene.output.figure:
             figure.stop()
             figure = None
         if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
             from .frequency_run import run_command
 
-            return run_command(scene, args.out, args.quiet, overwrite=args.overwrite)
+            return run_command(scene, args.out, args.quiet, overwrite=args.overwrite, live=args.live, figure=figure,
+                               overrides=args.overrides)
         from .runner import prepare, run_model
         from .sinks import make_sinks
 

@@ -260,6 +260,10 @@ def check_supported(model) -> None:
         raise SceneError("contact.geometry: profiles: the frequency engine linearises the table at an amplitude; "
                          "set contact.equivalent_amplitude (m), or build the model with "
                          "mbsrail.engines.frequency.model_of(scene) (3 mm by default)")
+    if sim.integrator != "rk4":
+        raise SceneError(f"simulation.integrator '{sim.integrator}': the frequency engine integrates nothing in time "
+                         "(it solves for the stationary response); remove simulation.integrator, or use "
+                         "simulation.engine: reference for solve_ivp")
     if sim.exudyn_formulation == "tree":
         raise SceneError("simulation.exudyn_formulation: 'tree' belongs to the exudyn engine; the frequency engine "
                          "linearises the reference equations. Remove the key, or use simulation.engine: exudyn")
