@@ -240,25 +240,23 @@ def responses(A: np.ndarray, E: np.ndarray, out: Outputs, omega: np.ndarray, off
     frequency of (i omega I - A) X = b."""
     iw = 1j * omega
     d = np.exp(-iw[:, None] * offsets[None, :] / V)  # (n, 4) delays
-    pw = np.stack([np.ones_like(iw), iw, iw * iw])  # (3, n): zeta, zeta', zeta''
-    direct = _harmonic_input(pw, d, out.D)
+    # (n, 12): zeta, zeta', zeta'' under the 4 wheelsets, (i omega)^k times the delays
+    z = np.concatenate([d, iw[:, None] * d, (iw * iw)[:, None] * d], axis=1)
+    direct = z @ _stacked(out.D).T
     if modal:
         lam, P = np.linalg.eig(A) if eig is None else eig
         if np.linalg.cond(P) < 1e8:
             Pinv = np.linalg.inv(P)
-            bm = _harmonic_input(pw, d, [Pinv @ E[k] for k in range(3)])  # modal inputs
-            Xm = bm / (iw[:, None] - lam[None, :])
+            Xm = (z @ _stacked(Pinv @ E).T) / (iw[:, None] - lam[None, :])  # modal inputs over the poles
             return Xm @ (out.Cx @ P).T + (iw[:, None] * Xm) @ (out.Cxd @ P).T + direct
-    b = _harmonic_input(pw, d, E)
     M = iw[:, None, None] * np.eye(N_STATE)[None] - A[None]
-    X = np.linalg.solve(M, b[..., None])[..., 0]  # (n, 38)
+    X = np.linalg.solve(M, (z @ _stacked(E).T)[..., None])[..., 0]  # (n, 38)
     return X @ out.Cx.T + (iw[:, None] * X) @ out.Cxd.T + direct
 
 
-def _harmonic_input(pw: np.ndarray, d: np.ndarray, B) -> np.ndarray:
-    """sum_k (i omega)^k d B[k]^T (n, rows): what zeta, zeta', zeta'' of the delayed unit harmonic
-    put into rows of B[k] (rows x 4)."""
-    return pw[0][:, None] * (d @ B[0].T) + pw[1][:, None] * (d @ B[1].T) + pw[2][:, None] * (d @ B[2].T)
+def _stacked(B: np.ndarray) -> np.ndarray:
+    """(rows, 12) = [B[0] B[1] B[2]] of input matrices B (3, rows, 4) for zeta, zeta', zeta''."""
+    return np.concatenate([B[0], B[1], B[2]], axis=1)
 
 
 def input_matrices_of(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
