@@ -103,3 +103,15 @@ def test_profiles_match_the_time_domain_at_the_critical_points():
     for p in ("front", "rear"):
         assert abs(fq[p] / td["mean"][p] - 1) < 0.094, (p, fq[p], td["mean"][p])
         assert abs(circ[p] / td["mean"][p] - 1) > 0.12  # the circular contact did not match
+
+
+def test_a_table_without_an_amplitude_is_refused_by_the_engine():
+    """respond() on build_model's own profile model (the table's local slope at u = 0, next to
+    S1002/60E1's contact jump) names the key to set; model_of supplies the default."""
+    from mbsrail.model import build_model
+    from mbsrail.scene import SceneError
+
+    sc = freq(PROFILES)
+    with pytest.raises(SceneError, match="contact.equivalent_amplitude"):
+        fr.respond(build_model(sc, alignment=False))
+    assert fr.linear_scene(freq(REF)) is not None and fr.linear_scene(freq(REF)).contact.equivalent_amplitude is None
