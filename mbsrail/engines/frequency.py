@@ -93,7 +93,7 @@ def input_psd(scene):
 def welch_psd(path: str, s2: float = 1.0):
     """Welch's estimate (Hann, 50 % overlap) of a measured alignment's one-sided PSD, converted
     to rad/m: S_Omega = S_f / (2 pi). Segments of 2^k samples, at least 8 averaged."""
-    from scipy.signal import welch
+    from scipy.signal import welch  # 0.3 s to import, for measured alignments only (tests/test_time_to_result.py)
 
     data = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
     x, y = data[:, 0], data[:, 1]
@@ -145,7 +145,7 @@ class FrequencyResponse:
 
     def spectra(self):
         """The one-sided PSDs as a DataFrame indexed by frequency f [Hz]."""
-        import pandas as pd
+        import pandas as pd  # 0.14-0.8 s to import, for this accessor only (the run command never calls it)
 
         return pd.DataFrame(self.psd, index=pd.Index(self.f, name="f"))
 
@@ -184,7 +184,7 @@ def _one_blas_thread():
     global _BLAS
     try:
         if _BLAS is None:
-            from threadpoolctl import ThreadpoolController
+            from threadpoolctl import ThreadpoolController  # optional: without it, correct and slower
 
             _BLAS = ThreadpoolController()
         return _BLAS.limit(limits=1, user_api="blas")
