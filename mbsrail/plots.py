@@ -126,13 +126,17 @@ def render_floor_figure(path: Path, data: dict) -> None:
 
 
 def psd_figure(path: Path, scene, resp) -> None:
-    """The frequency engine's spectra (``psd.png``): the floor accelerations at the three
-    points with their r.m.s., EN 12299 W_d-weighted r.m.s. [m/s²] and Sperling's W_z
-    (dimensionless), the two bogie frames, and y - zeta of the four wheelsets against the
-    alignment. ``resp``: a :class:`mbsrail.engines.frequency.FrequencyResponse`."""
+    """The frequency engine's spectra (``psd.png``): the floor accelerations at the three points
+    with their r.m.s., EN 12299 W_d-weighted r.m.s. [m/s²] and Sperling's W_z (dimensionless), the
+    two bogie frames, and y - zeta of the four wheelsets against the alignment. ``scene``, ``resp``:
+    the scene and its :class:`mbsrail.engines.frequency.FrequencyResponse`, or plain stand-ins with
+    the attributes used here (:func:`mbsrail.frequency_run.psd_figure_data`, what the figure worker gets)."""
     plt = pyplot()
 
-    fig, (ax, ax3, ax2) = plt.subplots(3, 1, figsize=(10, 11), constrained_layout=True)
+    # fixed margins, as the floor figure's: constrained_layout measured every tick label of the
+    # three log axes again, 0.45 of 1.05 s CPU of the render (the run command waits for it)
+    fig, (ax, ax3, ax2) = plt.subplots(3, 1, figsize=(10, 11))
+    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.05, top=0.965, hspace=0.32)
     for p in FLOOR_POINTS:
         c = resp.comfort[p]
         ax.semilogy(resp.f, resp.psd[f"floor/{p}/a_y"], color=COLOURS[p],
