@@ -198,6 +198,18 @@ def test_whole_range_stable_or_unstable_is_reported_not_raised(family):
     assert hi["least_damping_ratio"] < 0 < lo["least_damping_ratio"]
 
 
+def test_least_damping_already_below_5pct_at_the_range_start_is_reported_there(ref_scene, family):
+    """Started where some mode is already at or below 5 % (the carbody lower sway, 4.8-5.0 % from
+    ~26 km/h), the least-damping speed is the range's start, not a later downward crossing. The
+    premise is checked on a direct linearisation's oscillating eigenvalues at 100 km/h."""
+    lam = np.linalg.eigvals(mbsrail.linearize(ref_scene, speed_kmh=100.0).A)
+    osc = lam[np.abs(lam.imag) > 1e-3 * np.abs(lam)]
+    assert np.min(-osc.real / np.abs(osc)) <= 0.05
+    c = critical_speed(family, 100.0, 400.0)
+    assert "note" in c
+    assert c["speed_least_damping_all_modes_at_5pct_kmh"] == 100.0
+
+
 @pytest.mark.parametrize("argv, key", [(["--from", "300", "--to", "100"], "--from"),
                                        (["--from", "100", "--to", "100"], "--from"),
                                        (["--step", "0"], "--step"),

@@ -273,9 +273,12 @@ def critical_speed(family: SpeedFamily, v_from: float = 20.0, v_to: float = 400.
     else:
         out["speed_at_5pct_damping_kmh"] = None
     idx = np.flatnonzero((zmin[:-1] > DAMPING_MARGIN) & (zmin[1:] <= DAMPING_MARGIN))
-    out["speed_least_damping_all_modes_at_5pct_kmh"] = (
-        None if not idx.size else round(float(brentq(lambda v: min_damping(family, v) - DAMPING_MARGIN,
-                                                     grid[idx[0]], grid[idx[0] + 1], xtol=xtol)), 2))
+    if zmin[0] <= DAMPING_MARGIN:  # at or below 5 % from the range's start: that speed, not a later crossing
+        out["speed_least_damping_all_modes_at_5pct_kmh"] = round(float(grid[0]), 2)
+    else:
+        out["speed_least_damping_all_modes_at_5pct_kmh"] = (
+            None if not idx.size else round(float(brentq(lambda v: min_damping(family, v) - DAMPING_MARGIN,
+                                                         grid[idx[0]], grid[idx[0] + 1], xtol=xtol)), 2))
     if zmin[0] <= DAMPING_MARGIN:
         out["note"] = (f"the least damped mode of all is at or below 5 % already at {grid[0]:g} km/h "
                        f"(zeta = {zmin[0]:.3f}); the 5 % speed above is that of the branch that goes unstable")

@@ -106,6 +106,7 @@ def contour_figure(run) -> Path | None:
             Zp[p][i, j] = vals[p]
         Z[i, j] = max(vals.values())
     from ..plots import pyplot
+    from .figures import key_label
 
     plt = pyplot()
 
@@ -126,7 +127,8 @@ def contour_figure(run) -> Path | None:
         if loaded.scales.get(k) == "log":
             setter("log")
     base = loaded.base_scene
-    ax.set(xlabel=kx, ylabel=ky, title=f"{loaded.name}: {base.track.speed_kmh:g} km/h, {base.simulation.engine} engine "
+    ax.set(xlabel=key_label(kx), ylabel=key_label(ky),
+           title=f"{loaded.name}: {base.track.speed_kmh:g} km/h, {base.simulation.engine} engine "
            f"({base.simulation.linearisation}), {len(xs)} x {len(ys)} points")
     ax.legend(fontsize=8, loc="upper right")
     path = run.out_dir / f"{loaded.name}_contour.png"
