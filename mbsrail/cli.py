@@ -15,6 +15,7 @@ COMMANDS = {
     "stability": ("mbsrail.stability.cli", "modes, root locus, linear and non-linear critical speed"),
     "design": ("mbsrail.design", "optimise, trade off or screen suspension designs on Dask"),
     "examples": ("mbsrail.examples", "list the example scenes that ship with mbsrail, or copy them to a folder"),
+    "explore": ("mbsrail.explore.cli", "interactive design explorer in the browser (127.0.0.1)"),
 }
 
 
