@@ -50,7 +50,8 @@ def test_evaluation_matches_independent_routes():
 
     base = mbsrail.load_scene(REF, {"simulation.engine": "frequency"})
     values = initial_values(base) | {"vehicle.c_yc": 22.0, "vehicle.k_yb": 4.0, "track.speed_kmh": 180.0}
-    ev = Explorer(base).evaluate(values)
+    e = Explorer(base).evaluate(values)
+    ev, st = e.response, e.stability
     scene = design_scene(base, values)
     assert scene.vehicle.c_yc == 22e3 and scene.vehicle.k_yb == 4e6 and scene.track.speed_kmh == 180.0
     run = mbsrail.simulate(scene, engine="frequency")
@@ -62,17 +63,17 @@ def test_evaluation_matches_independent_routes():
         assert np.trapezoid(ev.psd[p], ev.f) == pytest.approx(ev.rms[p] ** 2, rel=0.02)
     lam = mbsrail.linearize(scene, engine="frequency").eigen().eigenvalues
     osc = lam[np.abs(lam.imag) > 1e-3 * np.abs(lam)]
-    assert ev.least_damping == pytest.approx(float(np.min(-osc.real / np.abs(osc))), abs=1e-6)
-    k = int(np.argmin(np.abs(ev.locus_speeds - 180.0)))
-    assert ev.locus_speeds[k] == pytest.approx(180.0)
-    shown = ev.locus[k][np.isfinite(ev.locus[k])]
+    assert st.least_damping == pytest.approx(float(np.min(-osc.real / np.abs(osc))), abs=1e-6)
+    k = int(np.argmin(np.abs(st.locus_speeds - 180.0)))
+    assert st.locus_speeds[k] == pytest.approx(180.0)
+    shown = st.locus[k][np.isfinite(st.locus[k])]
     for z in shown:  # every root-locus point at the design's speed is an eigenvalue of the direct A
         assert np.min(np.abs(lam - z)) < 1e-6 * max(1.0, abs(z))
     full = critical_speed(SpeedFamily(scene), 20.0, 500.0, 5.0)
-    assert ev.critical_speed_kmh == pytest.approx(full["critical_speed_kmh"], abs=0.2)
+    assert st.critical_speed_kmh == pytest.approx(full["critical_speed_kmh"], abs=0.2)
     # above the critical speed: no stationary response, reported, not raised
-    fast = Explorer(base).evaluate(values | {"track.speed_kmh": min(ev.critical_speed_kmh + 30, 400.0)})
-    assert not fast.ok and "unstable" in fast.message and fast.least_damping < 0
+    fast = Explorer(base).evaluate(values | {"track.speed_kmh": min(st.critical_speed_kmh + 30, 400.0)})
+    assert not fast.response.ok and "unstable" in fast.response.message and fast.stability.least_damping < 0
 
 
 def test_out_of_range_design_names_the_key():
@@ -182,12 +183,12 @@ window.__rms = function() {
 window.__td = function() { return window.__deepAll('td.td').map(td => td.textContent.trim()); };
 window.__model = function(name) { return Bokeh.documents[0].get_model_by_name(name); };
 window.__handle = function(title) {
-  // the slider whose title starts with `title`: its noUiSlider handle's centre in the viewport
+  // the slider whose title holds `title`: its noUiSlider handle's centre in the viewport
   for (const el of window.__deepAll('*')) {
     if (!el.shadowRoot) continue;
     const t = el.shadowRoot.textContent || '';
     const h = el.shadowRoot.querySelector('.noUi-handle');
-    if (h && t.trim().startsWith(title)) {
+    if (h && t.includes(title)) {  // textContent holds the shadow root's CSS too
       const r = h.getBoundingClientRect();
       const bar = el.shadowRoot.querySelector('.noUi-base').getBoundingClientRect();
       return {x: r.x + r.width / 2, y: r.y + r.height / 2, bar: bar.width};
@@ -197,15 +198,24 @@ window.__handle = function(title) {
 };
 window.__roundTrip = async function(name, value) {
   // set the slider's value as a drag does (the model's value property, sent to the server as a
-  // patch) and time until the r.m.s. cells change
-  const before = JSON.stringify(window.__rms());
+  // patch); time until the r.m.s. cells show a new value, and until the last panel's patch (the
+  // stability round's sequence number) is in, each checked once per frame (the browser paints then)
+  const root = window.__deepAll('td.rms')[0].getRootNode();  // the r.m.s. Div's shadow root: one query a frame
+  const text = () => Array.from(root.querySelectorAll('td.rms')).map(c => c.textContent).join();
+  const before = text();
+  const timing = window.__model('timing');
+  const seq = timing.tags[0];
   const t0 = performance.now();
+  let rms = null, all = null;
   window.__model(name).value = value;
-  while (JSON.stringify(window.__rms()) === before) {
-    await new Promise(r => setTimeout(r, 1));
-    if (performance.now() - t0 > 20000) return -1;
+  while (rms === null || all === null) {
+    await new Promise(r => requestAnimationFrame(r));
+    const now = performance.now() - t0;
+    if (rms === null && text() !== before) rms = now;
+    if (all === null && timing.tags[0] !== seq) all = now;
+    if (now > 20000) return [-1, -1];
   }
-  return performance.now() - t0;
+  return [rms, Math.max(rms, all)];
 };
 true
 """
@@ -327,13 +337,15 @@ def test_explorer_in_headless_chromium(tmp_path):
         c_yc = values["vehicle.c_yc"]
         for i in range(12):
             ms = page.js(f"window.__roundTrip('c_yc', {c_yc * (0.8 + 0.04 * i)})", await_promise=True)
-            assert ms > 0, "the panels did not follow the slider"
+            assert min(ms) > 0, "the panels did not follow the slider"
             trips.append(ms)
             time.sleep(0.3)
-            server_ms.append(page.js("window.__model('timing').tags[0]"))
-        print(f"explore: page load {load_s:.1f} s; slider -> r.m.s. round trip median {np.median(trips):.0f} ms "
-              f"(min {min(trips):.0f}, max {max(trips):.0f}); server update median {np.median(server_ms):.0f} ms "
-              f"(min {min(server_ms):.0f}, max {max(server_ms):.0f})")
+            server_ms.append(page.js("window.__model('timing').tags.slice(1)"))
+        trips_a, server_a = np.array(trips), np.array(server_ms)
+        print(f"explore: page load {load_s:.1f} s; slider -> browser round trip (median, max over 12 moves): r.m.s. "
+              f"{np.median(trips_a[:, 0]):.0f}, {trips_a[:, 0].max():.0f} ms, all panels {np.median(trips_a[:, 1]):.0f}, "
+              f"{trips_a[:, 1].max():.0f} ms; server compute: frequency engine {np.median(server_a[:, 0]):.0f} ms, "
+              f"stability {np.median(server_a[:, 1]):.0f} ms; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         page.settled()
         c_now = page.js("window.__model('c_yc').value")
         design = design | {"vehicle.c_yc": c_now}

@@ -26,7 +26,7 @@ from ..channels import FLOOR_POINTS
 from ..output import atomic_write_text
 from ..plots import COLOURS
 from ..scene import SceneError, dump_scene
-from .compute import PARAMS, SPEED_KEY, Evaluation, Explorer, design_scene, initial_values, scene_value, slider_range
+from .compute import PARAMS, SPEED_KEY, Explorer, Response, Stability, design_scene, initial_values, scene_value, slider_range
 
 POLL_MS = 100
 MARGIN_ZETA = 0.05  # the 5 % damping line of the root locus (as mbsrail.stability.locus.DAMPING_MARGIN)
@@ -88,7 +88,8 @@ class ExplorerPage:
         self.td_result: dict[str, Any] | None = None
         self._dirty = False
         self._scheduled = False
-        self.last: Evaluation | None = None
+        self.last: Response | None = None
+        self._seq = 0
         controls = column(Div(text=f"<h2 style='margin:0'>mbsrail explore</h2><div>{html.escape(base.name)}: "
                                    f"{html.escape(base.description[:160])}</div>", width=330),
                           *self.sliders.values(), self.timing_div, self.td_button, self.export_button, self.export_div)
@@ -105,25 +106,29 @@ class ExplorerPage:
             self.doc.add_next_tick_callback(self._update)
 
     def _update(self) -> None:
+        """The frequency engine's panels first, then (next tick, so the browser gets them at once) the
+        stability panels; moves that arrived meanwhile start the next round."""
         self._scheduled, self._dirty = False, False
-        t0 = time.perf_counter()
         try:
-            ev = self.explorer.evaluate(dict(self.values))
+            r = self.explorer.response(dict(self.values))
         except SceneError as exc:
             self.rms_div.text = f"<b style='color:firebrick'>invalid design: {html.escape(str(exc))}</b>"
             return
-        self.last = ev
-        self._show(ev)
-        shown = (time.perf_counter() - t0) * 1e3
-        t = ev.timing_ms
-        self.timing_div.text = (f"server: {shown:.0f} ms per update (frequency engine {t['frequency engine']:.0f} ms, "
-                                f"stability {t['stability']:.0f} ms)")
-        self.timing_div.tags = [round(shown, 2), round(t["total"], 2)]
-        if self._dirty and not self._scheduled:  # moves arrived while computing
-            self._scheduled = True
-            self.doc.add_next_tick_callback(self._update)
+        self.last = r
+        self._show_response(r)
+        self.doc.add_next_tick_callback(lambda: self._update_stability(r))
 
-    def _rms_table(self, ev: Evaluation) -> str:
+    def _update_stability(self, r: Response) -> None:
+        if self._dirty:  # a newer design is on its way: its round shows the stability
+            return
+        st = self.explorer.stability(r.scene)
+        self._show_stability(r, st)
+        self._seq += 1
+        self.timing_div.text = (f"server: {r.ms + st.ms:.0f} ms per update (frequency engine {r.ms:.0f} ms, "
+                                f"stability {st.ms:.0f} ms)")
+        self.timing_div.tags = [self._seq, round(r.ms, 2), round(st.ms, 2)]
+
+    def _rms_table(self, ev: Response) -> str:
         td = self.td_result
         stale = td is not None and td.get("values") != self.values
         head = ("<tr><th>point</th><th>r.m.s. a_y [m/s²]</th><th>W_d r.m.s. [m/s²]</th><th>Sperling W_z [–]</th>"
@@ -143,29 +148,31 @@ class ExplorerPage:
                 f"<table style='border-collapse:collapse' border='1' cellpadding='4'>{head}{''.join(rows)}</table>"
                 f"{status}{note}")
 
-    def _show(self, ev: Evaluation) -> None:
+    def _show_response(self, ev: Response) -> None:
         self.rms_div.text = self._rms_table(ev)
-        vc = ev.critical_speed_kmh
+        self.psd_src.data = {"f": ev.f, **ev.psd} if ev.f.size else {"f": [], **{p: [] for p in FLOOR_POINTS}}
+
+    def _show_stability(self, r: Response, st: Stability) -> None:
+        vc = st.critical_speed_kmh
         self.stab_div.text = (
             "<h3 style='margin:8px 0 4px'>stability (linearised, frequency engine)</h3><table cellpadding='3'>"
-            f"<tr><td>least damping ratio at {ev.scene.track.speed_kmh:.1f} km/h</td><td class='zeta'><b>"
-            f"{ev.least_damping:.4f}</b>" + ("" if ev.least_damped_hz is None else f" ({ev.least_damped_hz:.2f} Hz)")
+            f"<tr><td>least damping ratio at {r.scene.track.speed_kmh:.1f} km/h</td><td class='zeta'><b>"
+            f"{st.least_damping:.4f}</b>" + ("" if r.least_damped_hz is None else f" ({r.least_damped_hz:.2f} Hz)")
             + "</td></tr>"
             f"<tr><td>linear critical speed</td><td class='vcrit'><b>{'–' if vc is None else f'{vc:.1f} km/h'}</b>"
-            f" ({html.escape(ev.critical_state)})</td></tr></table>")
-        self.psd_src.data = {"f": ev.f, **ev.psd} if ev.f.size else {"f": [], **{p: [] for p in FLOOR_POINTS}}
-        lam = ev.locus
-        v = np.repeat(ev.locus_speeds, lam.shape[1])
+            f" ({html.escape(st.critical_state)})</td></tr></table>")
+        lam = st.locus
+        v = np.repeat(st.locus_speeds, lam.shape[1])
         flat = lam.reshape(-1)
         keep = np.isfinite(flat)
         self.locus_src.data = {"re": flat.real[keep], "f_hz": flat.imag[keep] / (2 * np.pi), "v": v[keep]}
-        k = int(np.argmin(np.abs(ev.locus_speeds - ev.scene.track.speed_kmh)))
+        k = int(np.argmin(np.abs(st.locus_speeds - r.scene.track.speed_kmh)))
         now = lam[k][np.isfinite(lam[k])]
         self.now_src.data = {"re": now.real, "f_hz": now.imag / (2 * np.pi)}
         fmax = float(np.nanmax(flat.imag[keep])) / (2 * np.pi) if keep.any() else 1.0
         slope = MARGIN_ZETA / np.sqrt(1 - MARGIN_ZETA ** 2)  # Re = -zeta/sqrt(1-zeta^2) * Im on the 5 % line
         self.line_src.data = {"re": [0.0, -slope * 2 * np.pi * fmax], "f_hz": [0.0, fmax]}
-        self.mapper.low, self.mapper.high = float(ev.locus_speeds[0]), float(ev.locus_speeds[-1])
+        self.mapper.low, self.mapper.high = float(st.locus_speeds[0]), float(st.locus_speeds[-1])
 
     # ---- the time domain
     def _start_time_domain(self) -> None:

@@ -18,7 +18,7 @@ import math
 import time
 from collections import OrderedDict
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -57,7 +57,7 @@ SPEED_KEY = "track.speed_kmh"
 CRITICAL_RANGE_KMH = (20.0, 500.0)  # as a study point's report.stability (point_stability)
 CRITICAL_STEP_KMH = 10.0
 LOCUS_SPAN = (0.5, 1.5)  # the root locus over 0.5 V .. 1.5 V
-LOCUS_SPEEDS = 11
+LOCUS_SPEEDS = 7  # with the design's speed in the middle
 CACHE_SIZE = 32
 
 
@@ -84,8 +84,8 @@ def design_scene(base: Scene, values: Mapping[str, float]) -> Scene:
 
 
 @dataclass
-class Evaluation:
-    """Everything the panels show for one design (plain numbers, ready to display)."""
+class Response:
+    """The frequency engine's panels for one design (plain numbers, ready to display)."""
 
     scene: Scene
     ok: bool
@@ -95,13 +95,26 @@ class Evaluation:
     wz: dict[str, float | None]  # Sperling W_z [-]
     f: np.ndarray  # PSD frequencies [Hz]
     psd: dict[str, np.ndarray]  # floor a_y PSD [(m/s2)2/Hz] per point
+    least_damped_hz: float | None  # frequency of the least damped mode (None: unstable, no response)
+    ms: float  # compute time
+
+
+@dataclass
+class Stability:
+    """The linear stability panels for one design."""
+
     least_damping: float  # least damping ratio of the oscillating modes at the design's speed
-    least_damped_hz: float | None
     critical_speed_kmh: float | None
     critical_state: str
     locus_speeds: np.ndarray  # (n,) km/h
-    locus: np.ndarray  # (n, modes) eigenvalues, Im >= 0
-    timing_ms: dict[str, float] = field(default_factory=dict)
+    locus: np.ndarray  # (n, modes) eigenvalues, Im > 0, NaN-padded
+    ms: float
+
+
+@dataclass
+class Evaluation:
+    response: Response
+    stability: Stability
 
 
 class Explorer:
@@ -124,35 +137,37 @@ class Explorer:
             self._families.popitem(last=False)
         return fam, vc, state
 
-    def evaluate(self, values: Mapping[str, float]) -> Evaluation:
+    def response(self, values: Mapping[str, float]) -> Response:
+        """The frequency engine's run of the design (:func:`mbsrail.simulate`)."""
         t0 = time.perf_counter()
         scene = design_scene(self.base, values)
-        t1 = time.perf_counter()
         run = mbsrail.simulate(scene, engine="frequency")
-        t2 = time.perf_counter()
-        fam, vc, state = self._family(scene)
-        v = scene.track.speed_kmh
-        speeds = np.unique(np.clip(np.linspace(LOCUS_SPAN[0] * v, LOCUS_SPAN[1] * v, LOCUS_SPEEDS), 1.0, None))
-        locus = np.stack([_upper(np.linalg.eigvals(fam.A(s))) for s in speeds])
-        zeta = min_damping(fam, v)
-        t3 = time.perf_counter()
         s = run.summary.to_dict()
-        ok = run.ok
-        fd = s.get("frequency_domain") or {}
-        least = fd.get("least_damped_mode") or {}
+        least = (s.get("frequency_domain") or {}).get("least_damped_mode") or {}
         resp = getattr(run, "response", None)
         comfort = s.get("comfort") or {}
-        return Evaluation(
-            scene=scene, ok=ok, message=run.message,
+        return Response(
+            scene=scene, ok=run.ok, message=run.message,
             rms={p: _num(s["rms_lateral_acceleration"].get(p)) for p in FLOOR_POINTS},
             wd={p: _num((comfort.get(p) or {}).get("wd_rms")) for p in FLOOR_POINTS},
             wz={p: _num((comfort.get(p) or {}).get("sperling_wz")) for p in FLOOR_POINTS},
             f=np.asarray(resp.f) if resp is not None else np.zeros(0),
             psd={p: np.asarray(resp.psd[f"floor/{p}/a_y"]) if resp is not None else np.zeros(0) for p in FLOOR_POINTS},
-            least_damping=zeta, least_damped_hz=_num(least.get("frequency_hz")),
-            critical_speed_kmh=vc, critical_state=state, locus_speeds=speeds, locus=locus,
-            timing_ms={"scene": (t1 - t0) * 1e3, "frequency engine": (t2 - t1) * 1e3,
-                       "stability": (t3 - t2) * 1e3, "total": (t3 - t0) * 1e3})
+            least_damped_hz=_num(least.get("frequency_hz")), ms=(time.perf_counter() - t0) * 1e3)
+
+    def stability(self, scene: Scene) -> Stability:
+        """Least damping at the design's speed, linear critical speed, root locus around the speed."""
+        t0 = time.perf_counter()
+        fam, vc, state = self._family(scene)
+        v = scene.track.speed_kmh
+        speeds = np.unique(np.clip(np.linspace(LOCUS_SPAN[0] * v, LOCUS_SPAN[1] * v, LOCUS_SPEEDS), 1.0, None))
+        locus = np.stack([_upper(np.linalg.eigvals(fam.A(s))) for s in speeds])
+        return Stability(least_damping=min_damping(fam, v), critical_speed_kmh=vc, critical_state=state,
+                         locus_speeds=speeds, locus=locus, ms=(time.perf_counter() - t0) * 1e3)
+
+    def evaluate(self, values: Mapping[str, float]) -> Evaluation:
+        r = self.response(values)
+        return Evaluation(response=r, stability=self.stability(r.scene))
 
 
 def _upper(lam: np.ndarray) -> np.ndarray:
