@@ -312,13 +312,13 @@ def test_explorer_in_headless_chromium(tmp_path):
         for p, text in first.items():  # the page opens on the scene's own design
             assert _close(text, ref_run.summary.rms_lateral_acceleration[p]), (p, text)
 
-        # drag k_yc's handle with the mouse, a third of the bar to the left
+        # drag k_yc's handle with the mouse, an eighth of the bar to the left
         h = page.wait("window.__handle('k_yc [')", what="the k_yc slider")
         page.mouse("mousePressed", h["x"], h["y"])
         for i in range(1, 11):
-            page.mouse("mouseMoved", h["x"] - h["bar"] / 3 * i / 10, h["y"])
+            page.mouse("mouseMoved", h["x"] - h["bar"] / 8 * i / 10, h["y"])
             time.sleep(0.05)
-        page.mouse("mouseReleased", h["x"] - h["bar"] / 3, h["y"])
+        page.mouse("mouseReleased", h["x"] - h["bar"] / 8, h["y"])
         shown = page.settled()
         k_yc = page.js("window.__model('k_yc').value")
         assert k_yc < values["vehicle.k_yc"] * 0.9, f"the drag did not move the slider: k_yc = {k_yc}"

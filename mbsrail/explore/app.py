@@ -17,7 +17,10 @@ from typing import Any
 import numpy as np
 from bokeh.document import Document
 from bokeh.layouts import column, row
-from bokeh.models import Button, ColorBar, ColumnDataSource, Div, LinearColorMapper, Slider, Span
+from bokeh.models.annotations import ColorBar, Span
+from bokeh.models.mappers import LinearColorMapper
+from bokeh.models.sources import ColumnDataSource
+from bokeh.models.widgets import Button, Div, Slider
 from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 from matplotlib.colors import to_hex  # the run figures' point colours (tab:blue ...) as #rrggbb
@@ -48,27 +51,29 @@ class ExplorerPage:
             lo, hi = slider_range(p, scene_value(base, p.key))
             s = Slider(title=f"{p.symbol} [{p.unit}]: {p.text}", start=lo, end=hi, value=self.values[p.key],
                        step=(hi - lo) / 400, format="0[.]000", name=p.symbol, width=330)
-            s.on_change("value", lambda _attr, _old, new, key=p.key: self._moved(key, new))
+            s.on_change("value", self._on_change(p.key))
             self.sliders[p.key] = s
         self.rms_div = Div(name="rms", width=560)
         self.stab_div = Div(name="stability", width=560)
-        self.timing_div = Div(name="timing", width=330, styles={"color": "#555", "font-size": "12px"})
+        # the server's compute times as tags of a model no view draws: a Div's every change re-renders it
+        self.timing = ColumnDataSource({}, name="timing", tags=[0, 0.0, 0.0])
         self.td_button = Button(label="run the time domain (reference engine)", button_type="primary", name="run_td",
                                 width=330)
         self.td_button.on_click(self._start_time_domain)
         self.export_button = Button(label="export the design as a scene YAML", name="export", width=330)
         self.export_button.on_click(self._export)
         self.export_div = Div(name="export_path", width=330, styles={"font-size": "12px"})
-        self.psd_src = ColumnDataSource({"f": [], **{p: [] for p in FLOOR_POINTS}})
+        self.psd_src = ColumnDataSource({"f": [], **{p: [] for p in FLOOR_POINTS}}, name="psd_data")
         self.psd_fig = figure(title="floor lateral acceleration PSD (frequency engine)", y_axis_type="log",
                               x_axis_label="frequency [Hz]", y_axis_label="PSD [(m/s²)²/Hz]", width=620, height=320,
                               tools="pan,wheel_zoom,box_zoom,reset,hover", name="psd")
-        for p in FLOOR_POINTS:
-            self.psd_fig.line("f", p, source=self.psd_src, color=to_hex(COLOURS[p]), line_width=1.6, legend_label=p)
+        for point in FLOOR_POINTS:
+            self.psd_fig.line("f", point, source=self.psd_src, color=to_hex(COLOURS[point]), line_width=1.6,
+                              legend_label=point)
         self.psd_fig.legend.location = "top_right"
-        self.locus_src = ColumnDataSource({"re": [], "f_hz": [], "v": []})
-        self.now_src = ColumnDataSource({"re": [], "f_hz": []})
-        self.line_src = ColumnDataSource({"re": [], "f_hz": []})
+        self.locus_src = ColumnDataSource({"re": [], "f_hz": [], "v": []}, name="locus_data")
+        self.now_src = ColumnDataSource({"re": [], "f_hz": []}, name="now_data")
+        self.line_src = ColumnDataSource({"re": [], "f_hz": []}, name="line_data")
         self.mapper = LinearColorMapper(palette=Viridis256, low=0, high=1)
         self.locus_fig = figure(title="root locus around the design (speed as colour)", width=620, height=380,
                                 x_axis_label="Re λ [1/s]", y_axis_label="Im λ / 2π [Hz]",
@@ -92,12 +97,18 @@ class ExplorerPage:
         self._seq = 0
         controls = column(Div(text=f"<h2 style='margin:0'>mbsrail explore</h2><div>{html.escape(base.name)}: "
                                    f"{html.escape(base.description[:160])}</div>", width=330),
-                          *self.sliders.values(), self.timing_div, self.td_button, self.export_button, self.export_div)
+                          *self.sliders.values(), self.td_button, self.export_button, self.export_div)
         doc.add_root(row(controls, column(self.rms_div, self.stab_div), column(self.psd_fig, self.locus_fig)))
+        doc.add_root(self.timing)
         doc.title = f"mbsrail explore: {base.name}"
         self._update()
 
     # ---- the frequency-domain panels
+    def _on_change(self, key: str):
+        def on_change(_attr: str, _old: Any, new: Any) -> None:
+            self._moved(key, new)
+        return on_change
+
     def _moved(self, key: str, value: float) -> None:
         self.values[key] = float(value)
         self._dirty = True
@@ -116,7 +127,8 @@ class ExplorerPage:
             return
         self.last = r
         self._show_response(r)
-        self.doc.add_next_tick_callback(lambda: self._update_stability(r))
+        # a timeout, not the next tick: the loop writes the response's patch to the socket first
+        self.doc.add_timeout_callback(lambda: self._update_stability(r), 1)
 
     def _update_stability(self, r: Response) -> None:
         if self._dirty:  # a newer design is on its way: its round shows the stability
@@ -124,9 +136,7 @@ class ExplorerPage:
         st = self.explorer.stability(r.scene)
         self._show_stability(r, st)
         self._seq += 1
-        self.timing_div.text = (f"server: {r.ms + st.ms:.0f} ms per update (frequency engine {r.ms:.0f} ms, "
-                                f"stability {st.ms:.0f} ms)")
-        self.timing_div.tags = [self._seq, round(r.ms, 2), round(st.ms, 2)]
+        self.timing.tags = [self._seq, round(r.ms, 2), round(st.ms, 2)]
 
     def _rms_table(self, ev: Response) -> str:
         td = self.td_result
@@ -160,7 +170,9 @@ class ExplorerPage:
             f"{st.least_damping:.4f}</b>" + ("" if r.least_damped_hz is None else f" ({r.least_damped_hz:.2f} Hz)")
             + "</td></tr>"
             f"<tr><td>linear critical speed</td><td class='vcrit'><b>{'–' if vc is None else f'{vc:.1f} km/h'}</b>"
-            f" ({html.escape(st.critical_state)})</td></tr></table>")
+            f" ({html.escape(st.critical_state)})</td></tr></table>"
+            f"<div style='color:#666;font-size:11px'>server: frequency engine {r.ms:.0f} ms, stability {st.ms:.0f} ms"
+            "</div>")
         lam = st.locus
         v = np.repeat(st.locus_speeds, lam.shape[1])
         flat = lam.reshape(-1)
