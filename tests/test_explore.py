@@ -327,10 +327,6 @@ def test_explorer_in_headless_chromium(tmp_path):
         for p in expect:
             assert _close(shown[p], expect[p]), (p, shown[p], expect[p])
             assert not _close(first[p], expect[p]), f"{p}: the r.m.s. did not change"
-        png = base64.b64decode(dt.call("Page.captureScreenshot", format="png")["data"])
-        (tmp_path / "explore.png").write_bytes(png)
-        if os.environ.get("MBSRAIL_KEEP_SCREENSHOT"):  # a copy to look at
-            shutil.copy(tmp_path / "explore.png", os.environ["MBSRAIL_KEEP_SCREENSHOT"])
 
         # round trip slider -> server -> panels, and the server's own compute time
         trips, server_ms = [], []
@@ -359,6 +355,11 @@ def test_explorer_in_headless_chromium(tmp_path):
         td = mbsrail.simulate(design_scene(base, design), engine="reference").summary.rms_lateral_acceleration
         for p in td:
             assert _close(td_shown[p], td[p]), (p, td_shown[p], td[p])
+        time.sleep(1.0)  # the table and plots repainted
+        png = base64.b64decode(dt.call("Page.captureScreenshot", format="png")["data"])
+        (tmp_path / "explore.png").write_bytes(png)
+        if os.environ.get("MBSRAIL_KEEP_SCREENSHOT"):  # a copy to look at
+            shutil.copy(tmp_path / "explore.png", os.environ["MBSRAIL_KEEP_SCREENSHOT"])
 
         # export: a scene that `mbsrail run` accepts, holding the design
         page.js("window.__deepAll('button').find(b => b.textContent.includes('export')).click()")

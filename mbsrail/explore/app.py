@@ -18,6 +18,7 @@ import numpy as np
 from bokeh.document import Document
 from bokeh.layouts import column, row
 from bokeh.models.annotations import ColorBar, Span
+from bokeh.models.layouts import TabPanel, Tabs
 from bokeh.models.mappers import LinearColorMapper
 from bokeh.models.sources import ColumnDataSource
 from bokeh.models.widgets import Button, Div, Slider
@@ -53,8 +54,8 @@ class ExplorerPage:
                        step=(hi - lo) / 400, format="0[.]000", name=p.symbol, width=330)
             s.on_change("value", self._on_change(p.key))
             self.sliders[p.key] = s
-        self.rms_div = Div(name="rms", width=560)
-        self.stab_div = Div(name="stability", width=560)
+        self.rms_div = Div(name="rms", width=470)
+        self.stab_div = Div(name="stability", width=470)
         # the server's compute times as tags of a model no view draws: a Div's every change re-renders it
         self.timing = ColumnDataSource({}, name="timing", tags=[0, 0.0, 0.0])
         self.td_button = Button(label="run the time domain (reference engine)", button_type="primary", name="run_td",
@@ -71,24 +72,30 @@ class ExplorerPage:
             self.psd_fig.line("f", point, source=self.psd_src, color=to_hex(COLOURS[point]), line_width=1.6,
                               legend_label=point)
         self.psd_fig.legend.location = "top_right"
-        self.locus_src = ColumnDataSource({"re": [], "f_hz": [], "v": []}, name="locus_data")
-        self.now_src = ColumnDataSource({"re": [], "f_hz": []}, name="now_data")
+        self.locus_src = ColumnDataSource({"re": [], "f_hz": [], "zeta": [], "v": []}, name="locus_data")
+        self.now_src = ColumnDataSource({"re": [], "f_hz": [], "zeta": []}, name="now_data")
         self.line_src = ColumnDataSource({"re": [], "f_hz": []}, name="line_data")
         self.mapper = LinearColorMapper(palette=Viridis256, low=0, high=1)
-        self.locus_fig = figure(title="root locus around the design (speed as colour)", width=620, height=380,
-                                x_axis_label="Re λ [1/s]", y_axis_label="Im λ / 2π [Hz]",
-                                tools="pan,wheel_zoom,box_zoom,reset,hover", name="locus",
-                                tooltips=[("V", "@v{0.0} km/h"), ("Re λ", "@re{0.000}"), ("f", "@f_hz{0.00} Hz")])
-        self.locus_fig.scatter("re", "f_hz", source=self.locus_src, size=5,
-                               color={"field": "v", "transform": self.mapper}, legend_label="eigenvalues over speed")
-        self.locus_fig.scatter("re", "f_hz", source=self.now_src, size=9, fill_alpha=0, line_color="black",
-                               line_width=1.5, legend_label="at the design's speed")
-        self.locus_fig.line("re", "f_hz", source=self.line_src, color="firebrick", line_dash="dashed",
-                            legend_label="5 % damping")
-        self.locus_fig.add_layout(Span(location=0, dimension="height", line_color="black", line_width=1))
-        self.locus_fig.add_layout(ColorBar(color_mapper=self.mapper, title="V [km/h]", width=10), "right")
-        self.locus_fig.legend.location = "top_left"
-        self.locus_fig.legend.label_text_font_size = "9pt"
+        tips = [("V", "@v{0.0} km/h"), ("Re λ", "@re{0.000} 1/s"), ("f", "@f_hz{0.00} Hz"), ("ζ", "@zeta{0.000}")]
+        # two views of the same eigenvalues: the complex plane (every mode, the kinematic ones at 28-48 Hz
+        # included) and damping ratio against frequency (where the 5 % margin and hunting are read off)
+        plane = figure(width=620, height=360, x_axis_label="Re λ [1/s]", y_axis_label="Im λ / 2π [Hz]",
+                       tools="pan,wheel_zoom,box_zoom,reset,hover", tooltips=tips, name="locus")
+        damp = figure(width=620, height=360, x_axis_label="damping ratio ζ [–]", y_axis_label="frequency [Hz]",
+                      tools="pan,wheel_zoom,box_zoom,reset,hover", tooltips=tips, name="locus_zeta")
+        for fig, x in ((plane, "re"), (damp, "zeta")):
+            fig.scatter(x, "f_hz", source=self.locus_src, size=5, color={"field": "v", "transform": self.mapper},
+                        legend_label="eigenvalues over speed")
+            fig.scatter(x, "f_hz", source=self.now_src, size=9, fill_alpha=0, line_color="black", line_width=1.5,
+                        legend_label="at the design's speed")
+            fig.add_layout(Span(location=0, dimension="height", line_color="black", line_width=1))
+            fig.add_layout(ColorBar(color_mapper=self.mapper, title="V [km/h]", width=10), "right")
+            fig.legend.location = "top_left" if x == "re" else "top_right"
+            fig.legend.label_text_font_size = "9pt"
+        plane.line("re", "f_hz", source=self.line_src, color="firebrick", line_dash="dashed", legend_label="ζ = 5 %")
+        damp.add_layout(Span(location=MARGIN_ZETA, dimension="height", line_color="firebrick", line_dash="dashed"))
+        self.locus_fig = Tabs(tabs=[TabPanel(child=plane, title="root locus: complex plane"),
+                                    TabPanel(child=damp, title="root locus: damping ratio")])
         self.td: dict[str, Any] | None = None  # the time-domain job (process, pipe, design) while it runs
         self.td_result: dict[str, Any] | None = None
         self._dirty = False
@@ -177,10 +184,11 @@ class ExplorerPage:
         v = np.repeat(st.locus_speeds, lam.shape[1])
         flat = lam.reshape(-1)
         keep = np.isfinite(flat)
-        self.locus_src.data = {"re": flat.real[keep], "f_hz": flat.imag[keep] / (2 * np.pi), "v": v[keep]}
+        self.locus_src.data = {"re": flat.real[keep], "f_hz": flat.imag[keep] / (2 * np.pi), "zeta": _zeta(flat[keep]),
+                               "v": v[keep]}
         k = int(np.argmin(np.abs(st.locus_speeds - r.scene.track.speed_kmh)))
         now = lam[k][np.isfinite(lam[k])]
-        self.now_src.data = {"re": now.real, "f_hz": now.imag / (2 * np.pi)}
+        self.now_src.data = {"re": now.real, "f_hz": now.imag / (2 * np.pi), "zeta": _zeta(now)}
         fmax = float(np.nanmax(flat.imag[keep])) / (2 * np.pi) if keep.any() else 1.0
         slope = MARGIN_ZETA / np.sqrt(1 - MARGIN_ZETA ** 2)  # Re = -zeta/sqrt(1-zeta^2) * Im on the 5 % line
         self.line_src.data = {"re": [0.0, -slope * 2 * np.pi * fmax], "f_hz": [0.0, fmax]}
@@ -254,6 +262,11 @@ class ExplorerPage:
             return
         self.export_div.text = f"wrote <code class='path'>{html.escape(str(path))}</code>"
         self.export_div.tags = [str(path)]
+
+
+def _zeta(lam: np.ndarray) -> np.ndarray:
+    """Damping ratio -Re/|lambda| (as :attr:`mbsrail.linear.Modes.damping_ratio`)."""
+    return -lam.real / np.abs(lam)
 
 
 def _slug(name: str) -> str:
