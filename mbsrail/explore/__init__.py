@@ -1,14 +1,26 @@
 """``mbsrail explore``: a local web app to move the lateral suspension and the speed and watch the
 ride indices, the spectra and the stability follow (issue 20, item 3).
 
-Library: Bokeh's server (bokeh 3.9.2; 3.10 needs Python >= 3.12, the project supports 3.11). Chosen
-over Panel because Panel is a layer on top of the same Bokeh server: it adds nine packages to
-bokeh's three (param, pyviz_comms, panel-material-ui, markdown plugins ...; ``pip install
---dry-run``), and a slider move still travels Bokeh's websocket as the same document patch, with
-Panel's param watchers on top, so it cannot be faster. Measured with bokeh alone
-(tests/test_explore.py): the server's update dominates the slider-to-panel time (the frequency
-engine and the linear stability, see :mod:`mbsrail.explore.compute`), the browser's patch and
-re-render add a few ms. Plain Bokeh also serves its JavaScript itself: no CDN, no network.
+Library: Bokeh's own server (bokeh 3.9.2: 3.10 needs Python >= 3.12, the project supports 3.11),
+not Panel, on both counts the choice was to be made on:
+
+* dependencies: bokeh adds three packages to the venv (bokeh, narwhals, xyzservices; tornado,
+  Jinja2, contourpy, pillow, pandas, PyYAML are there already), Panel 1.9.6 nine (the same three and
+  param, pyviz_comms, panel-material-ui, markdown, linkify-it-py, mdit-py-plugins), by
+  ``pip install --dry-run --report``;
+* latency: Panel runs on the same Bokeh server and websocket and adds its param watchers and panes
+  on top. Measured (tools/bench_explore_libraries.py, the same one-slider app in both, headless
+  Chromium, 2-core machine at load average ~7, 2026-12-21): slider to shown text, median of 30
+  moves, 23-38 ms with Bokeh and 79-91 ms with Panel with no compute; 59-76 ms against 111-114 ms
+  with 40 eigenvalue problems of the vehicle's size per move.
+
+Bokeh's server also serves BokehJS itself: the page needs no CDN and no network.
+
+Response time of the explorer itself (tests/test_explore.py prints it): the server computes the
+frequency engine's panels (10-40 ms) and sends them, then the stability panels (30-60 ms, less when
+only the speed moves: the speed family is cached per suspension); the browser shows the new r.m.s.
+90-170 ms (median) after a slider move and every panel 190-580 ms after, on the same loaded machine
+with Chromium's software rendering (the spread is the load: 7.7 to 11 on 2 cores during the runs).
 
 Modules: :mod:`.compute` (the numbers, through :func:`mbsrail.simulate` and :func:`mbsrail.linearize`),
 :mod:`.app` (the page), :mod:`.cli` (options, the server, exit codes).

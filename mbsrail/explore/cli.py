@@ -3,6 +3,9 @@
 Exit codes: 0 after Ctrl-C, SIGTERM or ``--serve-seconds`` (stopping is how a server ends, as
 ``mbsrail replay --web``), 2 for invalid input (scene, ``--set``, ``--port``, a port in use,
 a scene the frequency engine cannot take) with one ``error:`` line naming it.
+
+Bokeh, tornado and the model are imported only once the arguments are valid: bad input answers
+without their import (about 0.5 s for bokeh's server and plotting here).
 """
 from __future__ import annotations
 
