@@ -6,11 +6,11 @@ itself, ``--serve-seconds``), drags a slider with the mouse through the DevTools
 checks that the r.m.s. the page shows is what :func:`mbsrail.simulate` gives for that design; it
 runs the time domain from the button and exports the design, which ``mbsrail run`` must accept.
 Needs ``chromium`` (``.ci/run`` installs it): with CI=true a missing browser fails the test,
-elsewhere it skips.
+elsewhere it skips (tests/browser.py).
 """
 from __future__ import annotations
 
-import base64
+import contextlib
 import json
 import math
 import os
@@ -19,14 +19,13 @@ import shutil
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_viewer_browser import DevTools, _chromium, _free_port, _kill_group
+from browser import DevTools, browser, kill_group, require_chromium
 
 import mbsrail
 from mbsrail.explore.cli import main as explore_main
@@ -131,7 +130,7 @@ def _start(args: list[str], tmp_path: Path) -> tuple[subprocess.Popen, str, list
         m = re.search(r"open (http://127\.0\.0\.1:(\d+)/)", line)
         url = m.group(1) if m else None
     if url is None:
-        _kill_group(proc)
+        kill_group(proc)
     assert url, "explore printed no URL:\n" + "".join(lines)
     return proc, url, lines
 
@@ -144,7 +143,7 @@ def test_serves_on_localhost_and_stops_by_itself(tmp_path):
         assert r.status == 200 and "mbsrail explore" in page and "bokeh" in page.lower()
         out, _ = proc.communicate(timeout=60)
     finally:
-        _kill_group(proc)
+        kill_group(proc)
     assert proc.returncode == 0 and "explore: stopped" in out, out
 
 
@@ -156,7 +155,7 @@ def test_sigterm_stops_with_exit_0(tmp_path):
         os.killpg(proc.pid, signal.SIGTERM)
         out, _ = proc.communicate(timeout=60)
     finally:
-        _kill_group(proc)
+        kill_group(proc)
     assert proc.returncode == 0 and "explore: stopped" in out, out
 
 
@@ -225,11 +224,8 @@ class Page:
     def __init__(self, dt: DevTools) -> None:
         self.dt = dt
 
-    def js(self, expr: str, await_promise: bool = False):
-        r = self.dt.call("Runtime.evaluate", expression=expr, returnByValue=True, awaitPromise=await_promise)
-        if "exceptionDetails" in r:
-            raise RuntimeError(f"{expr[:80]}: {r['exceptionDetails']}")
-        return r["result"].get("value")
+    def js(self, expr: str):
+        return self.dt.evaluate(expr)
 
     def wait(self, expr: str, timeout: float = 120, what: str = ""):
         end = time.monotonic() + timeout
@@ -260,26 +256,6 @@ class Page:
         raise AssertionError("the r.m.s. kept changing")
 
 
-def _browser(tmp: Path):
-    port = _free_port()
-    cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           "--window-size=1600,1000", f"--user-data-dir={tmp}", "--remote-debugging-address=127.0.0.1",
-           f"--remote-debugging-port={port}", "about:blank"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    end, targets = time.monotonic() + 30, []
-    while time.monotonic() < end and not targets:
-        try:
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=2) as r:
-                targets = [t for t in json.load(r) if t.get("type") == "page"]
-        except OSError:
-            time.sleep(0.3)
-    if not targets:
-        _kill_group(proc)
-    assert targets, "Chromium's DevTools endpoint did not come up"
-    return proc, DevTools(targets[0]["webSocketDebuggerUrl"])
-
-
 def _close(a: str, b: float) -> bool:
     """The page shows 5 significant digits: ``a`` is ``b`` to that precision."""
     return abs(float(a) - b) <= 0.51 * 10 ** (math.floor(math.log10(abs(b))) - 4)
@@ -287,19 +263,13 @@ def _close(a: str, b: float) -> bool:
 
 @pytest.mark.slow
 def test_explorer_in_headless_chromium(tmp_path):
-    if _chromium() is None:
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail("chromium is not installed (.ci/run installs it with apt-get install chromium)")
-        pytest.skip("chromium not installed")
+    require_chromium()
     export_dir = tmp_path / "exports"
     server, url, _ = _start([REF, *SHORT, "--out", str(export_dir), "--serve-seconds", "600"], tmp_path)
-    profile = Path(tempfile.mkdtemp(prefix="mbsrail-chromium-"))
-    browser, dt = None, None
+    stack = contextlib.ExitStack()
     try:
-        browser, dt = _browser(profile)
+        dt = stack.enter_context(browser())
         page = Page(dt)
-        dt.call("Emulation.setDeviceMetricsOverride", width=1600, height=1000, deviceScaleFactor=1, mobile=False)
-        dt.call("Page.enable")
         t_nav = time.monotonic()
         dt.call("Page.navigate", url=url)
         page.wait("window.Bokeh && Bokeh.documents.length > 0 && document.readyState === 'complete'", what="BokehJS")
@@ -332,7 +302,7 @@ def test_explorer_in_headless_chromium(tmp_path):
         trips, server_ms = [], []
         c_yc = values["vehicle.c_yc"]
         for i in range(12):
-            ms = page.js(f"window.__roundTrip('c_yc', {c_yc * (0.8 + 0.04 * i)})", await_promise=True)
+            ms = page.js(f"window.__roundTrip('c_yc', {c_yc * (0.8 + 0.04 * i)})")
             assert min(ms) > 0, "the panels did not follow the slider"
             trips.append(ms)
             time.sleep(0.3)
@@ -356,7 +326,7 @@ def test_explorer_in_headless_chromium(tmp_path):
         for p in td:
             assert _close(td_shown[p], td[p]), (p, td_shown[p], td[p])
         time.sleep(1.0)  # the table and plots repainted
-        png = base64.b64decode(dt.call("Page.captureScreenshot", format="png")["data"])
+        png = dt.screenshot()
         (tmp_path / "explore.png").write_bytes(png)
         if os.environ.get("MBSRAIL_KEEP_SCREENSHOT"):  # a copy to look at
             shutil.copy(tmp_path / "explore.png", os.environ["MBSRAIL_KEEP_SCREENSHOT"])
@@ -365,12 +335,8 @@ def test_explorer_in_headless_chromium(tmp_path):
         page.js("window.__deepAll('button').find(b => b.textContent.includes('export')).click()")
         path = Path(page.wait("window.__model('export_path').tags[0]", timeout=30, what="the export"))
     finally:
-        if dt is not None:
-            dt.close()
-        if browser is not None:
-            _kill_group(browser)
-        _kill_group(server)
-        shutil.rmtree(profile, ignore_errors=True)
+        stack.close()
+        kill_group(server)
     assert path.parent == export_dir and path.is_file()
     exported = mbsrail.load_scene(path)
     for p in PARAMS:

@@ -12,8 +12,9 @@ Panel is not a dependency of mbsrail; install it beside the venv, not into it:
     PYTHONPATH=. python tools/bench_explore_libraries.py --panel-lib /tmp/pnlib --eigs 0
 
 Measured 2026-12-21 on the session's 2-core machine (load average about 7, shared with other jobs),
-bokeh 3.9.2, panel 1.9.6, Chromium headless, median of 30 moves in two alternating passes:
---eigs 0: bokeh 23-33 ms, panel 79-82 ms; --eigs 40: bokeh 59-76 ms, panel 111-114 ms.
+bokeh 3.9.2, panel 1.9.6, Chromium headless, medians of each pass (two alternating passes a run):
+--eigs 0 (three runs): bokeh 23-61 ms, panel 76-93 ms; --eigs 40 (one run): bokeh 59-76 ms,
+panel 111-114 ms.
 """
 from __future__ import annotations
 
@@ -21,7 +22,6 @@ import argparse
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -29,8 +29,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
-from test_explore import Page, _browser  # noqa: I001  (the browser driver of the explorer's test)
-from test_viewer_browser import _free_port, _kill_group
+from browser import browser, free_port, kill_group  # noqa: I001  (the tests' headless-Chromium helper)
+from test_explore import Page
 
 JS = r"""
 window.__deep = function() { const out = []; const walk = (n) => { if (n.nodeType === 3) out.push(n.data);
@@ -81,31 +81,26 @@ def serve_panel(port: int, n: int) -> None:
 
 
 def measure(lib: str, args) -> list[float]:
-    port = _free_port()
+    port = free_port()
     srv = subprocess.Popen([sys.executable, __file__, "--serve", lib, "--port", str(port), "--eigs", str(args.eigs),
                             "--panel-lib", args.panel_lib or ""], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                            text=True, start_new_session=True)
     try:
         assert "READY" in srv.stdout.readline(), f"{lib} did not start"
         time.sleep(2)
-        browser, dt = _browser(Path(tempfile.mkdtemp(prefix="mbsrail-chromium-")))
-        try:
+        with browser() as dt:
             page = Page(dt)
-            dt.call("Page.enable")
             dt.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
             page.wait("window.Bokeh && Bokeh.documents.length > 0 && document.readyState === 'complete'", what="BokehJS")
             page.js(JS)
             page.wait("window.__slider() && window.__result()", what="the app")
             trips = []
             for i in range(args.moves):
-                trips.append(page.js(f"window.__trip({2 + 0.1 * i})", await_promise=True))
+                trips.append(page.js(f"window.__trip({2 + 0.1 * i})"))
                 time.sleep(0.2)
             return trips
-        finally:
-            dt.close()
-            _kill_group(browser)
     finally:
-        _kill_group(srv)
+        kill_group(srv)
 
 
 def main() -> None:

@@ -10,9 +10,10 @@ not Panel, on both counts the choice was to be made on:
   ``pip install --dry-run --report``;
 * latency: Panel runs on the same Bokeh server and websocket and adds its param watchers and panes
   on top. Measured (tools/bench_explore_libraries.py, the same one-slider app in both, headless
-  Chromium, 2-core machine at load average ~7, 2026-12-21): slider to shown text, median of 30
-  moves, 23-38 ms with Bokeh and 79-91 ms with Panel with no compute; 59-76 ms against 111-114 ms
-  with 40 eigenvalue problems of the vehicle's size per move.
+  Chromium, 2-core machine at load average ~7, 2026-12-21): slider to shown text, medians of
+  8-30 moves over three runs, 23-61 ms with Bokeh and 76-93 ms with Panel with no compute (Panel
+  slower in every run); 59-76 ms against 111-114 ms with 40 eigenvalue problems of the vehicle's
+  size per move.
 
 Bokeh's server also serves BokehJS itself: the page needs no CDN and no network.
 
