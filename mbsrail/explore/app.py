@@ -72,8 +72,12 @@ class ExplorerPage:
             self.psd_fig.line("f", point, source=self.psd_src, color=to_hex(COLOURS[point]), line_width=1.6,
                               legend_label=point)
         self.psd_fig.legend.location = "top_right"
-        self.locus_src = ColumnDataSource({"re": [], "f_hz": [], "zeta": [], "v": []}, name="locus_data")
-        self.now_src = ColumnDataSource({"re": [], "f_hz": [], "zeta": []}, name="now_data")
+        # one pair of sources per tab, filled only while its tab shows: a hidden figure repaints on every
+        # data change too, and the browser's time per update nearly doubled with two (measured)
+        self.locus_srcs = [ColumnDataSource({"re": [], "f_hz": [], "zeta": [], "v": []}, name=f"locus_data{k}")
+                           for k in range(2)]
+        self.now_srcs = [ColumnDataSource({"re": [], "f_hz": [], "zeta": []}, name=f"now_data{k}") for k in range(2)]
+        self._locus_data: tuple[dict, dict] | None = None
         self.line_src = ColumnDataSource({"re": [], "f_hz": []}, name="line_data")
         self.mapper = LinearColorMapper(palette=Viridis256, low=0, high=1)
         tips = [("V", "@v{0.0} km/h"), ("Re λ", "@re{0.000} 1/s"), ("f", "@f_hz{0.00} Hz"), ("ζ", "@zeta{0.000}")]
@@ -83,10 +87,11 @@ class ExplorerPage:
                        tools="pan,wheel_zoom,box_zoom,reset,hover", tooltips=tips, name="locus")
         damp = figure(width=620, height=360, x_axis_label="damping ratio ζ [–]", y_axis_label="frequency [Hz]",
                       tools="pan,wheel_zoom,box_zoom,reset,hover", tooltips=tips, name="locus_zeta")
-        for fig, x in ((plane, "re"), (damp, "zeta")):
-            fig.scatter(x, "f_hz", source=self.locus_src, size=5, color={"field": "v", "transform": self.mapper},
+        for fig, x, locus_src, now_src in ((plane, "re", self.locus_srcs[0], self.now_srcs[0]),
+                                           (damp, "zeta", self.locus_srcs[1], self.now_srcs[1])):
+            fig.scatter(x, "f_hz", source=locus_src, size=5, color={"field": "v", "transform": self.mapper},
                         legend_label="eigenvalues over speed")
-            fig.scatter(x, "f_hz", source=self.now_src, size=9, fill_alpha=0, line_color="black", line_width=1.5,
+            fig.scatter(x, "f_hz", source=now_src, size=9, fill_alpha=0, line_color="black", line_width=1.5,
                         legend_label="at the design's speed")
             fig.add_layout(Span(location=0, dimension="height", line_color="black", line_width=1))
             fig.add_layout(ColorBar(color_mapper=self.mapper, title="V [km/h]", width=10), "right")
@@ -96,6 +101,7 @@ class ExplorerPage:
         damp.add_layout(Span(location=MARGIN_ZETA, dimension="height", line_color="firebrick", line_dash="dashed"))
         self.locus_fig = Tabs(tabs=[TabPanel(child=plane, title="root locus: complex plane"),
                                     TabPanel(child=damp, title="root locus: damping ratio")])
+        self.locus_fig.on_change("active", lambda _attr, _old, _new: self._fill_locus())
         self.td: dict[str, Any] | None = None  # the time-domain job (process, pipe, design) while it runs
         self.td_result: dict[str, Any] | None = None
         self._dirty = False
@@ -184,15 +190,20 @@ class ExplorerPage:
         v = np.repeat(st.locus_speeds, lam.shape[1])
         flat = lam.reshape(-1)
         keep = np.isfinite(flat)
-        self.locus_src.data = {"re": flat.real[keep], "f_hz": flat.imag[keep] / (2 * np.pi), "zeta": _zeta(flat[keep]),
-                               "v": v[keep]}
+        locus = {"re": flat.real[keep], "f_hz": flat.imag[keep] / (2 * np.pi), "zeta": _zeta(flat[keep]), "v": v[keep]}
         k = int(np.argmin(np.abs(st.locus_speeds - r.scene.track.speed_kmh)))
         now = lam[k][np.isfinite(lam[k])]
-        self.now_src.data = {"re": now.real, "f_hz": now.imag / (2 * np.pi), "zeta": _zeta(now)}
+        self._locus_data = (locus, {"re": now.real, "f_hz": now.imag / (2 * np.pi), "zeta": _zeta(now)})
+        self._fill_locus()
         fmax = float(np.nanmax(flat.imag[keep])) / (2 * np.pi) if keep.any() else 1.0
         slope = MARGIN_ZETA / np.sqrt(1 - MARGIN_ZETA ** 2)  # Re = -zeta/sqrt(1-zeta^2) * Im on the 5 % line
         self.line_src.data = {"re": [0.0, -slope * 2 * np.pi * fmax], "f_hz": [0.0, fmax]}
         self.mapper.low, self.mapper.high = float(st.locus_speeds[0]), float(st.locus_speeds[-1])
+
+    def _fill_locus(self) -> None:
+        if self._locus_data is not None:
+            k = self.locus_fig.active
+            self.locus_srcs[k].data, self.now_srcs[k].data = self._locus_data
 
     # ---- the time domain
     def _start_time_domain(self) -> None:
