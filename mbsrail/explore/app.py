@@ -30,7 +30,7 @@ from ..channels import FLOOR_POINTS
 from ..output import atomic_write_text
 from ..plots import COLOURS
 from ..scene import SceneError, dump_scene
-from .compute import PARAMS, SPEED_KEY, Explorer, Response, Stability, design_scene, initial_values, scene_value, slider_range
+from .compute import PARAMS, Explorer, Response, Stability, design_scene, initial_values, scene_value, slider_range
 
 POLL_MS = 100
 MARGIN_ZETA = 0.05  # the 5 % damping line of the root locus (as mbsrail.stability.locus.DAMPING_MARGIN)
@@ -130,8 +130,8 @@ class ExplorerPage:
             self.doc.add_next_tick_callback(self._update)
 
     def _update(self) -> None:
-        """The frequency engine's panels first, then (next tick, so the browser gets them at once) the
-        stability panels; moves that arrived meanwhile start the next round."""
+        """The frequency engine's panels first, then (after a 1 ms timeout, so the loop sends the first
+        patch before computing on) the stability panels; moves that arrived meanwhile start the next round."""
         self._scheduled, self._dirty = False, False
         try:
             r = self.explorer.response(dict(self.values))
@@ -300,4 +300,4 @@ def build_document(doc: Document, explorer: Explorer, export_dir: Path) -> None:
     doc.explorer_page = ExplorerPage(doc, explorer, export_dir)  # type: ignore[attr-defined]  # keeps the page alive
 
 
-__all__ = ["build_document", "stop_workers", "SPEED_KEY"]
+__all__ = ["build_document", "stop_workers"]

@@ -42,8 +42,8 @@ class Param:
     text: str
 
 
-# Ranges bracket the seed's Table 1 values (per element, as the scene holds them) by about 1:10 either
-# way; a scene whose value lies outside gets its range widened to include it (:func:`slider_range`).
+# Ranges bracket the seed's Table 1 values (per element, as the scene holds them) from about a tenth (zero
+# for the dampers) to 3-4 times; a scene whose value lies outside widens its range (:func:`slider_range`).
 PARAMS: tuple[Param, ...] = (
     Param("vehicle.k_yc", "k_yc", "kN/m", 1e3, 20.0, 600.0, "secondary lateral stiffness per element"),
     Param("vehicle.c_yc", "c_yc", "kN s/m", 1e3, 0.0, 60.0, "secondary lateral damper per bogie"),
@@ -53,7 +53,6 @@ PARAMS: tuple[Param, ...] = (
     Param("vehicle.c_xb", "c_xb", "kN s/m", 1e3, 0.0, 100.0, "primary longitudinal damping per axle box"),
     Param("track.speed_kmh", "V", "km/h", 1.0, 20.0, 400.0, "running speed"),
 )
-SPEED_KEY = "track.speed_kmh"
 CRITICAL_RANGE_KMH = (20.0, 500.0)  # as a study point's report.stability (point_stability)
 CRITICAL_STEP_KMH = 10.0
 LOCUS_SPAN = (0.5, 1.5)  # the root locus over 0.5 V .. 1.5 V
@@ -125,7 +124,8 @@ class Explorer:
         self._families: OrderedDict[str, tuple[SpeedFamily, float | None, str]] = OrderedDict()
 
     def _family(self, scene: Scene) -> tuple[SpeedFamily, float | None, str]:
-        key = scene.vehicle.model_dump_json()  # the family depends on the vehicle (and contact), not on speed
+        # keyed by the vehicle: the sliders change nothing else but the speed, which A(V)'s fit covers
+        key = scene.vehicle.model_dump_json()
         hit = self._families.get(key)
         if hit is not None:
             self._families.move_to_end(key)
