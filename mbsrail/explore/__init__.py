@@ -18,10 +18,12 @@ not Panel, on both counts the choice was to be made on:
 Bokeh's server also serves BokehJS itself: the page needs no CDN and no network.
 
 Response time of the explorer itself (tests/test_explore.py prints it): the server computes the
-frequency engine's panels (10-40 ms) and sends them, then the stability panels (30-60 ms, less when
-only the speed moves: the speed family is cached per suspension); the browser shows the new r.m.s.
-90-170 ms (median) after a slider move and every panel 190-580 ms after, on the same loaded machine
-with Chromium's software rendering (the spread is the load: 7.7 to 11 on 2 cores during the runs).
+frequency engine's panels (median 12-35 ms) and sends them, then the stability panels (22-57 ms;
+a few ms when only the speed moves: the speed family is cached per suspension). In the browser,
+median over 12 moves: the new r.m.s. shows 53-84 ms after the slider move and every panel
+102-182 ms after at load average 3.9-4.8 on the 2-core machine; 120-170 ms and 320-700 ms at load
+7-11, where Chromium's software rendering of the two figures waits for the CPU. So the < 100 ms
+goal holds for the r.m.s. on a machine that is not saturated, not for the last panel.
 
 Modules: :mod:`.compute` (the numbers, through :func:`mbsrail.simulate` and :func:`mbsrail.linearize`),
 :mod:`.app` (the page), :mod:`.cli` (options, the server, exit codes).
