@@ -62,7 +62,9 @@ def test_evaluation_matches_independent_routes():
         assert np.trapezoid(ev.psd[p], ev.f) == pytest.approx(ev.rms[p] ** 2, rel=0.02)
     lam = mbsrail.linearize(scene, engine="frequency").eigen().eigenvalues
     osc = lam[np.abs(lam.imag) > 1e-3 * np.abs(lam)]
-    assert st.least_damping == pytest.approx(float(np.min(-osc.real / np.abs(osc))), abs=1e-6)
+    zeta = -osc.real / np.abs(osc)
+    assert st.least_damping == pytest.approx(float(np.min(zeta)), abs=1e-6)
+    assert st.least_damped_hz == pytest.approx(float(osc[np.argmin(zeta)].imag) / (2 * np.pi), rel=1e-6)
     k = int(np.argmin(np.abs(st.locus_speeds - 180.0)))
     assert st.locus_speeds[k] == pytest.approx(180.0)
     shown = st.locus[k][np.isfinite(st.locus[k])]

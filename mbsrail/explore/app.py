@@ -180,8 +180,7 @@ class ExplorerPage:
         self.stab_div.text = (
             "<h3 style='margin:8px 0 4px'>stability (linearised, frequency engine)</h3><table cellpadding='3'>"
             f"<tr><td>least damping ratio at {r.scene.track.speed_kmh:.1f} km/h</td><td class='zeta'><b>"
-            f"{st.least_damping:.4f}</b>" + ("" if r.least_damped_hz is None else f" ({r.least_damped_hz:.2f} Hz)")
-            + "</td></tr>"
+            f"{st.least_damping:.4f}</b> ({st.least_damped_hz:.2f} Hz)</td></tr>"
             f"<tr><td>linear critical speed</td><td class='vcrit'><b>{'–' if vc is None else f'{vc:.1f} km/h'}</b>"
             f" ({html.escape(st.critical_state)})</td></tr></table>"
             f"<div style='color:#666;font-size:11px'>server: frequency engine {r.ms:.0f} ms, stability {st.ms:.0f} ms"

@@ -94,7 +94,6 @@ class Response:
     wz: dict[str, float | None]  # Sperling W_z [-]
     f: np.ndarray  # PSD frequencies [Hz]
     psd: dict[str, np.ndarray]  # floor a_y PSD [(m/s2)2/Hz] per point
-    least_damped_hz: float | None  # frequency of the least damped mode (None: unstable, no response)
     ms: float  # compute time
 
 
@@ -103,6 +102,7 @@ class Stability:
     """The linear stability panels for one design."""
 
     least_damping: float  # least damping ratio of the oscillating modes at the design's speed
+    least_damped_hz: float  # that mode's damped frequency [Hz]
     critical_speed_kmh: float | None
     critical_state: str
     locus_speeds: np.ndarray  # (n,) km/h
@@ -143,7 +143,6 @@ class Explorer:
         scene = design_scene(self.base, values)
         run = mbsrail.simulate(scene, engine="frequency")
         s = run.summary.to_dict()
-        least = (s.get("frequency_domain") or {}).get("least_damped_mode") or {}
         resp = getattr(run, "response", None)
         comfort = s.get("comfort") or {}
         return Response(
@@ -153,7 +152,7 @@ class Explorer:
             wz={p: _num((comfort.get(p) or {}).get("sperling_wz")) for p in FLOOR_POINTS},
             f=np.asarray(resp.f) if resp is not None else np.zeros(0),
             psd={p: np.asarray(resp.psd[f"floor/{p}/a_y"]) if resp is not None else np.zeros(0) for p in FLOOR_POINTS},
-            least_damped_hz=_num(least.get("frequency_hz")), ms=(time.perf_counter() - t0) * 1e3)
+            ms=(time.perf_counter() - t0) * 1e3)
 
     def stability(self, scene: Scene) -> Stability:
         """Least damping at the design's speed, linear critical speed, root locus around the speed."""
@@ -162,8 +161,13 @@ class Explorer:
         v = scene.track.speed_kmh
         speeds = np.unique(np.clip(np.linspace(LOCUS_SPAN[0] * v, LOCUS_SPAN[1] * v, LOCUS_SPEEDS), 1.0, None))
         locus = np.stack([_upper(np.linalg.eigvals(fam.A(s))) for s in speeds])
-        return Stability(least_damping=min_damping(fam, v), critical_speed_kmh=vc, critical_state=state,
-                         locus_speeds=speeds, locus=locus, ms=(time.perf_counter() - t0) * 1e3)
+        zeta = min_damping(fam, v)
+        here = locus[int(np.argmin(np.abs(speeds - v)))]  # the design's speed is a locus speed (odd count)
+        here = here[np.isfinite(here)]
+        # the mode min_damping found (none: no oscillating mode, min_damping's 1.0)
+        mode = here[np.argmin(np.abs(-here.real / np.abs(here) - zeta))] if here.size else complex(math.nan, math.nan)
+        return Stability(least_damping=zeta, least_damped_hz=float(mode.imag / (2 * np.pi)), critical_speed_kmh=vc,
+                         critical_state=state, locus_speeds=speeds, locus=locus, ms=(time.perf_counter() - t0) * 1e3)
 
     def evaluate(self, values: Mapping[str, float]) -> Evaluation:
         r = self.response(values)
