@@ -5,7 +5,10 @@
 # Sphinx would need reStructuredText or MyST and autodoc imports the package. mkdocs-material 9.8
 # announces its end of life for May 2027, naming Zensical (same authors, reads this mkdocs.yml) as
 # its successor; the pages are plain Markdown and would carry over.
-# Generated at build time (docs/hooks.py): reference/scene.md from the schema, figures/*.png.
+# Generated at build time (docs/hooks.py): reference/scene.md from the schema, figures/*.png, and
+# notebooks/*.md from the executed example notebooks (nbconvert's Markdown: the theme, search and
+# --strict link checks apply to them as to any page; mkdocs-jupyter would add jupytext and its own
+# HTML rendering for the same result).
 site_name: mbsrail
 site_description: Lateral dynamics and ride quality of railway vehicles
 docs_dir: docs
@@ -64,6 +67,13 @@ nav:
       - Profiles and contact geometry: guide/profiles.md
       - Crosscheck and verification: guide/verification.md
       - Speed: guide/speed.md
+  - Examples:
+      - A run and its channels: notebooks/run_channels.md
+      - Modes, root locus, critical speed: notebooks/stability.md
+      - A parameter study: notebooks/study.md
+      - A design and its front: notebooks/design.md
+      - Profiles and conicity: notebooks/profiles.md
+      - Frequency against time domain: notebooks/frequency_vs_time.md
   - Reference:
       - Scene keys: reference/scene.md
       - Seed equations and errata: reference/equations.md

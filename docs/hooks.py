@@ -4,7 +4,10 @@
   reference cannot drift from mbsrail/scene.py;
 - ``figures/*.png``, drawn by the commands themselves on the shipped scenes (FIGURES), so every
   figure shown is one the current code writes. They are cached in build/docs-figures/ under a hash
-  of the package's sources and the scenes, and redrawn when either changes.
+  of the package's sources and the scenes, and redrawn when either changes;
+- ``notebooks/<name>.md`` and its figures from each example notebook of docs/notebooks/, executed
+  (the copy tests/test_notebooks.py left for the current sources, else executed here) and converted
+  to Markdown (tools/notebooks.py); the .ipynb itself is copied beside the page for download.
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "build" / "docs-figures"
 sys.path.insert(0, str(ROOT / "tools"))
 
+import notebooks  # noqa: E402
 from gen_scene_reference import render  # noqa: E402
 
 # output folder -> the command (arguments of `python -m mbsrail.cli`) and the figures it writes
@@ -61,4 +65,11 @@ def on_files(files, config):
     files.append(File.generated(config, "reference/scene.md", content=render()))
     for name, path in _figures().items():
         files.append(File.generated(config, f"figures/{name}", abs_src_path=str(path)))
+    for path in notebooks.notebooks():
+        page, figures = notebooks.to_markdown(notebooks.executed(path), path.stem)
+        link = f"[Download the notebook]({path.name}) (it writes its outputs to a temporary folder)."
+        title, _, rest = page.partition("\n")
+        files.append(File.generated(config, f"notebooks/{path.stem}.md", content=f"{title}\n\n{link}\n{rest}"))
+        for name, data in figures.items():
+            files.append(File.generated(config, f"notebooks/{name}", content=data))
     return files

@@ -1,0 +1,104 @@
+"""The example notebooks of docs/notebooks/: executed (tests/test_notebooks.py) and rendered into the
+documentation site (docs/hooks.py) from the same executed copies.
+
+The notebooks are stored without outputs. ``execute`` runs one in a fresh python3 kernel (nbclient,
+ipykernel) in a temporary working folder and raises on the first cell that fails. ``store`` keeps
+the executed copy in ``build/docs-notebooks/<hash>/``, keyed by a hash of the notebook, the
+package's sources, the scenes and the locked versions, so the docs build renders what the test
+executed and runs a notebook itself only when no copy for the current sources exists.
+``to_markdown`` converts an executed notebook to a Markdown page and its figures (nbconvert), so
+the theme, the search and ``mkdocs --strict``'s link checks apply to it like to any other page.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import nbformat
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = ROOT / "docs" / "notebooks"
+CACHE = ROOT / "build" / "docs-notebooks"
+CELL_TIMEOUT_S = 300
+
+
+def notebooks() -> list[Path]:
+    return sorted(NOTEBOOKS.glob("*.ipynb"))
+
+
+def sources_hash(path: Path) -> str:
+    """What an executed notebook depends on: itself, the package, the scenes, the locked versions."""
+    h = hashlib.sha256(path.read_bytes())
+    files = [*(ROOT / "mbsrail").rglob("*.py"), *(ROOT / "scenes").rglob("*"), ROOT / "pyproject.toml",
+             ROOT / "requirements.lock"]
+    for p in sorted(f for f in files if f.is_file()):
+        h.update(str(p.relative_to(ROOT)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def kernel_env() -> dict[str, str]:
+    """The environment of the kernel: this one with the repository first on the path, and matplotlib
+    left to the kernel's inline backend (a ``MPLBACKEND=Agg`` set for the tests would hide the figures)."""
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])
+    return env
+
+
+def execute(path: Path) -> tuple[nbformat.NotebookNode, float]:
+    """The notebook executed top to bottom in a new python3 kernel, and its wall time [s]. Raises
+    nbclient's ``CellExecutionError`` (with the cell and its traceback) on the first failing cell."""
+    from jupyter_client.manager import KernelManager
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(path, as_version=4)
+    with tempfile.TemporaryDirectory(prefix="mbsrail-nb-run-") as cwd:
+        # local sockets in the temporary folder rather than TCP on 127.0.0.1 (the kernel warns about
+        # unencrypted TCP, and a socket file is reachable by this user only)
+        km = KernelManager(kernel_name="python3", transport="ipc", ip=str(Path(cwd) / "kernel"),
+                           connection_file=str(Path(cwd) / "kernel.json"))
+        client = NotebookClient(nb, km=km, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=False,
+                                resources={"metadata": {"path": cwd}})
+        t0 = time.perf_counter()
+        client.execute(env=kernel_env())  # passed on to the kernel's launch
+        seconds = time.perf_counter() - t0
+    nb.metadata["mbsrail"] = {"execution_s": round(seconds, 2)}
+    return nb, seconds
+
+
+def cached(path: Path) -> Path:
+    return CACHE / sources_hash(path) / path.name
+
+
+def store(path: Path, nb: nbformat.NotebookNode) -> Path:
+    """Keep an executed notebook as the copy for the current sources (written atomically)."""
+    target = cached(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_suffix(".ipynb.tmp")
+    nbformat.write(nb, tmp)
+    os.replace(tmp, target)
+    return target
+
+
+def executed(path: Path) -> nbformat.NotebookNode:
+    """The executed copy for the current sources, executing (and storing) it when there is none."""
+    target = cached(path)
+    if target.exists():
+        return nbformat.read(target, as_version=4)
+    nb, _ = execute(path)
+    store(path, nb)
+    return nb
+
+
+def to_markdown(nb: nbformat.NotebookNode, stem: str) -> tuple[str, dict[str, bytes]]:
+    """A Markdown page of the executed notebook, and its figures by file name relative to the page
+    (``<stem>_files/...``)."""
+    from nbconvert import MarkdownExporter
+
+    exporter = MarkdownExporter()  # its ExtractOutputPreprocessor moves the figures into resources["outputs"]
+    body, resources = exporter.from_notebook_node(
+        nb, resources={"unique_key": stem, "output_files_dir": f"{stem}_files"})
+    return body, dict(resources.get("outputs", {}))
