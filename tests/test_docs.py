@@ -125,9 +125,12 @@ def _broken_links(links: list[str], site: Path) -> list[str]:
 @pytest.mark.slow
 def test_site_front_page_and_a_guide_page_render(site):
     keep = os.environ.get("MBSRAIL_KEEP_SCREENSHOT")
-    pages = {"index.html": ("mbsrail", "mbsrail", "floor_acceleration.png"),
+    notebook = "Modes, root locus and critical speed of a modified vehicle"  # an executed example notebook
+    pages = {"index.html": ("mbsrail", "mbsrail", "figures/floor_acceleration.png"),
              "guide/profiles.html": ("Profiles and contact geometry - mbsrail",
-                                     "Wheel/rail profiles and contact geometry", "delta_r.png")}
+                                     "Wheel/rail profiles and contact geometry", "figures/delta_r.png"),
+             "notebooks/stability.html": ("Modes, root locus, critical speed - mbsrail", notebook,
+                                          "notebooks/stability_files/stability_4_0.png")}
     with browser(1280, 900) as dt:
         for name, (title, h1, figure) in pages.items():
             open_page(dt, (site / name).resolve().as_uri())
@@ -135,7 +138,7 @@ def test_site_front_page_and_a_guide_page_render(site):
             assert state["title"] == title
             assert state["h1"].strip().rstrip("¶").strip() == h1
             drawn = [src for src, complete, width in state["images"] if complete and width > 100]
-            assert any(src.endswith(f"figures/{figure}") for src in drawn), state["images"]
+            assert any(src.endswith(f"/{figure}") for src in drawn), state["images"]
             assert len(drawn) == len(state["images"]), f"images that did not load: {state['images']}"
             internal = [u for u in state["links"] if u.startswith("file:")]
             assert len(internal) > 10, state["links"]  # the navigation at least
