@@ -66,7 +66,7 @@ def on_files(files, config):
     for name, path in _figures().items():
         files.append(File.generated(config, f"figures/{name}", abs_src_path=str(path)))
     for path in notebooks.notebooks():
-        page, figures = notebooks.to_markdown(notebooks.executed(path), path.stem)
+        page, figures = notebooks.to_markdown(notebooks.executed(path)[0], path.stem)
         link = f"[Download the notebook]({path.name}) (it writes its outputs to a temporary folder)."
         title, _, rest = page.partition("\n")
         files.append(File.generated(config, f"notebooks/{path.stem}.md", content=f"{title}\n\n{link}\n{rest}"))

@@ -24,6 +24,7 @@ from mbsrail.scene import Scene, Strict
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
 import gen_scene_reference as ref  # noqa: E402
+import notebooks  # noqa: E402, F401  # sets the session id the site build executes the notebooks under
 
 
 def _leaf_paths(model, prefix=""):

@@ -2,8 +2,9 @@
 without a cell error (each ends in assert cells that check its own result against something
 derived independently in the notebook), is stored without outputs, and uses only the public API.
 
-An executed copy is kept in build/docs-notebooks/ (tools/notebooks.py), where the docs build takes
-it from instead of executing the notebook again.
+Each notebook is executed once per test session (tools/notebooks.py): by the site build of
+tests/test_docs.py, which runs first, or else here; the executed copy is kept in
+build/docs-notebooks/, where the docs build takes it from instead of executing it again.
 """
 from __future__ import annotations
 
@@ -54,11 +55,13 @@ def test_every_axis_label_of_the_notebooks_has_a_unit():
 @pytest.mark.slow
 @pytest.mark.parametrize("path", nbs.notebooks(), ids=lambda p: p.stem)
 def test_notebook_runs_without_a_cell_error(path):
-    nb, seconds = nbs.execute(path)  # raises nbclient's CellExecutionError on the first failing cell
+    # executed in this session: by the site build of tests/test_docs.py if it ran first, else here;
+    # raises nbclient's CellExecutionError on the first failing cell
+    nb, seconds = nbs.executed(path, this_session=True)
+    assert nb.metadata["mbsrail"]["session"] == nbs.SESSION
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert all(c.execution_count for c in code)
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
     figures = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
     assert figures or "plt." not in "".join(c.source for c in code), f"{path.name}: no figure was rendered"
-    nbs.store(path, nb)
     print(f"{path.stem}: {seconds:.1f} s")

@@ -5,7 +5,9 @@ The notebooks are stored without outputs. ``execute`` runs one in a fresh python
 ipykernel) in a temporary working folder and raises on the first cell that fails. ``store`` keeps
 the executed copy in ``build/docs-notebooks/<hash>/``, keyed by a hash of the notebook, the
 package's sources, the scenes and the locked versions, so the docs build renders what the test
-executed and runs a notebook itself only when no copy for the current sources exists.
+executed and runs a notebook itself only when no copy for the current sources exists; and the
+test executes each notebook once per session, whether the docs build (tests/test_docs.py runs
+first) or the test itself does it.
 ``to_markdown`` converts an executed notebook to a Markdown page and its figures (nbconvert), so
 the theme, the search and ``mkdocs --strict``'s link checks apply to it like to any other page.
 """
@@ -23,6 +25,10 @@ ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "docs" / "notebooks"
 CACHE = ROOT / "build" / "docs-notebooks"
 CELL_TIMEOUT_S = 300
+# Which run executed a copy: set once per test session (the first import in the pytest process) and
+# inherited by the docs build it starts, so a notebook the site build of tests/test_docs.py executed
+# is not executed a second time by tests/test_notebooks.py in the same session.
+SESSION = os.environ.setdefault("MBSRAIL_NOTEBOOK_SESSION", f"{os.getpid()}-{time.time_ns()}")
 
 
 def notebooks() -> list[Path]:
@@ -63,9 +69,11 @@ def execute(path: Path) -> tuple[nbformat.NotebookNode, float]:
         client = NotebookClient(nb, km=km, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=False,
                                 resources={"metadata": {"path": cwd}})
         t0 = time.perf_counter()
-        client.execute(env=kernel_env())  # passed on to the kernel's launch
+        # env: passed on to the kernel's launch; cleanup_kc: shut the kernel down at the end, which
+        # nbclient leaves to the owner of a kernel manager it was given
+        client.execute(env=kernel_env(), cleanup_kc=True)
         seconds = time.perf_counter() - t0
-    nb.metadata["mbsrail"] = {"execution_s": round(seconds, 2)}
+    nb.metadata["mbsrail"] = {"execution_s": round(seconds, 2), "session": SESSION}
     return nb, seconds
 
 
@@ -83,14 +91,18 @@ def store(path: Path, nb: nbformat.NotebookNode) -> Path:
     return target
 
 
-def executed(path: Path) -> nbformat.NotebookNode:
-    """The executed copy for the current sources, executing (and storing) it when there is none."""
+def executed(path: Path, this_session: bool = False) -> tuple[nbformat.NotebookNode, float]:
+    """The executed copy for the current sources and its execution time [s], executing (and storing)
+    it when there is none, or, with ``this_session``, none executed in this session."""
     target = cached(path)
     if target.exists():
-        return nbformat.read(target, as_version=4)
-    nb, _ = execute(path)
+        nb = nbformat.read(target, as_version=4)
+        meta = nb.metadata.get("mbsrail", {})
+        if not this_session or meta.get("session") == SESSION:
+            return nb, float(meta.get("execution_s", "nan"))
+    nb, seconds = execute(path)
     store(path, nb)
-    return nb
+    return nb, seconds
 
 
 def to_markdown(nb: nbformat.NotebookNode, stem: str) -> tuple[str, dict[str, bytes]]:
