@@ -88,6 +88,11 @@ def store(path: Path, nb: nbformat.NotebookNode) -> Path:
     tmp = target.with_suffix(".ipynb.tmp")
     nbformat.write(nb, tmp)
     os.replace(tmp, target)
+    for old in CACHE.glob(f"*/{path.name}"):  # the copies for earlier sources
+        if old != target:
+            old.unlink()
+            if not any(old.parent.iterdir()):
+                old.parent.rmdir()
     return target
 
 
