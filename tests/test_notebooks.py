@@ -62,6 +62,8 @@ def test_notebook_runs_without_a_cell_error(path):
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert all(c.execution_count for c in code)
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
+    ansi = [o["text"][:200] for c in code for o in c.outputs if "\x1b[" in o.get("text", "")]
+    assert not ansi, f"terminal escape codes in the outputs (shown as-is on the page): {ansi}"
     figures = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
     assert figures or "plt." not in "".join(c.source for c in code), f"{path.name}: no figure was rendered"
     print(f"{path.stem}: {seconds:.1f} s")
