@@ -71,7 +71,8 @@ def execute(path: Path) -> tuple[nbformat.NotebookNode, float]:
         t0 = time.perf_counter()
         # env: passed on to the kernel's launch; cleanup_kc: shut the kernel down at the end, which
         # nbclient leaves to the owner of a kernel manager it was given
-        client.execute(env=kernel_env(), cleanup_kc=True)
+        # TMPDIR: the notebooks' own temporary folders go inside this one and are removed with it
+        client.execute(env=kernel_env() | {"TMPDIR": cwd}, cleanup_kc=True)
         seconds = time.perf_counter() - t0
     nb.metadata["mbsrail"] = {"execution_s": round(seconds, 2), "session": SESSION}
     return nb, seconds
