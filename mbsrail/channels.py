@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .layout import AC, DOF_NAMES, LOAD, PC, SPIN_NAMES, WHEELSET_Y, YC
+from .layout import AC, DOF_NAMES, LOAD, PC, SPIN_NAMES, WHEELSET_Y, WHEELSETS, YC
 
 FLOOR_POINTS = ("centre", "front", "rear")
 WHEEL_QUANTITIES = ("X", "Y", "Q", "N", "flange", "Y_Q")
@@ -38,19 +38,18 @@ def floor_acceleration(qdd: np.ndarray, x_p: float, h_floor: float) -> np.ndarra
 def channel_names() -> list[str]:
     names = list(DOF_NAMES) + list(SPIN_NAMES)
     names += [f"floor/{p}/a_y" for p in FLOOR_POINTS]
-    for j in range(1, 5):
-        names += [f"wheelset{j}/zeta", f"wheelset{j}/y_rel", f"wheelset{j}/Y_sigma"]
-        names += [f"wheelset{j}/iterations", f"wheelset{j}/not_converged"]
+    for w in WHEELSETS:
+        names += [f"{w}/zeta", f"{w}/y_rel", f"{w}/Y_sigma", f"{w}/iterations", f"{w}/not_converged"]
         for k in (1, 2):
-            names += [f"wheelset{j}/wheel{k}/{q}" for q in WHEEL_QUANTITIES]
+            names += [f"{w}/wheel{k}/{q}" for q in WHEEL_QUANTITIES]
     return names
 
 
 def build_channels(
     scene, q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """Named channels from engine arrays: q (n, 17), omega (n, 4), floor accelerations by point,
-    loads (n, 4, 14) as :data:`LOAD_COLUMNS`, zeta (n, 4)."""
+    """Named channels from engine arrays: q (n, N_DOF), omega (n, wheelsets), floor accelerations
+    by point, loads (n, wheelsets, N_LOAD) as :data:`LOAD_COLUMNS`, zeta (n, wheelsets)."""
     ch: dict[str, np.ndarray] = {}
     for i, name in enumerate(DOF_NAMES):
         ch[name] = q[:, i]
@@ -58,8 +57,7 @@ def build_channels(
         ch[name] = omega[:, j]
     for p in FLOOR_POINTS:
         ch[f"floor/{p}/a_y"] = floor[p]
-    for j in range(4):
-        w = f"wheelset{j + 1}"
+    for j, w in enumerate(WHEELSETS):
         ysig = loads[:, j, L["Y_sigma"]]
         ch[f"{w}/zeta"] = zeta[:, j]
         ch[f"{w}/y_rel"] = q[:, WHEELSET_Y[j]] - zeta[:, j]

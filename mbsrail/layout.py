@@ -1,28 +1,54 @@
-"""The model's one layout: DOF names and indices, state vector, load columns, body positions.
+"""The model's coordinates as data: one body table, from which the DOF names and indices, the
+state vector, the wheelsets and their bogies, the body positions and the load columns derive.
 
 Every engine, sink and analysis takes its indices from here (pure data, no imports of mbsrail).
+Only :data:`BODY_TABLE` knows that the vehicle has a carbody, two bogies and four wheelsets:
 
-- ``q`` (17 displacements, :data:`DOF_NAMES`): carbody, bogie 1 (front, at +a_c), bogie 2, then
-  wheelsets 1..4 [y, alpha] (wheelset 1 leads bogie 1 at +a_b);
-- state ``x`` (38) = [q, q', omega (4)], omega the spin-rate perturbation of eq. 3.3c;
+- ``q`` (:data:`DOF_NAMES`): each body's DOFs in table order, "<body>/<dof>" (carbody and bogies
+  [y, phi, alpha], wheelsets [y, alpha]; bogie 1 is the front one, at +a_c; wheelset 1 leads
+  bogie 1 at +a_b);
+- state ``x`` = [q, q', omega], omega the spin-rate perturbation of each wheelset (eq. 3.3c);
 - the per-wheelset load vector of :func:`mbsrail.physics.wheelrail.wheelset_loads`
   (:data:`LOAD_COLUMNS`).
 """
 from __future__ import annotations
 
-DOF_NAMES: tuple[str, ...] = (
-    "carbody/y", "carbody/phi", "carbody/alpha",
-    "bogie1/y", "bogie1/phi", "bogie1/alpha",
-    "bogie2/y", "bogie2/phi", "bogie2/alpha",
-    "wheelset1/y", "wheelset1/alpha", "wheelset2/y", "wheelset2/alpha",
-    "wheelset3/y", "wheelset3/alpha", "wheelset4/y", "wheelset4/alpha",
+from typing import NamedTuple
+
+
+class Body(NamedTuple):
+    """A rigid body: its name, kind ('carbody', 'bogie', 'wheelset'), its DOFs in q, the body
+    carrying it through a suspension (None: the top of the tree) and its longitudinal position
+    x = x_ac a_c + x_ab a_b ahead of the carbody centre, as the coefficients (x_ac, x_ab)."""
+
+    name: str
+    kind: str
+    dofs: tuple[str, ...]
+    parent: str | None
+    x_coef: tuple[float, float]
+
+
+BODY_TABLE: tuple[Body, ...] = (
+    Body("carbody", "carbody", ("y", "phi", "alpha"), None, (0.0, 0.0)),
+    Body("bogie1", "bogie", ("y", "phi", "alpha"), "carbody", (1.0, 0.0)),
+    Body("bogie2", "bogie", ("y", "phi", "alpha"), "carbody", (-1.0, 0.0)),
+    Body("wheelset1", "wheelset", ("y", "alpha"), "bogie1", (1.0, 1.0)),
+    Body("wheelset2", "wheelset", ("y", "alpha"), "bogie1", (1.0, -1.0)),
+    Body("wheelset3", "wheelset", ("y", "alpha"), "bogie2", (-1.0, 1.0)),
+    Body("wheelset4", "wheelset", ("y", "alpha"), "bogie2", (-1.0, -1.0)),
 )
-SPIN_NAMES: tuple[str, ...] = tuple(f"wheelset{j}/omega" for j in range(1, 5))
-N_DOF = len(DOF_NAMES)  # 17
-N_STATE = 2 * N_DOF + 4  # 38: q, q', omega
-N_WHEELSETS = 4
-YC, PC, AC = 0, 1, 2  # carbody y, phi (roll), alpha (yaw)
-BODIES: tuple[str, ...] = ("carbody", "bogie1", "bogie2", "wheelset1", "wheelset2", "wheelset3", "wheelset4")
+
+BODIES: tuple[str, ...] = tuple(b.name for b in BODY_TABLE)
+BODY = {b.name: b for b in BODY_TABLE}
+DOF_NAMES: tuple[str, ...] = tuple(f"{b.name}/{d}" for b in BODY_TABLE for d in b.dofs)
+DOF = {name: i for i, name in enumerate(DOF_NAMES)}
+WHEELSETS: tuple[str, ...] = tuple(b.name for b in BODY_TABLE if b.kind == "wheelset")
+BOGIES: tuple[str, ...] = tuple(b.name for b in BODY_TABLE if b.kind == "bogie")
+SPIN_NAMES: tuple[str, ...] = tuple(f"{w}/omega" for w in WHEELSETS)
+N_DOF = len(DOF_NAMES)
+N_WHEELSETS = len(WHEELSETS)
+N_STATE = 2 * N_DOF + N_WHEELSETS  # q, q', omega
+YC, PC, AC = DOF["carbody/y"], DOF["carbody/phi"], DOF["carbody/alpha"]
 
 # columns of the per-wheelset load array returned by physics.wheelrail.wheelset_loads
 LOAD_COLUMNS: tuple[str, ...] = (
@@ -33,18 +59,20 @@ LOAD = {name: i for i, name in enumerate(LOAD_COLUMNS)}
 
 
 def bogie_index(i: int) -> tuple[int, int, int]:
-    """(y, phi, alpha) indices in q of bogie i = 0, 1."""
-    return 3 + 3 * i, 4 + 3 * i, 5 + 3 * i
+    """(y, phi, alpha) indices in q of bogie i = 0, 1, ..."""
+    b = BOGIES[i]
+    return DOF[f"{b}/y"], DOF[f"{b}/phi"], DOF[f"{b}/alpha"]
 
 
 def wheelset_index(j: int) -> tuple[int, int]:
-    """(y, alpha) indices in q of wheelset j = 0..3."""
-    return 9 + 2 * j, 10 + 2 * j
+    """(y, alpha) indices in q of wheelset j = 0, 1, ..."""
+    w = WHEELSETS[j]
+    return DOF[f"{w}/y"], DOF[f"{w}/alpha"]
 
 
 def bogie_of(j: int) -> int:
-    """The bogie (0, 1) carrying wheelset j = 0..3."""
-    return j // 2
+    """The bogie (index into :data:`BOGIES`) carrying wheelset j."""
+    return BOGIES.index(BODY[WHEELSETS[j]].parent or "")
 
 
 def spin_state(j: int) -> int:
@@ -52,19 +80,19 @@ def spin_state(j: int) -> int:
     return 2 * N_DOF + j
 
 
-WHEELSET_Y = tuple(wheelset_index(j)[0] for j in range(N_WHEELSETS))  # (9, 11, 13, 15)
+WHEELSET_Y = tuple(wheelset_index(j)[0] for j in range(N_WHEELSETS))
 WHEELSET_ALPHA = tuple(wheelset_index(j)[1] for j in range(N_WHEELSETS))
-BOGIE_PHI = tuple(bogie_index(i)[1] for i in range(2))
+BOGIE_PHI = tuple(bogie_index(i)[1] for i in range(len(BOGIES)))
 
 
 def body_x(a_c: float, a_b: float) -> dict[str, float]:
     """Longitudinal position of each body's centre relative to the carbody centre [m]
     (front bogie at +a_c, leading wheelset of each bogie at +a_b from its bogie)."""
-    return {"carbody": 0.0, "bogie1": a_c, "bogie2": -a_c,
-            "wheelset1": a_c + a_b, "wheelset2": a_c - a_b, "wheelset3": -a_c + a_b, "wheelset4": -a_c - a_b}
+    return {b.name: b.x_coef[0] * a_c + b.x_coef[1] * a_b for b in BODY_TABLE}
 
 
-def wheelset_offsets(a_c: float, a_b: float) -> tuple[float, float, float, float]:
+def wheelset_offsets(a_c: float, a_b: float) -> tuple[float, ...]:
     """Distance of each wheelset behind the first [m]: 0, 2a_b, 2a_c, 2a_c + 2a_b (seed eqs
     2.3-2.4 with erratum E2)."""
-    return (0.0, 2 * a_b, 2 * a_c, 2 * a_c + 2 * a_b)
+    lead = BODY[WHEELSETS[0]].x_coef
+    return tuple((lead[0] - BODY[w].x_coef[0]) * a_c + (lead[1] - BODY[w].x_coef[1]) * a_b for w in WHEELSETS)

@@ -24,7 +24,11 @@ def estimate(scene) -> dict:
     n_out = math.floor(sim.duration * sim.output_rate) + 1
     # the engine's output, the results table and the run folder's frame each hold one copy
     out_bytes = 3.0 * n_out * _channels() * 8
-    length = scene.speed * sim.duration + 2 * v.a_c + 2 * v.a_b + 1.0
+    # the alignment covers the distance travelled (mbsrail.model.track_length); under a speed
+    # profile bounded by its highest speed (an estimate, without importing the compiled speed law)
+    profile = scene.track.speed_profile
+    top = max(v_kmh for _, v_kmh in profile) / 3.6 if profile else scene.speed
+    length = top * sim.duration + 2 * v.a_c + 2 * v.a_b + 1.0
     n_grid = length / TRACK_DX + 2
     track_bytes = 3 * 8 * n_grid * 2  # zeta, zeta', zeta'' and the fade-in's copies
     if irr.file is None and irr.spectrum != "none":

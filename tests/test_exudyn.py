@@ -43,7 +43,7 @@ def test_scene_selects_formulation():
 
 
 def test_tree_21_minimal_coordinates_no_constraints():
-    veh = ee.Vehicle(build_model(Scene()))
+    veh = ee.TreeVehicle(build_model(Scene()))
     assert veh.formulation == "tree"
     assert veh.mbs.systemData.ODE2Size() == 21
     assert veh.mbs.systemData.AEsize() == 0

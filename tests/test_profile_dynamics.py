@@ -247,6 +247,24 @@ def test_exudyn_and_reference_agree_on_profiles(formulation):
         assert np.sqrt(np.mean((x - y) ** 2)) < tol * np.sqrt(np.mean((y - np.mean(y)) ** 2))
 
 
+@pytest.mark.parametrize("formulation", ["rigid", "tree"])
+def test_exudyn_under_a_speed_law_uses_the_profile_contact(formulation):
+    """Issue 18: under track.speed_profile the Exudyn kernel called the circular wheelset_loads
+    on a profiles scene (the reference engine the table): after 1 s accelerating 120 -> 220 km/h
+    the engines differed by 50 % of the wheelset's peak displacement. Both now share one
+    wheel/rail kernel; they must agree as closely as at constant speed (1e-4 of the peak)."""
+    pytest.importorskip("exudyn")
+    sc = mbsrail.load_scene("scenes/ref_profiles.yaml", {
+        "simulation.duration": 1.0, "simulation.transient": 0.0, "simulation.exudyn_formulation": formulation,
+        "track.speed_profile": [[0, 120], [1, 220]]})
+    rf = mbsrail.simulate(sc, engine="reference")
+    ex = mbsrail.simulate(sc, engine="exudyn")
+    assert rf.ok and ex.ok
+    for ch, tol in (("wheelset1/y", 1e-3), ("bogie1/alpha", 1e-3), ("floor/front/a_y", 1e-3),
+                    ("wheelset1/wheel1/Q", 1e-3), ("wheelset1/wheel1/Y", 1e-2)):
+        assert np.max(np.abs(ex[ch] - rf[ch])) < tol * np.max(np.abs(rf[ch])), ch
+
+
 @pytest.mark.parametrize("overrides, key", [
     ({"track.gauge": 1.47, "vehicle.flangeback": 1.42}, "track.gauge"),
     ({"contact.wheel": "no_such_wheel.csv"}, "no_such_wheel.csv"),

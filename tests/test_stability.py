@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import mbsrail
+from mbsrail.engines import reference
 from mbsrail.scene import SceneError
 from mbsrail.stability.locus import SpeedFamily, critical_speed, eig_all, first_critical_speed, track
 
@@ -217,10 +218,43 @@ def test_speed_profile_validation():
         with pytest.raises(SceneError, match="speed_profile") as exc:
             mbsrail.load_scene(REF, overrides={"track.speed_profile": bad})
         assert word in str(exc.value)
-    sc = mbsrail.load_scene(REF, overrides={"track.speed_profile": [[0, 200], [5, 150]],
-                                             "simulation.integrator": "LSODA"})
-    with pytest.raises(SceneError, match="speed_profile"):
-        mbsrail.simulate(sc, engine="reference")
+
+
+def test_step_check_covers_the_whole_speed_profile():
+    """The creep damping grows as 1/V, so the RK4 step limit falls with the speed (8.9 ms at
+    200 km/h, 1.7 ms at 30 km/h): a profile braking 200 -> 30 km/h must be judged at 30 km/h,
+    not at track.speed_kmh, and a failure is located at the distance travelled, not at V t."""
+    from mbsrail.engines.base import Failure, failure_message
+    from mbsrail.model import build_model
+
+    const = mbsrail.load_scene(REF, {"simulation.engine": "reference", "track.speed_kmh": 30})
+    slow = reference.stability(build_model(const))["rk4_step_limit_s"]
+    sc = mbsrail.load_scene(REF, {"simulation.engine": "reference", "track.speed_profile": [[0, 200], [5, 30]]})
+    model = build_model(sc)
+    info = reference.stability(model)
+    assert info["rk4_step_limit_s"] == pytest.approx(slow, rel=1e-9) and info["speed_kmh"] == pytest.approx(30)
+    at_8ms = {"simulation.step": 0.008, "simulation.output_rate": 125, "simulation.duration": 1.0,
+              "simulation.transient": 0.0}
+    assert mbsrail.simulate(mbsrail.load_scene(REF, {"simulation.engine": "reference"} | at_8ms)).ok
+    with pytest.raises(SceneError, match="simulation.step"):
+        mbsrail.simulate(mbsrail.load_scene(sc, at_8ms))
+    # 5 s braking from 200 to 30 km/h covers (200 + 30) / 2 / 3.6 * 5 = 159.7 m, not 200 / 3.6 * 5
+    msg = failure_message(model, Failure("derailed", 5.0, 1))
+    assert "x = 159.7 m" in msg
+
+
+def test_speed_profile_under_solve_ivp_is_the_rk4_run():
+    """One right-hand side holds the speed law, so an adaptive solve_ivp run follows it too: the
+    alignment under the wheelsets is the RK4 run's to rounding, the motion agrees to the
+    integrators' difference (LSODA at rtol 1e-6 against RK4 at 5 ms)."""
+    sc = mbsrail.load_scene(REF, overrides={"track.speed_profile": [[0, 200], [2, 150]],
+                                             "simulation.duration": 2.0, "simulation.transient": 0.5})
+    a = mbsrail.simulate(sc, engine="reference")
+    b = mbsrail.simulate(mbsrail.load_scene(sc, {"simulation.integrator": "LSODA"}), engine="reference")
+    assert a.ok and b.ok
+    assert np.max(np.abs(a["wheelset3/zeta"] - b["wheelset3/zeta"])) < 1e-12 * np.max(np.abs(a["wheelset3/zeta"]))
+    for k in ("wheelset1/y", "bogie2/alpha", "floor/front/a_y"):
+        assert np.max(np.abs(a[k] - b[k])) < 1e-2 * np.max(np.abs(a[k])), k
 
 
 def test_cli_writes_summary_and_figures(tmp_path):

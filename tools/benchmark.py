@@ -87,11 +87,11 @@ def bench_baseline(repeat: int, duration: float) -> dict:
     scene_mod, model_mod, ref_mod = import_plain_python()
     scene = scene_mod.load_scene(REF, [f"simulation.duration={duration}", "simulation.transient=0.5"])
     model = model_mod.build_model(scene)
-    args = ref_mod._args(model)
-    xd, loads, zeta = np.empty(38), np.empty((4, ref_mod.N_LOAD)), np.empty(4)
+    sy, w = ref_mod.system(model), ref_mod.work()
+    xd, loads, zeta = np.empty(ref_mod.N_STATE), np.empty((ref_mod.NW, ref_mod.N_LOAD)), np.empty(ref_mod.NW)
 
     def f(t, x):
-        ref_mod.rhs(t, x, *args, xd, loads, zeta)
+        ref_mod.rhs(t, x, sy, xd, loads, zeta, w)
         return xd.copy()
 
     def once():

@@ -42,6 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 from mbsrail.engines import reference as R  # noqa: E402
 from mbsrail.model import N_STATE, build_model  # noqa: E402
+from mbsrail.model.rhs import system, work  # noqa: E402
 from mbsrail.physics import profile_contact as PC  # noqa: E402
 from mbsrail.physics.track import alignment_at  # noqa: E402
 from mbsrail.physics.wheelrail import (  # noqa: E402
@@ -60,11 +61,22 @@ jit = numba.njit(cache=False, error_model="numpy")
 
 
 @jit
+def suspension_forces(K, C, q, qd):
+    """-K q - C q' (dense), the primary lateral force the wheelset kernel takes."""
+    return -(K @ q) - (C @ qd)
+
+
+def _args(model):
+    g = model.track
+    return (model.V, model.minv, model.K, model.C, model.contact, g.z0, g.z1, g.z2, g.dx, model.offsets)
+
+
+@jit
 def wheelset_inputs(ts, xs, V, K, C, z0, z1, z2, dx, offsets, out):
     """The 12 arguments of wheelset_loads (before c) for every sample and wheelset: out (n, 4, 12)."""
     for r in range(ts.size):
         x = xs[r]
-        F = R.suspension_forces(K, C, x[:NQ], x[NQ:2 * NQ])
+        F = suspension_forces(K, C, x[:NQ], x[NQ:2 * NQ])
         for j in range(4):
             iy = 9 + 2 * j
             ia = iy + 1
@@ -81,7 +93,7 @@ def b_suspension(xs, K, C, reps):
     acc = 0.0
     for _ in range(reps):
         for r in range(xs.shape[0]):
-            F = R.suspension_forces(K, C, xs[r, :NQ], xs[r, NQ:2 * NQ])
+            F = suspension_forces(K, C, xs[r, :NQ], xs[r, NQ:2 * NQ])
             acc += F[0]
     return acc
 
@@ -178,14 +190,14 @@ def b_wheelset_loads(inp, cc, reps):
 
 
 @jit
-def b_rhs(ts, xs, V, minv, K, C, cc, z0, z1, z2, dx, offsets, reps):
+def b_rhs(ts, xs, sy, w, reps):
     xdot = np.empty(xs.shape[1])
     loads = np.empty((4, R.N_LOAD))
     zeta = np.empty(4)
     acc = 0.0
     for _ in range(reps):
         for r in range(ts.size):
-            R.rhs(ts[r], xs[r], V, minv, K, C, cc, z0, z1, z2, dx, offsets, xdot, loads, zeta)
+            R.rhs(ts[r], xs[r], sy, xdot, loads, zeta, w)
             acc += xdot[20]
     return acc
 
@@ -208,14 +220,14 @@ def profile(repeat: int = 5, reps: int = 4) -> dict:
     n_steps = int(round(sim.duration / h))
     every = max(1, int(round(1.0 / (sim.output_rate * h))))
     n_out = n_steps // every + 1
-    V, minv, K, C, cc, z0, z1, z2, dx, offsets = R._args(model)
+    V, minv, K, C, cc, z0, z1, z2, dx, offsets = _args(model)
     bound = R.derail_bound(model)
 
     def run_rk4():
         out = (np.zeros((n_out, N_STATE)), np.zeros((n_out, N_STATE)), np.zeros((n_out, 4, R.N_LOAD)),
                np.zeros((n_out, 4)))
         x = model.x0.copy()
-        R.rk4_chunk(x, 0.0, h, n_steps, every, V, minv, K, C, cc, z0, z1, z2, dx, offsets, bound, *out, 0)
+        R.rk4_chunk(x, 0.0, h, n_steps, every, system(model), bound, *out, 0)
         return out
 
     out_x, out_xd, out_loads, out_zeta = run_rk4()
@@ -235,7 +247,7 @@ def profile(repeat: int = 5, reps: int = 4) -> dict:
     per["polach_creep_per_wheel"] = timed(b_wheel_creep, nfa, cc, reps, repeat=repeat) / (calls * 8)
     per["contact_forces_x4"] = timed(b_contact_forces, nfa, cc, reps, repeat=repeat) / calls
     per["wheelset_loads_x4"] = timed(b_wheelset_loads, inp, cc, reps, repeat=repeat) / calls
-    per["rhs"] = timed(b_rhs, ts, xs, V, minv, K, C, cc, z0, z1, z2, dx, offsets, reps, repeat=repeat) / calls
+    per["rhs"] = timed(b_rhs, ts, xs, system(model), work(), reps, repeat=repeat) / calls
     _, its = b_normal_forces(nfa, cc, 1)
     mean_it = float(its) / (n * 4)
     walls = []
@@ -446,12 +458,11 @@ def _states(model):
     n_steps = int(round(sim.duration / h))
     every = max(1, int(round(1.0 / (sim.output_rate * h))))
     n_out = n_steps // every + 1
-    V, minv, K, C, cc, z0, z1, z2, dx, offsets = R._args(model)
+    V, minv, K, C, cc, z0, z1, z2, dx, offsets = _args(model)
     out = (np.zeros((n_out, N_STATE)), np.zeros((n_out, N_STATE)), np.zeros((n_out, 4, R.N_LOAD)),
            np.zeros((n_out, 4)))
     x = model.x0.copy()
-    st, _, rows = R.rk4_chunk(x, 0.0, h, n_steps, every, V, minv, K, C, cc, z0, z1, z2, dx, offsets,
-                              R.derail_bound(model), *out, 0)
+    st, _, rows = R.rk4_chunk(x, 0.0, h, n_steps, every, system(model), R.derail_bound(model), *out, 0)
     assert st == R.STATUS_OK, st
     ts = np.arange(rows) * every * h
     xs = np.ascontiguousarray(out[0][:rows])
@@ -471,8 +482,8 @@ def profile_contact(path: str, speed_kmh: float = 120.0, duration: float = 10.0,
     cts, cxs, cinp = _states(circ)
     n = ts.size
     calls = n * reps
-    V, minv, K, C, cc, z0, z1, z2, dx, offsets = R._args(prof)
-    cV, cminv, cK, cC, ccc, cz0, cz1, cz2, cdx, coffsets = R._args(circ)
+    V, minv, K, C, cc, z0, z1, z2, dx, offsets = _args(prof)
+    cV, cminv, cK, cC, ccc, cz0, cz1, cz2, cdx, coffsets = _args(circ)
     G = np.zeros((n, 4, NG))
     S = np.zeros((n, 4, 5))
     nfa = np.empty((cts.size, 4, 11))
@@ -492,9 +503,8 @@ def profile_contact(path: str, speed_kmh: float = 120.0, duration: float = 10.0,
         rounds.setdefault(key, []).append(value)
 
     for _ in range(repeat):
-        add("rhs", timed(b_rhs, ts, xs, V, minv, K, C, cc, z0, z1, z2, dx, offsets, reps, repeat=1) / calls)
-        add("circ_rhs", timed(b_rhs, cts, cxs, cV, cminv, cK, cC, ccc, cz0, cz1, cz2, cdx, coffsets, reps,
-                              repeat=1) / (cts.size * reps))
+        add("rhs", timed(b_rhs, ts, xs, system(prof), work(), reps, repeat=1) / calls)
+        add("circ_rhs", timed(b_rhs, cts, cxs, system(circ), work(), reps, repeat=1) / (cts.size * reps))
         add("contact_loads_x4", timed(b_contact_loads, inp, cc, reps, repeat=1) / calls)
         add("circ_wheelset_loads_x4", timed(b_wheelset_loads, cinp, ccc, reps, repeat=1) / (cts.size * reps))
         add("table_stage_x4", timed(b_geometry, inp, cc, reps, G, repeat=1) / calls)

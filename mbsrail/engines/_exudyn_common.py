@@ -29,10 +29,11 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
+from ..layout import N_DOF
 from ..model import Model
-from ._exudyn_loads import N_LOAD, N_TREE, TREE_OF_Q
+from ._exudyn_loads import N_TREE, TREE_OF_Q, TREE_SPIN, WheelRailArgs, exudyn_wheelrail, scratch, wheelrail_args
 
-NQ = 17
+NQ = N_DOF
 BODY_CARBODY, BODY_BOGIE1, BODY_BOGIE2 = 0, 1, 2  # bodies 3..6: wheelsets 1..4
 
 
@@ -109,23 +110,13 @@ def layout(model: Model) -> Layout:
     return Layout(com, mass, inertia, tuple(el), bars, v.k_phic)
 
 
-def load_args(model: Model) -> tuple:
-    """The per-scene constant arguments of the wheel/rail kernels of :mod:`._exudyn_loads`
-    (after t, q, q' and the index table; before the outputs f, loads, zeta)."""
-    v, g = model.scene.vehicle, model.track
-    return (model.V, model.contact, g.z0, g.z1, g.z2, g.dx, model.offsets, v.k_yb, v.c_yb, v.h_b1, v.a_b)
-
-
 def tree_initial(model: Model) -> tuple[np.ndarray, np.ndarray]:
-    """Initial (q, q') in the tree layout: the reference state, the spin angles turning at V/r0 + omega."""
-    from ._exudyn_loads import TREE_SPIN
-
+    """Initial (q, q') in the tree layout: the reference state, the spin angles turning at V0/r0 + omega."""
     q0 = np.zeros(N_TREE)
     qt0 = np.zeros(N_TREE)
     q0[TREE_OF_Q] = model.x0[:NQ]
     qt0[TREE_OF_Q] = model.x0[NQ:2 * NQ]
-    V0 = model.V if model.scene.track.speed_profile is None else model.scene.track.speed_profile[0][1] / 3.6
-    qt0[TREE_SPIN] = V0 / model.contact.r0 + model.x0[2 * NQ:]
+    qt0[TREE_SPIN] = model.law.v[0] / model.contact.r0 + model.x0[2 * NQ:]
     return q0, qt0
 
 
@@ -159,15 +150,24 @@ class ExudynVehicle:
         self.SC = exu.SystemContainer()
         self.mbs = self.SC.AddSystem()
         self.t_shift = 0.0  # linearisation evaluates at t < 0, i.e. on the design alignment
-        self.load_args = load_args(model)
-        from ..physics.speed import profile_of
-
-        self.profile = profile_of(model.scene)  # track.speed_profile: see _exudyn_moving
-        self._moving = None
-        self._loads = np.zeros((4, N_LOAD))
-        self._zeta = np.zeros(4)
         self.tree_index = np.arange(N_TREE)
         self.floor: dict[str, int] = {}
+
+    def wheelrail_function(self, coord: dict[str, int], n_coords: int):
+        """The user function (mbs, t, itemNumber, q, q_t) -> forces of a wheel/rail object whose
+        ``n_coords`` coordinates are named by ``coord`` (see :func:`._exudyn_loads.wheelrail_args`).
+        It calls ``self._kernel`` (the compiled :func:`._exudyn_loads.exudyn_wheelrail`), looked up
+        at each call so that tools/profile_exudyn.py can time it."""
+        args: WheelRailArgs = wheelrail_args(self.model, coord)
+        work = scratch(n_coords)
+        z = np.zeros(n_coords)
+        self._kernel = compiled_entry(exudyn_wheelrail, 0.0, z, z, args, work)
+
+        def user_function(mbs, t, itemNumber, q, q_t):
+            self._kernel(t + self.t_shift, np.asarray(q), np.asarray(q_t), args, work)
+            return work.f
+
+        return user_function
 
     def sensor(self, **kw) -> int:
         """An internally stored sensor of type ``kind`` (an ``exudyn.itemInterface`` class name)."""

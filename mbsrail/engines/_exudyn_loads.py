@@ -1,97 +1,93 @@
-"""Wheel/rail generalised forces for the Exudyn engine's formulations (compiled, no Exudyn import).
+"""The wheel/rail user function of both Exudyn formulations (compiled, no Exudyn import).
 
-A user function of either formulation (the kinematic tree's ``forceUserFunction`` with its 21
-joint coordinates, or the rigid-body formulation's ``ObjectGenericODE2`` over the wheelset, bogie
-and spin nodes) hands over its coordinates and velocities; this module turns them into the seed's
-wheel/rail loads by calling exactly the reference engine's contact
-functions (:func:`mbsrail.physics.wheelrail.wheelset_loads`, :func:`mbsrail.physics.track.alignment_at`).
-All arithmetic is inside numba: in Exudyn the cost is the Python arithmetic, not the callback
-(EXUDYN.md), so the callback is one call into :func:`wheelrail_forces`.
+A user function (the kinematic tree's ``forceUserFunction`` over its 21 joint coordinates, or
+the rigid-body formulation's ``ObjectGenericODE2`` over the wheelset, bogie and spin nodes)
+hands over its coordinates and velocities; :func:`exudyn_wheelrail` turns them into wheel/rail
+loads with exactly the assembled model's kernels: the speed law and the track look-up
+(:func:`mbsrail.physics.speed.kinematics`, :func:`mbsrail.physics.track.track_under`), the
+primary suspension's lateral force from the model's K and C rows
+(:func:`mbsrail.model.rhs.primary_rows`) and the wheel/rail loads
+(:func:`mbsrail.model.rhs.wheelrail`), through the formulation's index table. All arithmetic is
+inside numba: in Exudyn the cost is the Python arithmetic, not the callback (EXUDYN.md).
 
-Tree coordinate layout (see :mod:`mbsrail.engines._exudyn_tree`): per body a chain of three joints,
-carbody and bogies [y, yaw alpha, roll phi], wheelsets [y, yaw alpha, spin angle theta]. Both
-formulations report their samples in this layout. Other layouts pass an index table (``idx``).
+The tree coordinate layout (:data:`TREE_COORDS`, derived from the body table): per body a chain
+of three joints, carbody and bogies [y, yaw alpha, roll phi], wheelsets [y, yaw alpha, spin
+angle theta]. Both formulations report their samples in this layout.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 from .._jit import njit
-from ..layout import N_LOAD
-from ..physics.profile_contact import contact_loads
-from ..physics.track import alignment_at
+from ..layout import BODY_TABLE, DOF_NAMES, N_LOAD, N_WHEELSETS, WHEELSETS
+from ..model.rhs import PrimaryRows, index_table, primary_forces, primary_rows, wheelrail
+from ..physics.speed import SpeedLaw, kinematics
+from ..physics.track import AlignmentGrid, track_under
 
-N_TREE = 21
-# reference-engine DOF i (suspension.DOF_NAMES order) -> tree coordinate
-TREE_OF_Q = np.array([0, 2, 1, 3, 5, 4, 6, 8, 7, 9, 10, 12, 13, 15, 16, 18, 19])
-TREE_SPIN = np.array([11, 14, 17, 20])
+TREE_COORDS: tuple[str, ...] = tuple(
+    f"{b.name}/{d}" for b in BODY_TABLE for d in ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
+TREE = {name: i for i, name in enumerate(TREE_COORDS)}
+N_TREE = len(TREE_COORDS)
+TREE_OF_Q = np.array([TREE[n] for n in DOF_NAMES])  # reference DOF i -> tree coordinate
+TREE_SPIN = np.array([TREE[f"{w}/theta"] for w in WHEELSETS])
 
 
-# Per wheelset j, the positions in an engine's coordinate vector of
-# [wheelset y, wheelset yaw, wheelset spin angle, bogie y, bogie yaw, bogie roll]:
-# the one thing that differs between the Exudyn formulations.
-W_Y, W_YAW, W_SPIN, B_Y, B_YAW, B_ROLL = range(6)
-TREE_INDEX = np.array([[9 + 3 * j, 10 + 3 * j, 11 + 3 * j, 3 + 3 * (j // 2), 4 + 3 * (j // 2), 5 + 3 * (j // 2)]
-                       for j in range(4)], dtype=np.int64)
+class WheelRailArgs(NamedTuple):
+    """What the user function needs of the assembled model, in one formulation's coordinates."""
+
+    tab: np.ndarray  # index table (mbsrail.model.rhs.index_table)
+    rows: PrimaryRows
+    law: SpeedLaw
+    track: AlignmentGrid
+    s_body: np.ndarray
+    cc: tuple
+
+
+def wheelrail_args(model, coord: dict[str, int]) -> WheelRailArgs:
+    """The arguments of :func:`exudyn_wheelrail` for a formulation whose coordinate of
+    "<body>/<dof>" is ``coord[name]`` (rates at the same indices of q_t)."""
+    return WheelRailArgs(index_table(coord), primary_rows(model.K, model.C, coord), model.law, model.track,
+                         model.s_body, model.contact)
+
+
+class Scratch(NamedTuple):
+    f: np.ndarray  # the user function's force vector
+    loads: np.ndarray  # (wheelsets, N_LOAD)
+    zeta: np.ndarray
+    zetad: np.ndarray
+    zetadd: np.ndarray
+    f_other: np.ndarray
+
+
+def scratch(n_coords: int) -> Scratch:
+    n = N_WHEELSETS
+    return Scratch(np.zeros(n_coords), np.zeros((n, N_LOAD)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
 
 
 @njit
-def primary_lateral_force(q, qt, idx, j, k_yb, c_yb, h_b1, a_b):
-    """Lateral force of wheelset j's two primary axle boxes on the wheelset, seed eq. 3.3a LHS:
-    -2k_yb (y_w - y_b - h_b1 phi_b -+ a_b alpha_b) - 2c_yb (...)'. Upper sign: leading wheelset.
-    Only feeds the J_xw phi_w'' term of the normal-force equation (3.19), as in the reference."""
-    iw, ib, ia, ip = idx[j, W_Y], idx[j, B_Y], idx[j, B_YAW], idx[j, B_ROLL]
-    s = 1.0 if j % 2 == 0 else -1.0
-    d = q[iw] - q[ib] - h_b1 * q[ip] - s * a_b * q[ia]
-    dd = qt[iw] - qt[ib] - h_b1 * qt[ip] - s * a_b * qt[ia]
-    return -2.0 * k_yb * d - 2.0 * c_yb * dd
+def exudyn_wheelrail(t, q, qt, a, s):
+    """Generalised wheel/rail forces ``s.f`` on the coordinates ``q`` at time t (entries not in
+    the index table are zeroed); fills the by-products ``s.loads`` and ``s.zeta``.
 
-
-@njit
-def wheelrail_forces(t, q, qt, idx, V, cc, z0, z1, z2, dx, offsets, k_yb, c_yb, h_b1, a_b, f, loads, zeta):
-    """Generalised wheel/rail forces ``f`` on the coordinates ``q`` (layout ``idx``, see
-    :data:`TREE_INDEX`) at time t; fills the by-products ``loads`` (4, 13)
-    (:data:`mbsrail.layout.LOAD_COLUMNS`) and ``zeta`` (4,). Entries of f not in idx are zeroed.
-
-    F_y acts on the wheelset's lateral coordinate, M_z (with the explicit gyroscopic moment
-    -J_yw (V/r0) phi_w', eq. 3.3b) on its yaw coordinate, M_spin (eq. 3.3c) on its spin angle,
-    whose rate is V/r0 + omega."""
-    spin0 = V / cc.r0
+    F_y acts on the wheelset's lateral coordinate, M_z (with the explicit gyroscopic moment) on
+    its yaw coordinate, M_spin (eq. 3.3c, plus the braking torque under a speed law) on its spin
+    angle, whose rate is V/r0 + omega."""
+    f = s.f
     for i in range(f.size):
         f[i] = 0.0
-    for j in range(4):
-        iy, ia, isp, ip = idx[j, W_Y], idx[j, W_YAW], idx[j, W_SPIN], idx[j, B_ROLL]
-        z, dz, ddz = alignment_at(V * t - offsets[j], z0, z1, z2, dx)
-        zeta[j] = z
-        f_other = primary_lateral_force(q, qt, idx, j, k_yb, c_yb, h_b1, a_b)
-        res = contact_loads(q[iy], qt[iy], q[ia], qt[ia], qt[isp] - spin0, z, V * dz, V * V * ddz,
-                             q[ip], qt[ip], f_other, V, cc)
-        for k in range(N_LOAD):
-            loads[j, k] = res[k]
-        f[iy] = res[0]
-        f[ia] = res[1]
-        f[isp] = res[2]
+    X, V, A = kinematics(t, a.law)
+    track_under(X, V, A, a.s_body, a.track, s.zeta, s.zetad, s.zetadd)
+    primary_forces(q, qt, a.rows, s.f_other)
+    wheelrail(V, A, q, qt, qt, True, a.tab, s.f_other, a.cc, s.zeta, s.zetad, s.zetadd, f, s.loads)
 
 
 @njit
-def tree_wheelrail_forces(t, q, qt, V, cc, z0, z1, z2, dx, offsets, k_yb, c_yb, h_b1, a_b, f, loads, zeta):
-    """:func:`wheelrail_forces` on the kinematic tree's 21 joint coordinates."""
-    wheelrail_forces(t, q, qt, TREE_INDEX, V, cc, z0, z1, z2, dx, offsets, k_yb, c_yb, h_b1, a_b, f, loads, zeta)
-
-
-@njit
-def loads_history(t, q, qt, V, cc, z0, z1, z2, dx, offsets, k_yb, c_yb, h_b1, a_b, out_loads, out_zeta):
-    """:func:`wheelrail_forces` at every output sample (rows of t, and of q, qt in the tree layout
-    that both formulations report), for the channels."""
-    f = np.empty(N_TREE)
+def loads_history(t, q, qt, a, s, out_loads, out_zeta):
+    """:func:`exudyn_wheelrail` at every output sample (rows of t, and of q, qt in the tree
+    layout that both formulations report), for the channels."""
     for r in range(t.size):
-        wheelrail_forces(t[r], q[r], qt[r], TREE_INDEX, V, cc, z0, z1, z2, dx, offsets, k_yb, c_yb, h_b1, a_b, f,
-                         out_loads[r], out_zeta[r])
-
-
-@njit
-def alignment_history(t, V, z0, z1, z2, dx, offsets, out_zeta):
-    """The alignment zeta under each wheelset at every time of t (rows of out_zeta (n, 4))."""
-    for r in range(t.size):
-        for j in range(4):
-            out_zeta[r, j] = alignment_at(V * t[r] - offsets[j], z0, z1, z2, dx)[0]
+        exudyn_wheelrail(t[r], q[r], qt[r], a, s)
+        out_loads[r] = s.loads
+        out_zeta[r] = s.zeta

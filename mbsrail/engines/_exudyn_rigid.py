@@ -32,9 +32,10 @@ import numpy as np
 from exudyn import itemInterface as ei
 
 from ..channels import floor_points
+from ..layout import BODIES, BODY_TABLE, BOGIES, WHEELSETS
 from ..model import Model
-from ._exudyn_common import BODY_CARBODY, ExudynVehicle, compiled_entry, layout, tree_initial
-from ._exudyn_loads import N_TREE, wheelrail_forces
+from ._exudyn_common import BODY_CARBODY, ExudynVehicle, layout, tree_initial
+from ._exudyn_loads import N_TREE, TREE
 
 # NodeRigidBodyRxyz coordinates, and NodeRigidBody2D coordinates
 X, Y, Z, ROLL, PITCH, YAW = range(6)
@@ -43,18 +44,22 @@ LOCKED_BODY = (X, Z, PITCH)  # the seed has no longitudinal, vertical or pitch D
 LOCKED_WHEELSET = (X2,)
 
 
-def _wheelrail_index() -> np.ndarray:
-    """:data:`._exudyn_loads.TREE_INDEX` for the wheel/rail object's coordinates: its nodes are
-    [wheelsets 1..4 (3 each), bogies 1, 2 (6 each), spin nodes (2 x 2)]."""
-    idx = np.empty((4, 6), dtype=np.int64)
-    for j in range(4):
-        b = 12 + 6 * (j // 2)
-        idx[j] = (3 * j + Y2, 3 * j + YAW2, 24 + j, b + Y, b + YAW, b + ROLL)
-    return idx
+RIGID_DOF = ("x", "y", "z", "phi", "pitch", "alpha")  # NodeRigidBodyRxyz, in that order
+PLANAR_DOF = ("x", "y", "alpha")  # NodeRigidBody2D
+WHEELSETS_PER_SPIN_NODE = 2  # a NodePoint2D holds two spin coordinates
 
 
-WR_INDEX = _wheelrail_index()
-N_WR = 28
+def _wheelrail_coords() -> dict[str, int]:
+    """The wheel/rail object's coordinates by name: its nodes are [the wheelsets (planar), the
+    bogies (3D), the spin nodes], in body-table order."""
+    names = [f"{w}/{d}" for w in WHEELSETS for d in PLANAR_DOF]
+    names += [f"{b}/{d}" for b in BOGIES for d in RIGID_DOF]
+    names += [f"{w}/theta" for w in WHEELSETS]
+    return {n: i for i, n in enumerate(names)}
+
+
+WR_COORDS = _wheelrail_coords()
+N_WR = len(WR_COORDS)
 
 
 class RigidVehicle(ExudynVehicle):
@@ -78,40 +83,57 @@ class RigidVehicle(ExudynVehicle):
                 mbs.AddObject(ei.ObjectConnectorCoordinate(markerNumbers=[m_ground, m],
                                                            visualization=ei.VObjectConnectorCoordinate(show=False)))
 
-        for b in range(7):
-            t = 3 * b  # tree layout: [y, yaw, roll or spin]
+        # each tree-layout coordinate's (node, coordinate of that node): the 3D bodies on
+        # NodeRigidBodyRxyz, the wheelsets on NodeRigidBody2D, the spins two per NodePoint2D
+        n_bodies = len(BODY_TABLE)
+        self.node_coord: dict[str, tuple[int, int]] = {}
+        for b, body in enumerate(BODY_TABLE):
+            n = body.name
+            if body.kind == "wheelset":
+                j = WHEELSETS.index(n)
+                self.node_coord.update({f"{n}/y": (b, Y2), f"{n}/alpha": (b, YAW2),
+                                        f"{n}/theta": (n_bodies + j // WHEELSETS_PER_SPIN_NODE,
+                                                       j % WHEELSETS_PER_SPIN_NODE)})
+            else:
+                self.node_coord.update({f"{n}/y": (b, Y), f"{n}/alpha": (b, YAW), f"{n}/phi": (b, ROLL)})
+        n_spin = -(-len(WHEELSETS) // WHEELSETS_PER_SPIN_NODE)
+        init = [np.zeros(6 if body.kind != "wheelset" else 3) for body in BODY_TABLE]
+        init += [np.zeros(WHEELSETS_PER_SPIN_NODE) for _ in range(n_spin)]
+        init_t = [a.copy() for a in init]
+        for name, (node, c) in self.node_coord.items():
+            init[node][c] = q0[TREE[name]]
+            init_t[node][c] = qt0[TREE[name]]
+        for b, body in enumerate(BODY_TABLE):
             Jx, Jy, Jz = lay.inertia[b]
-            if b < 3:
+            if body.kind != "wheelset":
                 node = mbs.AddNode(ei.NodeRigidBodyRxyz(
-                    referenceCoordinates=list(lay.com[b]) + [0.0] * 3,
-                    initialCoordinates=[0.0, q0[t], 0.0, q0[t + 2], 0.0, q0[t + 1]],
-                    initialVelocities=[0.0, qt0[t], 0.0, qt0[t + 2], 0.0, qt0[t + 1]],
-                    visualization=ei.VNodeRigidBodyRxyz(show=False)))
-                body = mbs.AddObject(ei.ObjectRigidBody(mass=lay.mass[b], inertia=[Jx, Jy, Jz, 0.0, 0.0, 0.0],
-                                                        nodeNumber=node, visualization=ei.VObjectRigidBody(show=False)))
-                mbs.AddLoad(ei.LoadMassProportional(markerNumber=mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body)),
-                                                    loadVector=[0.0, 0.0, -v.g]))
+                    referenceCoordinates=list(lay.com[b]) + [0.0] * 3, initialCoordinates=list(init[b]),
+                    initialVelocities=list(init_t[b]), visualization=ei.VNodeRigidBodyRxyz(show=False)))
+                body_item = mbs.AddObject(ei.ObjectRigidBody(
+                    mass=lay.mass[b], inertia=[Jx, Jy, Jz, 0.0, 0.0, 0.0], nodeNumber=node,
+                    visualization=ei.VObjectRigidBody(show=False)))
+                mbs.AddLoad(ei.LoadMassProportional(
+                    markerNumber=mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body_item)), loadVector=[0.0, 0.0, -v.g]))
                 lock(node, LOCKED_BODY)
             else:
                 node = mbs.AddNode(ei.NodeRigidBody2D(
-                    referenceCoordinates=[lay.com[b][0], 0.0, 0.0], initialCoordinates=[0.0, q0[t], q0[t + 1]],
-                    initialVelocities=[0.0, qt0[t], qt0[t + 1]], visualization=ei.VNodeRigidBody2D(show=False)))
-                body = mbs.AddObject(ei.ObjectRigidBody2D(mass=lay.mass[b], inertia=Jz, nodeNumber=node,
-                                                          visualization=ei.VObjectRigidBody2D(show=False)))
+                    referenceCoordinates=[lay.com[b][0], 0.0, 0.0], initialCoordinates=list(init[b]),
+                    initialVelocities=list(init_t[b]), visualization=ei.VNodeRigidBody2D(show=False)))
+                body_item = mbs.AddObject(ei.ObjectRigidBody2D(mass=lay.mass[b], inertia=Jz, nodeNumber=node,
+                                                               visualization=ei.VObjectRigidBody2D(show=False)))
                 lock(node, LOCKED_WHEELSET)
             self.nodes.append(node)
-            self.bodies.append(body)
-        spin_rate = qt0[3 * np.arange(3, 7) + 2]
+            self.bodies.append(body_item)
         self.spin = [mbs.AddNode(ei.NodePoint2D(referenceCoordinates=[0.0, 0.0], initialCoordinates=[0.0, 0.0],
-                                                initialVelocities=list(spin_rate[2 * k:2 * k + 2]),
-                                                visualization=ei.VNodePoint2D(show=False))) for k in range(2)]
+                                                initialVelocities=list(init_t[n_bodies + k]),
+                                                visualization=ei.VNodePoint2D(show=False))) for k in range(n_spin)]
         for n in self.spin:
             mbs.AddObject(ei.ObjectMassPoint2D(mass=v.J_yw, nodeNumber=n,
                                                visualization=ei.VObjectMassPoint2D(show=False)))
 
         def marker(b, local):
             # the planar wheelsets lie in z = 0: their attachment points are at axle height z = r0
-            z = lay.com[b][2] if b >= 3 else 0.0
+            z = lay.com[b][2] if BODY_TABLE[b].kind == "wheelset" else 0.0
             return mbs.AddMarker(ei.MarkerBodyRigid(bodyNumber=self.bodies[b],
                                                     localPosition=[local[0], local[1], local[2] + z]))
 
@@ -126,15 +148,10 @@ class RigidVehicle(ExudynVehicle):
                 markerNumbers=[mb, mc], stiffness=lay.k_phic, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
 
-        self._f = np.zeros(N_WR)
-        self._args = (WR_INDEX,) + self.load_args + (self._f, self._loads, self._zeta)
-        z = np.zeros(N_WR)
-        self._kernel = compiled_entry(wheelrail_forces, 0.0, z, z, *self._args)
-        if self.profile is not None:
-            from ._exudyn_moving import moving_user_function
-
-            self._moving = moving_user_function(self, WR_INDEX)
-        mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=self.nodes[3:7] + self.nodes[1:3] + self.spin,
+        self._wheelrail = self.wheelrail_function(WR_COORDS, N_WR)
+        ws_nodes = [self.nodes[BODIES.index(w)] for w in WHEELSETS]
+        bogie_nodes = [self.nodes[BODIES.index(b)] for b in BOGIES]
+        mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=ws_nodes + bogie_nodes + self.spin,
                                            forceUserFunction=self._wheelrail,
                                            visualization=ei.VObjectGenericODE2(show=False)))
 
@@ -151,21 +168,11 @@ class RigidVehicle(ExudynVehicle):
                      for n in state_nodes]
         mbs.Assemble()
         # the global ODE2 index of each tree-layout coordinate (known after Assemble)
+        state_nodes = self.nodes + self.spin
         tree_index = np.zeros(N_TREE, dtype=np.int64)
-        for b in range(7):
-            base = mbs.GetNodeODE2Index(self.nodes[b])
-            tree_index[3 * b:3 * b + 2] = (base + Y, base + YAW) if b < 3 else (base + Y2, base + YAW2)
-            if b < 3:
-                tree_index[3 * b + 2] = base + ROLL
-        for j in range(4):
-            tree_index[3 * (3 + j) + 2] = mbs.GetNodeODE2Index(self.spin[j // 2]) + j % 2
+        for name, (node, c) in self.node_coord.items():
+            tree_index[TREE[name]] = mbs.GetNodeODE2Index(state_nodes[node]) + c
         self.tree_index = tree_index
-
-    def _wheelrail(self, mbs, t, itemNumber, q, q_t):
-        if self._moving is not None:
-            return self._moving(t, q, q_t)
-        self._kernel(t + self.t_shift, np.asarray(q), np.asarray(q_t), *self._args)
-        return self._f
 
     def _states(self):
         out = []
@@ -173,13 +180,7 @@ class RigidVehicle(ExudynVehicle):
             data = [self.mbs.GetSensorStoredData(s) for s in sensors]
             x = np.empty((data[0].shape[0], N_TREE + 1))
             x[:, 0] = data[0][:, 0]
-            for b in range(7):
-                d = data[b]
-                if b < 3:
-                    x[:, 1 + 3 * b:4 + 3 * b] = d[:, [1 + Y, 1 + YAW, 1 + ROLL]]
-                else:
-                    x[:, 1 + 3 * b:3 + 3 * b] = d[:, [1 + Y2, 1 + YAW2]]
-            for j in range(4):
-                x[:, 1 + 3 * (3 + j) + 2] = data[7 + j // 2][:, 1 + j % 2]
+            for name, (node, c) in self.node_coord.items():
+                x[:, 1 + TREE[name]] = data[node][:, 1 + c]
             out.append(x)
         return out[0], out[1]

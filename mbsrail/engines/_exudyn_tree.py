@@ -10,11 +10,12 @@ import numpy as np
 from exudyn import itemInterface as ei
 
 from ..channels import floor_points
+from ..layout import BODIES, BODY_TABLE
 from ..model import Model
-from ._exudyn_common import ExudynVehicle, compiled_entry, layout, tree_initial
-from ._exudyn_loads import N_TREE, tree_wheelrail_forces
+from ._exudyn_common import ExudynVehicle, layout, tree_initial
+from ._exudyn_loads import N_TREE, TREE
 
-LINK_CARBODY = 2  # the carbody's roll link carries its mass, markers and floor sensors
+LINK_CARBODY = TREE["carbody/phi"]  # the carbody's roll link carries its mass, markers and floor sensors
 
 
 class TreeVehicle(ExudynVehicle):
@@ -31,26 +32,20 @@ class TreeVehicle(ExudynVehicle):
         mbs = self.mbs
         v = model.scene.vehicle
         lay = layout(model)
-        self._f = np.zeros(N_TREE)
-        self._args = self.load_args + (self._f, self._loads, self._zeta)
-        self._kernel = compiled_entry(tree_wheelrail_forces, 0.0, self._f.copy(), self._f.copy(), *self._args)
-        if self.profile is not None:
-            from ._exudyn_loads import TREE_INDEX
-            from ._exudyn_moving import moving_user_function
-
-            self._moving = moving_user_function(self, TREE_INDEX)
+        self._wheelrail = self.wheelrail_function(TREE, N_TREE)  # the tree's coordinates are the tree layout
         J = exu.JointType
         types: list = []
         parents: list[int] = []
         offsets: list[list[float]] = []
         inertias: list[np.ndarray] = []
         masses: list[float] = []
-        for b in range(7):
+        for b, body in enumerate(BODY_TABLE):
             k = len(types)
             Jx, Jy, Jz = lay.inertia[b]
-            if b >= 3:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
+            spinning = body.kind == "wheelset"
+            if spinning:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
                 Jx = Jz
-            types += [J.PrismaticY, J.RevoluteZ, J.RevoluteY if b >= 3 else J.RevoluteX]
+            types += [J.PrismaticY, J.RevoluteZ, J.RevoluteY if spinning else J.RevoluteX]
             parents += [-1, k, k + 1]
             offsets += [list(lay.com[b]), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
             inertias += [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
@@ -80,8 +75,8 @@ class TreeVehicle(ExudynVehicle):
                 markerNumbers=[marker(e.b0, e.local0), marker(e.b1, e.local1)], stiffness=list(e.k),
                 damping=list(e.c), offset=e.offset, visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
         for b, c in lay.roll_bars:
-            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=3 * b + 2))
-            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=3 * c + 2))
+            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=TREE[f"{BODIES[b]}/phi"]))
+            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=TREE[f"{BODIES[c]}/phi"]))
             mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
                 markerNumbers=[mb, mc], stiffness=lay.k_phic, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
@@ -94,12 +89,6 @@ class TreeVehicle(ExudynVehicle):
         self.s_q = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates)
         self.s_qt = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates_t)
         mbs.Assemble()
-
-    def _wheelrail(self, mbs, t, itemNumber, q, q_t):
-        if self._moving is not None:
-            return self._moving(t, q, q_t)
-        self._kernel(t + self.t_shift, np.asarray(q), np.asarray(q_t), *self._args)
-        return self._f
 
     def _states(self):
         return self.mbs.GetSensorStoredData(self.s_q), self.mbs.GetSensorStoredData(self.s_qt)

@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 
 from ..channels import FLOOR_POINTS, build_channels
-from ..layout import N_DOF, N_LOAD, WHEELSET_Y
+from ..layout import N_DOF, N_LOAD, N_WHEELSETS, WHEELSET_Y
 from ..results import RunResult, Status
 
 ProgressFn = Callable[[float], None]
@@ -37,10 +37,10 @@ class Samples:
 
     t: np.ndarray  # (n,)
     q: np.ndarray  # (n, 17)
-    omega: np.ndarray  # (n, 4)
+    omega: np.ndarray  # (n, wheelsets)
     floor: dict[str, np.ndarray]  # point -> (n,)
-    loads: np.ndarray  # (n, 4, N_LOAD)
-    zeta: np.ndarray  # (n, 4)
+    loads: np.ndarray  # (n, wheelsets, N_LOAD)
+    zeta: np.ndarray  # (n, wheelsets)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -51,8 +51,9 @@ class Samples:
 
     @staticmethod
     def empty() -> Samples:
-        return Samples(np.zeros(0), np.zeros((0, N_DOF)), np.zeros((0, 4)), {p: np.zeros(0) for p in FLOOR_POINTS},
-                       np.zeros((0, 4, N_LOAD)), np.zeros((0, 4)))
+        nw = N_WHEELSETS
+        return Samples(np.zeros(0), np.zeros((0, N_DOF)), np.zeros((0, nw)), {p: np.zeros(0) for p in FLOOR_POINTS},
+                       np.zeros((0, nw, N_LOAD)), np.zeros((0, nw)))
 
     @staticmethod
     def concat(parts: list[Samples]) -> Samples:
@@ -145,7 +146,7 @@ def derail_bound(model) -> float:
 
 
 def failure_message(model, failure: Failure) -> str:
-    where = f"at t = {failure.t:.4f} s, x = {model.V * failure.t:.1f} m along the track"
+    where = f"at t = {failure.t:.4f} s, x = {model.distance(failure.t):.1f} m along the track"
     if failure.kind == Status.DIVERGED:
         return f"the simulation diverged (non-finite state) {where}" + (f" ({failure.detail})" if failure.detail else "")
     return (f"wheelset {failure.wheelset} left the track {where}: |y_w - zeta| exceeded sigma/2 + "

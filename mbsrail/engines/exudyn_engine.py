@@ -14,13 +14,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..channels import floor_points
-from ..layout import N_DOF, N_LOAD, N_STATE
+from ..layout import N_DOF, N_LOAD, N_STATE, N_WHEELSETS
 from ..linear import LinearModel
 from ..model import Model
+from ..physics.speed import evaluate as speed_evaluate
 from ..results import Status
 from ..scene import SceneError
-from ._exudyn_common import ExudynVehicle, load_args
-from ._exudyn_loads import TREE_OF_Q, TREE_SPIN, loads_history
+from ._exudyn_common import ExudynVehicle
+from ._exudyn_loads import N_TREE, TREE, TREE_OF_Q, TREE_SPIN, loads_history, scratch, wheelrail_args
 from ._exudyn_rigid import RigidVehicle
 from ._exudyn_tree import TreeVehicle
 from .base import EngineFunctions, Failure, Samples, rk4_stability_limit, steps_of
@@ -28,7 +29,6 @@ from .base import EngineFunctions, Failure, Samples, rk4_stability_limit, steps_
 NAME = "exudyn"
 NQ = N_DOF
 FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}
-Vehicle = TreeVehicle  # the exact reference among the Exudyn models
 
 
 def check_supported(model: Model) -> None:
@@ -104,10 +104,16 @@ def linearize(model: Model) -> LinearModel:
 
 def stability(model: Model) -> dict:
     """RK44 step limit from the eigenvalues of Exudyn's own linearisation (the same stability
-    polynomial as RK4), and the fastest eigenvalue."""
-    eig = np.linalg.eigvals(state_matrix(model))
-    return {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
-            "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig)))}
+    polynomial as RK4), and the fastest eigenvalue; under a speed law at its lowest and highest
+    speeds, the stricter of the two (as the reference engine)."""
+    worst: dict = {}
+    for V in sorted(set(model.speed_range)):
+        eig = np.linalg.eigvals(state_matrix(model.at_speed(V)))
+        info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
+                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "speed_kmh": V * 3.6}
+        if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
+            worst = info
+    return worst
 
 
 class ExudynStepper:
@@ -118,6 +124,8 @@ class ExudynStepper:
         self.h, self.every, self.n_steps = steps_of(model)
         self.veh = build_vehicle(model)
         self.done = 0
+        self._tree_args = wheelrail_args(model, TREE)  # both formulations report the tree layout
+        self._tree_scratch = scratch(N_TREE)
         import sys
 
         self.info: dict = {"formulation": f"{self.veh.formulation}: {self.veh.description}",
@@ -132,26 +140,15 @@ class ExudynStepper:
         q_tree = raw["q"][:, 1:]
         qt_tree = raw["qt"][:, 1:]
         n = t.size
-        loads = np.zeros((n, 4, N_LOAD))
-        zeta = np.zeros((n, 4))
-        prof = self.veh.profile
-        if n and prof is None:
+        loads = np.zeros((n, N_WHEELSETS, N_LOAD))
+        zeta = np.zeros((n, N_WHEELSETS))
+        if n:
             with np.errstate(all="ignore"):
                 loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
-                              *load_args(model), loads, zeta)
-        elif n:  # track.speed_profile (see _exudyn_moving)
-            from ._exudyn_moving import loads_history_moving
-
-            assert prof is not None  # the branch above took n and prof is None
-            with np.errstate(all="ignore"):
-                loads_history_moving(prof.speed(t), prof.distance(t), prof.acceleration(t),
-                                     np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
-                                     *load_args(model)[1:], loads, zeta)
+                              self._tree_args, self._tree_scratch, loads, zeta)
         floor = {p: raw[p][:, 2] for p in floor_points(model.scene)}  # global y component
-        V = model.V if prof is None else prof.speed(t)
-        r0 = model.contact.r0
-        return Samples(t=t, q=q_tree[:, TREE_OF_Q],
-                       omega=qt_tree[:, TREE_SPIN] - (V / r0 if prof is None else np.asarray(V)[:, None] / r0),
+        V = speed_evaluate(model.law, t)[1]
+        return Samples(t=t, q=q_tree[:, TREE_OF_Q], omega=qt_tree[:, TREE_SPIN] - V[:, None] / model.contact.r0,
                        floor=floor, loads=loads, zeta=zeta)
 
     def advance(self, n_steps: int) -> tuple[Samples, Failure | None]:

@@ -163,6 +163,20 @@ def alignment_at(x, z0, z1, z2, dx):
     return zeta, slope, curv
 
 
+@njit(inline="always")
+def track_under(X, V, A, s_body, trk, zeta, zetad, zetadd):
+    """The track under each wheelset: the one look-up every kernel makes. Wheelset j sits at arc
+    length s = X + s_body[j] (X the distance the vehicle's reference point, its leading wheelset,
+    has travelled; s_body[j] = -d_j, eqs 2.3/2.4 with E2); at speed V and acceleration A its
+    alignment zeta(s) moves by d zeta/dt = V zeta' and d2 zeta/dt2 = V^2 zeta'' + A zeta'.
+    The design geometry is straight here; curvature and cant at s join this function."""
+    for j in range(s_body.size):
+        z, dz, ddz = alignment_at(X + s_body[j], trk.z0, trk.z1, trk.z2, trk.dx)
+        zeta[j] = z
+        zetad[j] = V * dz
+        zetadd[j] = V * V * ddz + A * dz
+
+
 def wheelset_offsets(a_c: float, a_b: float) -> np.ndarray:
     """Distance of each wheelset behind the leading one: eqs 2.3/2.4 with E2 [m]."""
     return np.array(layout.wheelset_offsets(a_c, a_b))

@@ -27,6 +27,8 @@ from scipy.optimize import brentq
 
 from ..scene import SceneError
 
+AMPLITUDES_MM = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)  # wheelset amplitudes y_hat reported by a geometry table
+
 
 class ConicityError(SceneError):
     """Delta r does not allow the requested amplitude (no zero, wrong sign, data too short)."""

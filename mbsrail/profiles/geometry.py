@@ -56,6 +56,7 @@ import bisect
 import hashlib
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +69,12 @@ from .core import Profile, ProfileError, incline, rail_top_and_gauge_point
 
 TABLE_VERSION = 1  # bump when the columns or the method change: old cache entries are then unused
 FAST = 5e-4  # [m] a contact point moving more than this in one step of y is examined for a jump
+
+
+def default_cache() -> Path:
+    """Where the contact-geometry tables are cached: $MBSRAIL_CACHE/geometry, else ~/.cache/mbsrail/geometry."""
+    root = os.environ.get("MBSRAIL_CACHE")
+    return (Path(root) if root else Path.home() / ".cache" / "mbsrail") / "geometry"
 
 
 class _Curve:

@@ -8,15 +8,17 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .layout import N_STATE  # noqa: F401 (re-exported)
-from .physics import suspension
-from .physics.contact_constants import contact_constants as _contact_constants
-from .physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
-from .physics.track import (
+from ..layout import N_STATE  # noqa: F401 (re-exported)
+from ..physics import suspension
+from ..physics.contact_constants import contact_constants as _contact_constants
+from ..physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
+from ..physics.speed import SpeedLaw, constant_speed, scene_law
+from ..physics.speed import evaluate as speed_evaluate
+from ..physics.track import (
     SPECTRUM_LEVELS,
     AlignmentGrid,
     apply_fade_in,
@@ -25,9 +27,9 @@ from .physics.track import (
     harmonics,
     wheelset_offsets,
 )
-from .physics.wheelrail import ContactConstants
-from .scene import Scene, SceneError
-from .yamlio import clip
+from ..physics.wheelrail import ContactConstants
+from ..scene import Scene, SceneError
+from ..yamlio import clip
 
 TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at the 3 m band edge
 
@@ -35,19 +37,38 @@ TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at 
 @dataclass(frozen=True)
 class Model:
     scene: Scene
-    V: float
+    V: float  # track.speed_kmh [m/s] (the speed law's speed when it is constant)
+    law: SpeedLaw  # V(t), X(t), dV/dt of the run
     mass: np.ndarray  # (17,) diagonal mass matrix
     K: np.ndarray  # (17, 17)
     C: np.ndarray  # (17, 17)
     contact: ContactConstants
     track: AlignmentGrid
-    offsets: np.ndarray  # (4,) wheelset distance behind the first [m]
-    x0: np.ndarray  # (38,) initial state
+    offsets: np.ndarray  # (wheelsets,) wheelset distance behind the first [m]
+    x0: np.ndarray  # (N_STATE,) initial state
     derived: dict = field(default_factory=dict)
 
     @property
     def minv(self) -> np.ndarray:
         return 1.0 / self.mass
+
+    @property
+    def s_body(self) -> np.ndarray:
+        """Arc length of each wheelset relative to the leading one [m] (-offsets)."""
+        return -self.offsets
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        """(lowest, highest) speed of the run [m/s]."""
+        return float(self.law.v.min()), float(self.law.v.max())
+
+    def distance(self, t: float) -> float:
+        """Distance travelled at time t [m]."""
+        return float(speed_evaluate(self.law, t)[0][0])
+
+    def at_speed(self, V: float) -> Model:
+        """The same model at the constant speed V [m/s] (linearisations, step limits)."""
+        return replace(self, V=float(V), law=constant_speed(V))
 
 
 def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
@@ -64,13 +85,11 @@ def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
 
 
 def track_length(scene: Scene) -> float:
+    """The alignment a run needs [m]: the distance travelled under the speed law over the run,
+    plus the vehicle's length, plus a metre."""
     v = scene.vehicle
-    if scene.track.speed_profile is not None:  # the distance travelled under the profile
-        from .physics.speed import SpeedProfile
-
-        run = float(SpeedProfile(scene.track.speed_profile).distance(scene.simulation.duration))
-        return run + 2 * v.a_c + 2 * v.a_b + 1.0
-    return scene.speed * scene.simulation.duration + 2 * v.a_c + 2 * v.a_b + 1.0
+    run = float(speed_evaluate(scene_law(scene.speed, scene.track.speed_profile), scene.simulation.duration)[0][0])
+    return run + 2 * v.a_c + 2 * v.a_b + 1.0
 
 
 def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
@@ -144,10 +163,9 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
     """The table-based contact constants (:mod:`mbsrail.physics.profile_contact`) of a scene with
     ``contact.geometry: profiles``; the geometry table is built or read from the cache, and the
     EN 15302 equivalent conicity joins ``derived``."""
-    from .geometry_cmd import AMPLITUDES_MM, default_cache
-    from .physics.profile_contact import contact_from_table
-    from .profiles.conicity import ConicityError, conicity_en15302
-    from .profiles.geometry import GeometryError, geometry_table, setup_from_scene
+    from ..physics.profile_contact import contact_from_table
+    from ..profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302
+    from ..profiles.geometry import GeometryError, default_cache, geometry_table, setup_from_scene
 
     c = scene.contact
     try:
@@ -161,7 +179,7 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
             f"vehicle.flangeback = {scene.vehicle.flangeback:g} m cannot be built: {exc}") from None
     table = df
     if c.equivalent_amplitude is not None:  # linear analyses at a chosen amplitude
-        from .physics.profile_contact import equivalent_table
+        from ..physics.profile_contact import equivalent_table
 
         table = equivalent_table(df, c.equivalent_amplitude)
     pc, d = contact_from_table(cc, table, c.E, c.nu, (c.kalker.C11, c.kalker.C22, c.kalker.C23))
@@ -207,6 +225,7 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
         grid = AlignmentGrid(z, z, z, 1.0)
     K, C = suspension.stiffness_damping(v)
     return Model(
-        scene=scene, V=scene.speed, mass=suspension.mass_diagonal(v), K=K, C=C, contact=cc, track=grid,
+        scene=scene, V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile),
+        mass=suspension.mass_diagonal(v), K=K, C=C, contact=cc, track=grid,
         offsets=wheelset_offsets(v.a_c, v.a_b), x0=initial_state(scene), derived=derived,
     )

@@ -1,0 +1,233 @@
+"""The one compiled right-hand side of the assembled model, and the wheel/rail kernel it shares
+with the Exudyn engine.
+
+- :func:`wheelrail` turns coordinates into wheel/rail loads for every wheelset. It reads and
+  writes through an index table (:func:`index_table`), so the reference engine's state
+  [q, q', omega] and the coordinates of an Exudyn user function go through the same code.
+- :func:`rhs` is seed eqs 3.1-3.3: M q'' + C q' + K q = contact loads, J_yw omega' = M_spin, at
+  time t: the speed law gives (X, V, dV/dt) (:func:`mbsrail.physics.speed.kinematics`), the
+  track look-up the alignment under each wheelset (:func:`mbsrail.physics.track.track_under`).
+  RK4, solve_ivp and every Jacobian of the reference engine call it; :func:`rhs_at` is the same
+  with the alignment under the wheelsets given (linearisation with respect to the track).
+
+The primary suspension's lateral force on each wheelset (it enters the J_xw phi_w'' term of
+the normal-force equation 3.19) is the wheelset's row of -K q - C q': :func:`primary_rows`
+extracts those rows for engines that do not assemble K.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from .._jit import njit
+from ..layout import BODY, DOF, DOF_NAMES, N_DOF, N_LOAD, N_STATE, N_WHEELSETS, WHEELSETS
+from ..physics.profile_contact import contact_loads
+from ..physics.speed import SpeedLaw, kinematics
+from ..physics.track import AlignmentGrid, track_under
+
+NQ = N_DOF
+# columns of an index table (one row per wheelset): what the kernel reads from q, q' and the
+# spin-rate array, and where it adds F_y, M_z and the spin moment in the force vector
+R_Y, R_YD, R_A, R_AD, R_PB, R_PBD, R_SPIN, W_FY, W_MZ, W_SPIN = range(10)
+N_TAB = 10
+
+
+def index_table(coord: Mapping[str, int], rate: Mapping[str, int] | None = None,
+                force: Mapping[str, int] | None = None) -> np.ndarray:
+    """The (wheelsets, N_TAB) index table of an engine whose coordinate of "<body>/<dof>" is
+    ``coord[name]`` (the wheelset spin angle: "<wheelset>/theta"), its rates at ``rate[name]``
+    (default: the same index, in the rate array) and its forces at ``force[name]`` (default:
+    ``coord``). The bogie is each wheelset's parent in :data:`mbsrail.layout.BODY_TABLE`."""
+    rate = coord if rate is None else rate
+    force = coord if force is None else force
+    tab = np.empty((N_WHEELSETS, N_TAB), dtype=np.int64)
+    for j, w in enumerate(WHEELSETS):
+        b = BODY[w].parent
+        tab[j] = (coord[f"{w}/y"], rate[f"{w}/y"], coord[f"{w}/alpha"], rate[f"{w}/alpha"],
+                  coord[f"{b}/phi"], rate[f"{b}/phi"], rate[f"{w}/theta"],
+                  force[f"{w}/y"], force[f"{w}/alpha"], force[f"{w}/theta"])
+    return tab
+
+
+def _reference_table() -> np.ndarray:
+    """The index table of the state x = [q, q', omega] (read) and of the generalised force
+    vector F (N_STATE: q rows, then the spin moments at the omega rows)."""
+    coord = dict(DOF)
+    rate = {k: NQ + i for k, i in DOF.items()}
+    for j, w in enumerate(WHEELSETS):
+        coord[f"{w}/theta"] = rate[f"{w}/theta"] = 2 * NQ + j
+    return index_table(coord, rate, coord)
+
+
+REFERENCE_TABLE = _reference_table()
+
+
+class PrimaryRows(NamedTuple):
+    """Wheelset j's row of K and C: entries start[j]:start[j + 1] of (q column, rate column,
+    k, c) in an engine's coordinates."""
+
+    start: np.ndarray
+    qcol: np.ndarray
+    rcol: np.ndarray
+    k: np.ndarray
+    c: np.ndarray
+
+
+def primary_rows(K: np.ndarray, C: np.ndarray, coord: Mapping[str, int],
+                 rate: Mapping[str, int] | None = None) -> PrimaryRows:
+    """The nonzero entries of each wheelset's lateral row of K and C, columns mapped to an
+    engine's coordinates (see :func:`index_table`). Their columns are the wheelset's and its
+    bogie's DOFs only (the primary suspension)."""
+    rate = coord if rate is None else rate
+    start, qcol, rcol, kv, cv = [0], [], [], [], []
+    for w in WHEELSETS:
+        i = DOF[f"{w}/y"]
+        for k in np.flatnonzero((K[i] != 0.0) | (C[i] != 0.0)):
+            name = DOF_NAMES[k]
+            qcol.append(coord[name])
+            rcol.append(rate[name])
+            kv.append(K[i, k])
+            cv.append(C[i, k])
+        start.append(len(qcol))
+    return PrimaryRows(np.array(start, dtype=np.int64), np.array(qcol, dtype=np.int64),
+                       np.array(rcol, dtype=np.int64), np.array(kv, dtype=float), np.array(cv, dtype=float))
+
+
+@njit(inline="always")
+def primary_forces(q, qr, rows, out):
+    """out[j] = -(K q + C q')[wheelset j's y], summed as :func:`suspension_forces_into` does."""
+    for j in range(out.size):
+        acc = 0.0
+        for m in range(rows.start[j], rows.start[j + 1]):
+            acc -= rows.k[m] * q[rows.qcol[m]] + rows.c[m] * qr[rows.rcol[m]]
+        out[j] = acc
+
+
+@njit(inline="always")
+def wheelrail(V, A, q, qr, spin, spin_absolute, tab, f_other, cc, zeta, zetad, zetadd, f, loads):
+    """Wheel/rail loads of every wheelset (rows of ``tab``) added into the force vector ``f``;
+    ``loads`` (wheelsets, N_LOAD) as :data:`mbsrail.layout.LOAD_COLUMNS`.
+
+    q, qr: coordinates and rates; ``spin``: the array holding the spin rates, either the
+    perturbation omega (``spin_absolute`` False) or the spin angle's rate V/r0 + omega (True:
+    the wheelsets are then braked with the vehicle, a torque J_yw V'/r0 keeping the nominal
+    rolling V/r0, so omega obeys eq. 3.3c as at constant speed). ``f_other`` [N]: the
+    wheelset's primary suspension lateral force; zeta, zetad, zetadd: the alignment under it."""
+    spin0 = V / cc.r0 if spin_absolute else 0.0
+    brake = cc.J_yw * A / cc.r0 if spin_absolute else 0.0
+    for j in range(tab.shape[0]):
+        res = contact_loads(q[tab[j, R_Y]], qr[tab[j, R_YD]], q[tab[j, R_A]], qr[tab[j, R_AD]],
+                            spin[tab[j, R_SPIN]] - spin0, zeta[j], zetad[j], zetadd[j],
+                            q[tab[j, R_PB]], qr[tab[j, R_PBD]], f_other[j], V, cc)
+        for k in range(N_LOAD):
+            loads[j, k] = res[k]
+        f[tab[j, W_FY]] += res[0]
+        f[tab[j, W_MZ]] += res[1]
+        f[tab[j, W_SPIN]] += res[2] + brake
+
+
+class System(NamedTuple):
+    """What the reference right-hand side reads of an assembled model (see :func:`system`)."""
+
+    minv: np.ndarray  # (N_DOF,)
+    K: np.ndarray
+    C: np.ndarray
+    start: np.ndarray  # nonzero pattern of K, C (:func:`suspension_pattern`)
+    cols: np.ndarray
+    cc: tuple  # ContactConstants or ProfileContact
+    law: SpeedLaw
+    track: AlignmentGrid
+    s_body: np.ndarray  # (wheelsets,) arc length of each wheelset relative to the leading one
+
+
+def system(model) -> System:
+    start, cols = suspension_pattern(model.K, model.C)
+    return System(model.minv, model.K, model.C, start, cols, model.contact, model.law, model.track, model.s_body)
+
+
+class Work(NamedTuple):
+    """Scratch arrays of one right-hand side evaluation (allocated once per caller)."""
+
+    F: np.ndarray  # (N_STATE,) generalised forces, the spin moments at the omega rows
+    f_other: np.ndarray  # (wheelsets,)
+    zetad: np.ndarray
+    zetadd: np.ndarray
+
+
+def work() -> Work:
+    return Work(np.empty(N_STATE), np.empty(N_WHEELSETS), np.empty(N_WHEELSETS), np.empty(N_WHEELSETS))
+
+
+@njit
+def suspension_pattern(K, C):
+    """The columns where K or C is nonzero, row by row (CSR-like: row i owns cols[start[i]:start[i + 1]])."""
+    n = K.shape[0]
+    start = np.empty(n + 1, dtype=np.int64)
+    cols = np.empty(n * n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        start[i] = m
+        for k in range(n):
+            if K[i, k] != 0.0 or C[i, k] != 0.0:
+                cols[m] = k
+                m += 1
+    start[n] = m
+    return start, cols[:m].copy()
+
+
+if numba.config.DISABLE_JIT:
+    # plain-Python import (the benchmark's baseline): the vectorised numpy a user would write
+    def suspension_forces_into(K, C, x, start, cols, F):
+        F[:NQ] = -(K @ x[:NQ]) - (C @ x[NQ:2 * NQ])
+else:
+    @njit(inline="always")
+    def suspension_forces_into(K, C, x, start, cols, F):
+        """-K q - C q' (q = x[:N_DOF], q' = x[N_DOF:2 N_DOF]) into F[:N_DOF], over the nonzero
+        entries only: bit for bit the dense sums (a skipped term is 0 q + 0 q' = 0, the state
+        being finite), 5x less work (K and C are 19 % nonzero), no allocation."""
+        for i in range(NQ):
+            acc = 0.0
+            for m in range(start[i], start[i + 1]):
+                k = cols[m]
+                acc -= K[i, k] * x[k] + C[i, k] * x[NQ + k]
+            F[i] = acc
+
+
+@njit(inline="always")
+def rhs_given(V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
+    """dx/dt with the alignment under each wheelset given; fills ``loads`` as a by-product."""
+    F = w.F
+    suspension_forces_into(sy.K, sy.C, x, sy.start, sy.cols, F)
+    tab = REFERENCE_TABLE
+    for j in range(tab.shape[0]):
+        F[tab[j, W_SPIN]] = 0.0
+        w.f_other[j] = F[tab[j, W_FY]]
+    wheelrail(V, A, x, x, x, False, tab, w.f_other, sy.cc, zeta, zetad, zetadd, F, loads)
+    for i in range(NQ):
+        xdot[i] = x[NQ + i]
+        xdot[NQ + i] = F[i] * sy.minv[i]
+    for j in range(tab.shape[0]):
+        xdot[tab[j, W_SPIN]] = F[tab[j, W_SPIN]] / sy.cc.J_yw
+
+
+@njit
+def rhs(t, x, sy, xdot, loads, zeta, w):
+    """dx/dt at time t; fills ``loads`` (wheelsets, N_LOAD) and ``zeta`` (wheelsets,) as by-products."""
+    X, V, A = kinematics(t, sy.law)
+    track_under(X, V, A, sy.s_body, sy.track, zeta, w.zetad, w.zetadd)
+    rhs_given(V, A, x, sy, zeta, w.zetad, w.zetadd, xdot, loads, w)
+
+
+@njit
+def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads):
+    """dx/dt at speed V (no acceleration) with the alignment under each wheelset given:
+    ``zeta`` and its time derivatives ``zetad``, ``zetadd`` (linearisation with respect to
+    the track). Only what :func:`rhs_given` reads of a :class:`System` is needed."""
+    start, cols = suspension_pattern(K, C)
+    z1 = np.zeros(1)
+    sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1)
+    w = Work(np.empty(N_STATE), np.empty(zeta.size), np.empty(zeta.size), np.empty(zeta.size))
+    rhs_given(V, 0.0, x, sy, zeta, zetad, zetadd, xdot, loads, w)
