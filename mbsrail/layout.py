@@ -91,8 +91,14 @@ def body_x(a_c: float, a_b: float) -> dict[str, float]:
     return {b.name: b.x_coef[0] * a_c + b.x_coef[1] * a_b for b in BODY_TABLE}
 
 
+def relative_x(body: str, ref: str, a_c: float, a_b: float) -> float:
+    """Longitudinal position of ``body`` ahead of ``ref`` [m], from the coefficient differences
+    (exact where the seed's geometry is: a wheelset is a_b from its bogie, not (a_c + a_b) - a_c)."""
+    c, r = BODY[body].x_coef, BODY[ref].x_coef
+    return (c[0] - r[0]) * a_c + (c[1] - r[1]) * a_b
+
+
 def wheelset_offsets(a_c: float, a_b: float) -> tuple[float, ...]:
     """Distance of each wheelset behind the first [m]: 0, 2a_b, 2a_c, 2a_c + 2a_b (seed eqs
     2.3-2.4 with erratum E2)."""
-    lead = BODY[WHEELSETS[0]].x_coef
-    return tuple((lead[0] - BODY[w].x_coef[0]) * a_c + (lead[1] - BODY[w].x_coef[1]) * a_b for w in WHEELSETS)
+    return tuple(relative_x(WHEELSETS[0], w, a_c, a_b) for w in WHEELSETS)

@@ -16,11 +16,11 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from mbsrail.engines import reference
+from mbsrail.layout import DOF_NAMES
 from mbsrail.metrics import statistics
 from mbsrail.model import build_model
 from mbsrail.physics import track
 from mbsrail.physics.polach import polach_creep
-from mbsrail.physics.suspension import DOF_NAMES
 from mbsrail.physics.wheelrail import wheelset_loads
 from mbsrail.scene import load_scene
 

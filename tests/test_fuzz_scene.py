@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from mbsrail import run
-from mbsrail.physics.suspension import DOF_NAMES
+from mbsrail.layout import DOF_NAMES
 from mbsrail.scene import Scene, accepted_range
 
 FUZZ_EXAMPLES = int(os.environ.get("MBSRAIL_FUZZ_EXAMPLES", "400"))

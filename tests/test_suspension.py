@@ -14,12 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from _seed_suspension import mass_diagonal as seed_mass_diagonal
+from _seed_suspension import stiffness_damping as seed_stiffness_damping
 
 from mbsrail.physics import suspension
 from mbsrail.scene import Vehicle
 
 N = suspension.N_DOF
-IDX = {name: i for i, name in enumerate(suspension.DOF_NAMES)}
+IDX = {name: i for i, name in enumerate(suspension.DOF)}
 
 
 def _body(name: str) -> dict[str, int | None]:
@@ -114,6 +116,31 @@ def test_matrices_match_element_assembly(v):
     np.testing.assert_allclose(C, C_ref, rtol=1e-12, atol=1e-12 * np.abs(C_ref).max())
 
 
+@pytest.mark.parametrize("v", VEHICLES)
+def test_matrices_equal_the_seed_transcription(v):
+    """The element assembly against the literal row-by-row transcription of seed eqs 3.1-3.3
+    with E4 (tests/_seed_suspension.py): equal to rounding, with the same nonzero pattern (the
+    reference engine's sparse sums skip exactly the zeros), and the same mass matrix."""
+    K, C = suspension.stiffness_damping(v)
+    K_seed, C_seed = seed_stiffness_damping(v)
+    np.testing.assert_allclose(K, K_seed, rtol=1e-13, atol=1e-14 * np.abs(K_seed).max())
+    np.testing.assert_allclose(C, C_seed, rtol=1e-13, atol=1e-14 * np.abs(C_seed).max())
+    assert np.array_equal(K != 0, K_seed != 0) and np.array_equal(C != 0, C_seed != 0)
+    assert np.array_equal(suspension.mass_diagonal(v), seed_mass_diagonal(v))
+
+
+def test_elements_carry_the_weight(vehicle):
+    """The preloads are the weight above each level: the secondary elements carry the carbody,
+    the primary ones the carbody and the bogies (what Exudyn's vertical springs are preset to)."""
+    vd = suspension.seed_vehicle(vehicle)
+    kinds = [b.kind for b in suspension.BODY_TABLE]
+    sec = sum(e.preload for e in vd.elements if kinds[e.b0] == "bogie")
+    pri = sum(e.preload for e in vd.elements if kinds[e.b0] == "wheelset")
+    g = vehicle.g
+    assert sec == pytest.approx(vehicle.m_c * g, rel=1e-14)
+    assert pri == pytest.approx((vehicle.m_c + 2 * vehicle.m_b) * g, rel=1e-14)
+
+
 def test_element_assembly_is_positive_without_gravity(vehicle):
     """Sanity of the reference assembly itself: without gravity, sum k B^T B is positive
     semi-definite, and a rigid lateral shift of the whole vehicle deflects no element."""
@@ -122,7 +149,7 @@ def test_element_assembly_is_positive_without_gravity(vehicle):
     assert w.min() > -1e-9 * w.max()
     # rigid lateral translation of the whole vehicle deflects nothing
     u = np.zeros(N)
-    u[[IDX[n] for n in suspension.DOF_NAMES if n.endswith("/y")]] = 1.0
+    u[[IDX[n] for n in suspension.DOF if n.endswith("/y")]] = 1.0
     assert np.linalg.norm(K_ref @ u) < 1e-9 * w.max()
 
 

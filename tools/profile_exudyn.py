@@ -53,7 +53,7 @@ def _one(variant: str, duration: float) -> dict:
 
         def bare(m):
             lay = real_layout(m)
-            return type(lay)(lay.com, lay.mass, lay.inertia, (), (), lay.k_phic)
+            return type(lay)(lay.com, lay.mass, lay.inertia, (), ())
 
         XR.layout = bare
     veh = XR.RigidVehicle(model)

@@ -1,5 +1,6 @@
-"""What both Exudyn formulations share: the vehicle's geometry and suspension elements (one
-definition, seed sec. 2 and :class:`mbsrail.scene.Vehicle`), the solver settings, the chunked
+"""What both Exudyn formulations share: the assembled model's bodies and suspension elements
+(:mod:`mbsrail.physics.suspension`, the same that give the reference engine's K and C), the
+wheel/rail user function (:mod:`._exudyn_loads`), the solver settings, the chunked
 run with sensor read-out in the common tree layout, and the linearisation of Exudyn's own ODE2
 right-hand side. Each formulation (:mod:`._exudyn_tree`, :mod:`._exudyn_rigid`) only builds its
 bodies, markers and wheel/rail user function.
@@ -10,7 +11,6 @@ import contextlib
 import io
 import os
 import sys
-from dataclasses import dataclass
 
 # Exudyn's performance notes: the module built without range checks (and with AVX2), chosen by
 # sys.exudynFast before the first import. Measured on ref.yaml (tools/profile_exudyn.py, three
@@ -29,85 +29,20 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
-from ..layout import N_DOF
+from ..layout import BODIES, N_DOF
 from ..model import Model
+from ..physics.suspension import VehicleData
 from ._exudyn_loads import N_TREE, TREE_OF_Q, TREE_SPIN, WheelRailArgs, exudyn_wheelrail, scratch, wheelrail_args
 
 NQ = N_DOF
-BODY_CARBODY, BODY_BOGIE1, BODY_BOGIE2 = 0, 1, 2  # bodies 3..6: wheelsets 1..4
+BODY_CARBODY = BODIES.index("carbody")
 
 
-@dataclass(frozen=True)
-class Element:
-    """A spring-damper from a point of body b0 (the lower one) to a point of body b1; local
-    positions relative to the bodies' CoMs in body axes. ``preload`` [N] pushes b1 up, b0 down
-    (the weight carried), applied as the vertical spring's offset preload / k_z."""
-
-    b0: int
-    local0: tuple[float, float, float]
-    b1: int
-    local1: tuple[float, float, float]
-    k: tuple[float, float, float]
-    c: tuple[float, float, float]
-    preload: float = 0.0
-
-    @property
-    def offset(self) -> list[float]:
-        return [0.0, 0.0, self.preload / self.k[2] if self.k[2] > 0.0 else 0.0]
-
-
-@dataclass(frozen=True)
-class Layout:
-    """CoM positions (x forward, z above rail), masses and principal inertias (J_x, J_y, J_z) of
-    the 7 bodies [carbody, bogie 1 (front, +a_c), bogie 2, wheelsets 1..4 (front to rear)], the 16
-    spring-damper elements and the anti-roll bars (bogie, carbody) of stiffness k_phic."""
-
-    com: tuple[tuple[float, float, float], ...]
-    mass: tuple[float, ...]
-    inertia: tuple[tuple[float, float, float], ...]
-    elements: tuple[Element, ...]
-    roll_bars: tuple[tuple[int, int], ...]
-    k_phic: float
-
-
-def layout(model: Model) -> Layout:
-    """The seed's vehicle as bodies and elements, per element as in :class:`mbsrail.scene.Vehicle`:
-    - primary, per axle box (8): at axle height, +-b_b, on the wheelset's axis; k_xb, k_yb, k_zb,
-      c_xb, c_yb, c_zb, preload (m_c/2 + m_b) g / 4;
-    - secondary, per side of each bogie (4): in the secondary plane (h_c below the carbody CoM,
-      h_b2 above the bogie CoM) at +-b_c; k_xc, k_yc, k_zc, anti-yaw damper c_xc, vertical damper
-      c_zc, preload m_c g / 4;
-    - the secondary lateral damper c_yc, one per bogie on the centre line (2);
-    - the anti-roll bar k_phic on the relative roll of carbody and bogie (2).
-    Wheelset inertia is (J_xw, J_yw, J_zw); the formulations decide where J_yw (spin) goes."""
-    v, cc = model.scene.vehicle, model.contact
-    z_w = cc.r0
-    z_b = z_w + v.h_b1
-    z_c = z_b + v.h_b2 + v.h_c
-    x_bogie = (v.a_c, -v.a_c)
-    x_ws = (v.a_c + v.a_b, v.a_c - v.a_b, -v.a_c + v.a_b, -v.a_c - v.a_b)
-    com = ((0.0, 0.0, z_c),) + tuple((x, 0.0, z_b) for x in x_bogie) + tuple((x, 0.0, z_w) for x in x_ws)
-    mass = (v.m_c, v.m_b, v.m_b) + (v.m_w,) * 4
-    inertia = (((v.J_xc, v.J_zc, v.J_zc), (v.J_xb, v.J_zb, v.J_zb), (v.J_xb, v.J_zb, v.J_zb))
-               + ((v.J_xw, v.J_yw, v.J_zw),) * 4)
-    q_sec = v.m_c * v.g / 4.0
-    q_pri = (v.m_c / 2.0 + v.m_b) * v.g / 4.0
-    el: list[Element] = []
-    for i in range(2):
-        b = 1 + i
-        for side in (1.0, -1.0):
-            el.append(Element(b, (0.0, side * v.b_c, v.h_b2), BODY_CARBODY, (x_bogie[i], side * v.b_c, -v.h_c),
-                              (v.k_xc, v.k_yc, v.k_zc), (v.c_xc, 0.0, v.c_zc), q_sec))
-        el.append(Element(b, (0.0, 0.0, v.h_b2), BODY_CARBODY, (x_bogie[i], 0.0, -v.h_c),
-                          (0.0, 0.0, 0.0), (0.0, v.c_yc, 0.0)))
-        for jj in range(2):
-            w = 3 + 2 * i + jj
-            dxw = x_ws[2 * i + jj] - x_bogie[i]
-            for side in (1.0, -1.0):
-                el.append(Element(w, (0.0, side * v.b_b, 0.0), b, (dxw, side * v.b_b, -v.h_b1),
-                                  (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), q_pri))
-    bars = ((1, BODY_CARBODY), (2, BODY_CARBODY)) if v.k_phic > 0.0 else ()
-    return Layout(com, mass, inertia, tuple(el), bars, v.k_phic)
+def layout(model: Model) -> VehicleData:
+    """The vehicle's bodies and suspension elements (:mod:`mbsrail.physics.suspension`), the
+    same from which the reference engine's K and C are assembled. Wheelset inertia is
+    (J_xw, J_yw, J_zw); the formulations decide where J_yw (spin) goes."""
+    return model.vehicle
 
 
 def tree_initial(model: Model) -> tuple[np.ndarray, np.ndarray]:

@@ -141,11 +141,12 @@ class RigidVehicle(ExudynVehicle):
             mbs.AddObject(ei.ObjectConnectorCartesianSpringDamper(
                 markerNumbers=[marker(e.b0, e.local0), marker(e.b1, e.local1)], stiffness=list(e.k),
                 damping=list(e.c), offset=e.offset, visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
-        for b, c in lay.roll_bars:
+        for bar in lay.roll_bars:
+            b, c = bar.b0, bar.b1
             mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[b], coordinate=ROLL))
             mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[c], coordinate=ROLL))
             mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
-                markerNumbers=[mb, mc], stiffness=lay.k_phic, damping=0.0,
+                markerNumbers=[mb, mc], stiffness=bar.k, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
 
         self._wheelrail = self.wheelrail_function(WR_COORDS, N_WR)

@@ -74,11 +74,12 @@ class TreeVehicle(ExudynVehicle):
             mbs.AddObject(ei.ObjectConnectorCartesianSpringDamper(
                 markerNumbers=[marker(e.b0, e.local0), marker(e.b1, e.local1)], stiffness=list(e.k),
                 damping=list(e.c), offset=e.offset, visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
-        for b, c in lay.roll_bars:
+        for bar in lay.roll_bars:
+            b, c = bar.b0, bar.b1
             mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=TREE[f"{BODIES[b]}/phi"]))
             mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=TREE[f"{BODIES[c]}/phi"]))
             mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
-                markerNumbers=[mb, mc], stiffness=lay.k_phic, damping=0.0,
+                markerNumbers=[mb, mc], stiffness=bar.k, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
 
         h_floor = model.scene.output.floor_height

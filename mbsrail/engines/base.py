@@ -36,7 +36,7 @@ class Samples:
     """Output samples of a run or a chunk: what :func:`mbsrail.channels.build_channels` takes."""
 
     t: np.ndarray  # (n,)
-    q: np.ndarray  # (n, 17)
+    q: np.ndarray  # (n, N_DOF)
     omega: np.ndarray  # (n, wheelsets)
     floor: dict[str, np.ndarray]  # point -> (n,)
     loads: np.ndarray  # (n, wheelsets, N_LOAD)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..layout import N_STATE  # noqa: F401 (re-exported)
+from ..layout import DOF_NAMES, N_DOF, N_STATE, SPIN_NAMES
 from ..physics import suspension
 from ..physics.contact_constants import contact_constants as _contact_constants
 from ..physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
@@ -38,15 +38,22 @@ TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at 
 class Model:
     scene: Scene
     V: float  # track.speed_kmh [m/s] (the speed law's speed when it is constant)
-    law: SpeedLaw  # V(t), X(t), dV/dt of the run
-    mass: np.ndarray  # (17,) diagonal mass matrix
-    K: np.ndarray  # (17, 17)
-    C: np.ndarray  # (17, 17)
+    mass: np.ndarray  # (N_DOF,) diagonal mass matrix
+    K: np.ndarray  # (N_DOF, N_DOF)
+    C: np.ndarray  # (N_DOF, N_DOF)
     contact: ContactConstants
     track: AlignmentGrid
     offsets: np.ndarray  # (wheelsets,) wheelset distance behind the first [m]
     x0: np.ndarray  # (N_STATE,) initial state
     derived: dict = field(default_factory=dict)
+    law: SpeedLaw = None  # type: ignore[assignment]  # V(t), X(t), dV/dt of the run; None: constant V
+    vehicle: suspension.VehicleData = None  # type: ignore[assignment]  # bodies and suspension elements
+
+    def __post_init__(self) -> None:
+        if self.law is None:
+            object.__setattr__(self, "law", constant_speed(self.V))
+        if self.vehicle is None:
+            object.__setattr__(self, "vehicle", suspension.seed_vehicle(self.scene.vehicle, self.contact.r0))
 
     @property
     def minv(self) -> np.ndarray:
@@ -148,14 +155,14 @@ def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
 
 def initial_state(scene: Scene) -> np.ndarray:
     x0 = np.zeros(N_STATE)
-    names = suspension.DOF_NAMES + suspension.SPIN_NAMES
+    names = DOF_NAMES + SPIN_NAMES
     for key, value in scene.simulation.initial.items():
         if key not in names:
             raise SceneError(
                 f"simulation.initial: unknown DOF '{clip(key)}'; accepted: {', '.join(names)}"
             )
         idx = names.index(key)
-        x0[idx if idx < suspension.N_DOF else 2 * suspension.N_DOF + idx - suspension.N_DOF] = value
+        x0[idx if idx < N_DOF else 2 * N_DOF + idx - N_DOF] = value
     return x0
 
 
@@ -221,11 +228,12 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
         grid, info = build_alignment(scene)
         derived.update(info)
     else:
-        z = np.zeros(4)
+        z = np.zeros(4)  # the smallest grid the Hermite look-up accepts
         grid = AlignmentGrid(z, z, z, 1.0)
-    K, C = suspension.stiffness_damping(v)
+    vehicle = suspension.seed_vehicle(v, cc.r0)
+    K, C = suspension.assemble(vehicle)
     return Model(
-        scene=scene, V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile),
-        mass=suspension.mass_diagonal(v), K=K, C=C, contact=cc, track=grid,
+        scene=scene, V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile), vehicle=vehicle,
+        mass=suspension.mass_matrix(vehicle), K=K, C=C, contact=cc, track=grid,
         offsets=wheelset_offsets(v.a_c, v.a_b), x0=initial_state(scene), derived=derived,
     )

@@ -1,124 +1,181 @@
-"""Mass, stiffness and damping matrices of the 17 displacement DOFs, transcribed row by row from
-seed eqs (3.1)-(3.3) with erratum E4 (DOMAIN.md sec. 8): in the bogie equations (3.2) the
-terms that connect bogie and carbody use the secondary coefficients (c_yc, 2k_yc, 2c_zc b_c^2,
-2c_xc b_c^2), not the printed primary ones. The gravity terms -m_c g h_c phi_c and
--g (h_12 m_c/2 + h_b1 m_b) phi_bi are kept in K as printed.
+"""The vehicle as data: its bodies and its suspension elements, from which the mass matrix and
+the suspension's K and C are assembled.
 
-Upper signs of the seed belong to the front bogie (at +a_c) and to the leading wheelset of each
-bogie (at +a_b). The transcription is deliberately literal: its symmetry, and its agreement with
-an element-by-element energy assembly, are checked by the tests, not built in.
+A :class:`Element` is a Kelvin-Voigt spring-damper in x, y, z between a point of a lower body
+and a point of an upper body (positions relative to the bodies' CoMs, body axes: x forward,
+y lateral, z up), a :class:`RollBar` a torsion spring on the relative roll of two bodies. Body
+numbers index :data:`mbsrail.layout.BODY_TABLE`. The Exudyn engine builds its connectors from the
+same elements.
+
+Assembly (small rotations): a body point r = (x_p, y_p, z_p) moves by u + theta x r with
+u = (0, y, 0), theta = (phi, 0, alpha) in the body's DOFs (a DOF the body table does not list,
+e.g. the wheelsets' roll, is held), so an element's deflection in direction d is B_d q with
+B_d = rows(b1, r1)[d] - rows(b0, r0)[d], and it adds k_d B_d^T B_d to K, c_d B_d^T B_d to C.
+The weight each element carries (its preload P, pushing the upper body up and the lower one
+down) turns with the rolling body: a vertical force F_z at height z_p adds z_p F_z to the roll
+stiffness (-z_p phi F_z is its moment). For the seed's vehicle these give seed eqs 3.1-3.3 with
+erratum E4 (the bogie equations' carbody terms use the secondary coefficients, DOMAIN.md
+sec. 8) and its gravity terms -m_c g h_c and -g (h_12 m_c/2 + h_b1 m_b); the literal
+transcription of the printed equations is the test oracle (tests/_seed_suspension.py).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ..layout import AC, DOF_NAMES, N_DOF, PC, SPIN_NAMES, YC, bogie_index, wheelset_index  # noqa: F401 (re-exported)
+from ..layout import BODY_TABLE, DOF, N_DOF, body_x, relative_x
+
+AXES = ("x", "y", "z")
 
 
-def mass_diagonal(v) -> np.ndarray:
+@dataclass(frozen=True)
+class Element:
+    """A spring-damper from a point of body b0 (the lower one) to a point of body b1; local
+    positions relative to the bodies' CoMs in body axes; stiffness and damping per axis.
+    ``preload`` [N] pushes b1 up, b0 down (the weight carried); Exudyn applies it as the
+    vertical spring's offset preload / k_z."""
+
+    b0: int
+    local0: tuple[float, float, float]
+    b1: int
+    local1: tuple[float, float, float]
+    k: tuple[float, float, float]
+    c: tuple[float, float, float]
+    preload: float = 0.0
+
+    @property
+    def offset(self) -> list[float]:
+        return [0.0, 0.0, self.preload / self.k[2] if self.k[2] > 0.0 else 0.0]
+
+
+@dataclass(frozen=True)
+class RollBar:
+    """A torsion spring of stiffness k [N m/rad] on the roll of body b0 relative to body b1."""
+
+    b0: int
+    b1: int
+    k: float
+
+
+@dataclass(frozen=True)
+class VehicleData:
+    """The bodies (in :data:`mbsrail.layout.BODY_TABLE` order: CoM positions, x forward and z
+    above the rail, masses, principal inertias (J_x, J_y, J_z)) and the suspension."""
+
+    com: tuple[tuple[float, float, float], ...]
+    mass: tuple[float, ...]
+    inertia: tuple[tuple[float, float, float], ...]
+    elements: tuple[Element, ...]
+    roll_bars: tuple[RollBar, ...]
+
+
+def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
+    """The seed's vehicle (sec. 2, Table 1, per element as :class:`mbsrail.scene.Vehicle`) with
+    its axles at height ``z_axle`` (the rolling radius; K and C do not depend on it):
+
+    - primary, per axle box: at axle height, +-b_b, on the wheelset's axis; k_xb, k_yb, k_zb,
+      c_xb, c_yb, c_zb, preload (m_c/2 + m_b) g / 4;
+    - secondary, per side of each bogie: in the secondary plane (h_c below the carbody CoM,
+      h_b2 above the bogie CoM) at +-b_c; k_xc, k_yc, k_zc, the anti-yaw damper c_xc, the
+      vertical damper c_zc, preload m_c g / 4;
+    - the secondary lateral damper c_yc, one per bogie on the centre line;
+    - the anti-roll bar k_phic on the relative roll of each bogie and the carbody."""
+    x = body_x(v.a_c, v.a_b)
+    names = [b.name for b in BODY_TABLE]
+    z_bogie = z_axle + v.h_b1
+    height = {"wheelset": z_axle, "bogie": z_bogie, "carbody": z_bogie + v.h_b2 + v.h_c}
+    com = tuple((x[b.name], 0.0, height[b.kind]) for b in BODY_TABLE)
+    props = {"carbody": (v.m_c, (v.J_xc, v.J_zc, v.J_zc)), "bogie": (v.m_b, (v.J_xb, v.J_zb, v.J_zb)),
+             "wheelset": (v.m_w, (v.J_xw, v.J_yw, v.J_zw))}
+    mass = tuple(props[b.kind][0] for b in BODY_TABLE)
+    inertia = tuple(props[b.kind][1] for b in BODY_TABLE)
+    q_sec = v.m_c * v.g / 4.0
+    q_pri = (v.m_c / 2.0 + v.m_b) * v.g / 4.0
+    el: list[Element] = []
+    bars: list[RollBar] = []
+    for b, body in enumerate(BODY_TABLE):
+        if body.kind != "bogie":
+            continue
+        car = names.index(body.parent or "")
+        dx = relative_x(body.name, names[car], v.a_c, v.a_b)
+        for side in (1.0, -1.0):
+            el.append(Element(b, (0.0, side * v.b_c, v.h_b2), car, (dx, side * v.b_c, -v.h_c),
+                              (v.k_xc, v.k_yc, v.k_zc), (v.c_xc, 0.0, v.c_zc), q_sec))
+        el.append(Element(b, (0.0, 0.0, v.h_b2), car, (dx, 0.0, -v.h_c), (0.0, 0.0, 0.0), (0.0, v.c_yc, 0.0)))
+        for w, ws in enumerate(BODY_TABLE):
+            if ws.parent != body.name:
+                continue
+            dxw = relative_x(ws.name, body.name, v.a_c, v.a_b)
+            for side in (1.0, -1.0):
+                el.append(Element(w, (0.0, side * v.b_b, 0.0), b, (dxw, side * v.b_b, -v.h_b1),
+                                  (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), q_pri))
+        if v.k_phic > 0.0:
+            bars.append(RollBar(b, car, v.k_phic))
+    return VehicleData(com, mass, inertia, tuple(el), tuple(bars))
+
+
+def _dof(b: int, name: str) -> int | None:
+    return DOF.get(f"{BODY_TABLE[b].name}/{name}")
+
+
+def point_rows(b: int, r: tuple[float, float, float]) -> np.ndarray:
+    """(3, N_DOF): the displacement (x, y, z) of the point r of body b per unit q."""
+    x_p, y_p, z_p = r
+    rows = np.zeros((3, N_DOF))
+    iy, iphi, ialpha = _dof(b, "y"), _dof(b, "phi"), _dof(b, "alpha")
+    if iy is not None:
+        rows[1, iy] += 1.0
+    if iphi is not None:  # theta_x = phi: (0, -phi z_p, phi y_p)
+        rows[1, iphi] += -z_p
+        rows[2, iphi] += y_p
+    if ialpha is not None:  # theta_z = alpha: (-alpha y_p, alpha x_p, 0)
+        rows[0, ialpha] += -y_p
+        rows[1, ialpha] += x_p
+    return rows
+
+
+def assemble(vd: VehicleData) -> tuple[np.ndarray, np.ndarray]:
+    """(K, C) with M q'' + C q' + K q = contact loads (q as :data:`mbsrail.layout.DOF_NAMES`)."""
+    K = np.zeros((N_DOF, N_DOF))
+    C = np.zeros((N_DOF, N_DOF))
+    for e in vd.elements:
+        B = point_rows(e.b1, e.local1) - point_rows(e.b0, e.local0)
+        for d in range(3):
+            if e.k[d] != 0.0:
+                K += e.k[d] * np.outer(B[d], B[d])
+            if e.c[d] != 0.0:
+                C += e.c[d] * np.outer(B[d], B[d])
+        # the carried weight's roll moment: +P up at z1 on b1, -P down at z0 on b0
+        for b, z, f_z in ((e.b1, e.local1[2], e.preload), (e.b0, e.local0[2], -e.preload)):
+            i = _dof(b, "phi")
+            if i is not None and f_z != 0.0:
+                K[i, i] += z * f_z
+    for bar in vd.roll_bars:
+        Bt = np.zeros(N_DOF)
+        i0, i1 = _dof(bar.b0, "phi"), _dof(bar.b1, "phi")
+        if i0 is not None:
+            Bt[i0] += 1.0
+        if i1 is not None:
+            Bt[i1] -= 1.0
+        K += bar.k * np.outer(Bt, Bt)
+    return K, C
+
+
+def mass_matrix(vd: VehicleData) -> np.ndarray:
+    """The diagonal mass matrix (N_DOF,): each body's mass on y, J_x on phi, J_z on alpha."""
     m = np.empty(N_DOF)
-    m[[YC, PC, AC]] = v.m_c, v.J_xc, v.J_zc
-    for i in range(2):
-        m[list(bogie_index(i))] = v.m_b, v.J_xb, v.J_zb
-    for j in range(4):
-        m[list(wheelset_index(j))] = v.m_w, v.J_zw
+    for b, body in enumerate(BODY_TABLE):
+        for dof in body.dofs:
+            m[DOF[f"{body.name}/{dof}"]] = {"y": vd.mass[b], "phi": vd.inertia[b][0], "alpha": vd.inertia[b][2]}[dof]
     return m
 
 
+def mass_diagonal(v) -> np.ndarray:
+    """:func:`mass_matrix` of the seed's vehicle with parameters ``v``."""
+    return mass_matrix(seed_vehicle(v))
+
+
 def stiffness_damping(v) -> tuple[np.ndarray, np.ndarray]:
-    """(K, C) with q'' M + C q' + K q = contact loads, q ordered as :data:`DOF_NAMES`."""
-    K = np.zeros((N_DOF, N_DOF))
-    C = np.zeros((N_DOF, N_DOF))
-    g = v.g
-    h12 = v.h_b1 + v.h_b2
-    kphi = v.k_phic + 2 * v.k_zc * v.b_c**2
-
-    # (3.1) carbody lateral, roll, yaw
-    K[YC, YC] += 4 * v.k_yc
-    K[YC, PC] += 4 * v.k_yc * v.h_c
-    C[YC, YC] += 2 * v.c_yc
-    C[YC, PC] += 2 * v.c_yc * v.h_c
-    K[PC, PC] += 2 * kphi + 4 * v.k_yc * v.h_c**2 - v.m_c * g * v.h_c
-    K[PC, YC] += 4 * v.k_yc * v.h_c
-    C[PC, PC] += 4 * v.c_zc * v.b_c**2 + 2 * v.c_yc * v.h_c**2
-    C[PC, YC] += 2 * v.c_yc * v.h_c
-    K[AC, AC] += 4 * v.k_xc * v.b_c**2 + 4 * v.k_yc * v.a_c**2
-    C[AC, AC] += 4 * v.c_xc * v.b_c**2 + 2 * v.c_yc * v.a_c**2
-    for i in range(2):
-        s = 1.0 if i == 0 else -1.0
-        yb, pb, ab = bogie_index(i)
-        K[YC, yb] += -2 * v.k_yc
-        K[YC, pb] += 2 * v.k_yc * v.h_b2
-        C[YC, yb] += -v.c_yc
-        C[YC, pb] += v.c_yc * v.h_b2
-        K[PC, pb] += -kphi + 2 * v.k_yc * v.h_c * v.h_b2
-        K[PC, yb] += -2 * v.k_yc * v.h_c
-        C[PC, pb] += -2 * v.c_zc * v.b_c**2 + v.c_yc * v.h_c * v.h_b2
-        C[PC, yb] += -v.c_yc * v.h_c
-        K[AC, ab] += -2 * v.k_xc * v.b_c**2
-        K[AC, yb] += -s * 2 * v.k_yc * v.a_c
-        K[AC, pb] += s * 2 * v.k_yc * v.a_c * v.h_b2
-        C[AC, ab] += -2 * v.c_xc * v.b_c**2
-        C[AC, yb] += -s * v.c_yc * v.a_c
-        C[AC, pb] += s * v.c_yc * v.a_c * v.h_b2
-
-    # (3.2) bogie lateral, roll, yaw (E4), and (3.3) wheelset lateral and yaw
-    for i in range(2):
-        s = 1.0 if i == 0 else -1.0
-        yb, pb, ab = bogie_index(i)
-        wl = wheelset_index(2 * i)
-        wt = wheelset_index(2 * i + 1)
-        # bogie lateral
-        K[yb, yb] += 2 * v.k_yc + 4 * v.k_yb
-        K[yb, pb] += -2 * v.k_yc * v.h_b2 + 4 * v.k_yb * v.h_b1
-        K[yb, YC] += -2 * v.k_yc
-        K[yb, PC] += -2 * v.k_yc * v.h_c
-        K[yb, AC] += -s * 2 * v.k_yc * v.a_c
-        C[yb, yb] += v.c_yc + 4 * v.c_yb
-        C[yb, pb] += -v.c_yc * v.h_b2 + 4 * v.c_yb * v.h_b1
-        C[yb, YC] += -v.c_yc
-        C[yb, PC] += -v.c_yc * v.h_c
-        C[yb, AC] += -s * v.c_yc * v.a_c
-        # bogie roll
-        K[pb, pb] += (
-            kphi + 2 * v.k_yc * v.h_b2**2 + 4 * v.k_yb * v.h_b1**2 + 4 * v.k_zb * v.b_b**2
-            - g * (h12 * v.m_c / 2 + v.h_b1 * v.m_b)
-        )
-        K[pb, PC] += -kphi + 2 * v.k_yc * v.h_b2 * v.h_c
-        K[pb, yb] += -2 * v.k_yc * v.h_b2 + 4 * v.k_yb * v.h_b1
-        K[pb, YC] += 2 * v.k_yc * v.h_b2
-        K[pb, AC] += s * 2 * v.k_yc * v.h_b2 * v.a_c
-        C[pb, pb] += 2 * v.c_zc * v.b_c**2 + v.c_yc * v.h_b2**2 + 4 * v.c_yb * v.h_b1**2 + 4 * v.c_zb * v.b_b**2
-        C[pb, PC] += -2 * v.c_zc * v.b_c**2 + v.c_yc * v.h_b2 * v.h_c
-        C[pb, yb] += -v.c_yc * v.h_b2 + 4 * v.c_yb * v.h_b1
-        C[pb, YC] += v.c_yc * v.h_b2
-        C[pb, AC] += s * v.c_yc * v.h_b2 * v.a_c
-        # bogie yaw
-        K[ab, ab] += 2 * v.k_xc * v.b_c**2 + 4 * v.k_xb * v.b_b**2 + 4 * v.k_yb * v.a_b**2
-        K[ab, AC] += -2 * v.k_xc * v.b_c**2
-        C[ab, ab] += 2 * v.c_xc * v.b_c**2 + 4 * v.c_xb * v.b_b**2 + 4 * v.c_yb * v.a_b**2
-        C[ab, AC] += -2 * v.c_xc * v.b_c**2
-        for (yw, aw), sw in ((wl, 1.0), (wt, -1.0)):
-            K[yb, yw] += -2 * v.k_yb
-            C[yb, yw] += -2 * v.c_yb
-            K[pb, yw] += -2 * v.k_yb * v.h_b1
-            C[pb, yw] += -2 * v.c_yb * v.h_b1
-            K[ab, aw] += -2 * v.k_xb * v.b_b**2
-            C[ab, aw] += -2 * v.c_xb * v.b_b**2
-            K[ab, yw] += -sw * 2 * v.k_yb * v.a_b
-            C[ab, yw] += -sw * 2 * v.c_yb * v.a_b
-            # wheelset lateral: 2k_yb (y_w - y_b - h_b1 phi_b -+ a_b alpha_b)
-            K[yw, yw] += 2 * v.k_yb
-            K[yw, yb] += -2 * v.k_yb
-            K[yw, pb] += -2 * v.k_yb * v.h_b1
-            K[yw, ab] += -sw * 2 * v.k_yb * v.a_b
-            C[yw, yw] += 2 * v.c_yb
-            C[yw, yb] += -2 * v.c_yb
-            C[yw, pb] += -2 * v.c_yb * v.h_b1
-            C[yw, ab] += -sw * 2 * v.c_yb * v.a_b
-            # wheelset yaw
-            K[aw, aw] += 2 * v.k_xb * v.b_b**2
-            K[aw, ab] += -2 * v.k_xb * v.b_b**2
-            C[aw, aw] += 2 * v.c_xb * v.b_b**2
-            C[aw, ab] += -2 * v.c_xb * v.b_b**2
-    return K, C
+    """:func:`assemble` of the seed's vehicle with parameters ``v``."""
+    return assemble(seed_vehicle(v))
