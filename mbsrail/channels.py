@@ -46,7 +46,7 @@ def channel_names() -> list[str]:
 
 
 def build_channels(
-    scene, q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray
+    q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray
 ) -> dict[str, np.ndarray]:
     """Named channels from engine arrays: q (n, N_DOF), omega (n, wheelsets), floor accelerations
     by point, loads (n, wheelsets, N_LOAD) as :data:`LOAD_COLUMNS`, zeta (n, wheelsets)."""

@@ -110,7 +110,7 @@ class ExudynVehicle:
         return self.mbs.AddSensor(getattr(ei, kind)(storeInternal=True, writeToFile=False, **kw))
 
     def settings(self, t0: float, n_steps: int) -> exu.SimulationSettings:
-        sim = self.model.scene.simulation
+        sim = self.model.run
         s = exu.SimulationSettings()
         ti = s.timeIntegration
         ti.startTime = t0

@@ -31,7 +31,6 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from ..channels import floor_points
 from ..layout import BODIES, BODY_TABLE, BOGIES, WHEELSETS
 from ..model import Model
 from ._exudyn_common import BODY_CARBODY, ExudynVehicle, layout, tree_initial
@@ -70,7 +69,6 @@ class RigidVehicle(ExudynVehicle):
     def __init__(self, model: Model):
         super().__init__(model)
         mbs = self.mbs
-        v = model.scene.vehicle
         lay = layout(model)
         q0, qt0 = tree_initial(model)
         ground = mbs.AddNode(ei.NodePointGround())
@@ -113,7 +111,7 @@ class RigidVehicle(ExudynVehicle):
                     mass=lay.mass[b], inertia=[Jx, Jy, Jz, 0.0, 0.0, 0.0], nodeNumber=node,
                     visualization=ei.VObjectRigidBody(show=False)))
                 mbs.AddLoad(ei.LoadMassProportional(
-                    markerNumber=mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body_item)), loadVector=[0.0, 0.0, -v.g]))
+                    markerNumber=mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body_item)), loadVector=[0.0, 0.0, -lay.g]))
                 lock(node, LOCKED_BODY)
             else:
                 node = mbs.AddNode(ei.NodeRigidBody2D(
@@ -128,7 +126,7 @@ class RigidVehicle(ExudynVehicle):
                                                 initialVelocities=list(init_t[n_bodies + k]),
                                                 visualization=ei.VNodePoint2D(show=False))) for k in range(n_spin)]
         for n in self.spin:
-            mbs.AddObject(ei.ObjectMassPoint2D(mass=v.J_yw, nodeNumber=n,
+            mbs.AddObject(ei.ObjectMassPoint2D(mass=model.contact.J_yw, nodeNumber=n,
                                                visualization=ei.VObjectMassPoint2D(show=False)))
 
         def marker(b, local):
@@ -156,12 +154,12 @@ class RigidVehicle(ExudynVehicle):
                                            forceUserFunction=self._wheelrail,
                                            visualization=ei.VObjectGenericODE2(show=False)))
 
-        h_floor = model.scene.output.floor_height
+        h_floor = model.run.floor_height
         ovt = exu.OutputVariableType
         self.floor = {p: self.sensor(kind="SensorBody", bodyNumber=self.bodies[BODY_CARBODY],
                                      localPosition=[xp, 0.0, h_floor],
                                      outputVariableType=ovt.Acceleration)
-                      for p, xp in floor_points(model.scene).items()}
+                      for p, xp in model.floor.items()}
         state_nodes = self.nodes + self.spin
         self.s_q = [self.sensor(kind="SensorNode", nodeNumber=n, outputVariableType=ovt.Coordinates)
                     for n in state_nodes]

@@ -9,7 +9,6 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from ..channels import floor_points
 from ..layout import BODIES, BODY_TABLE
 from ..model import Model
 from ._exudyn_common import ExudynVehicle, layout, tree_initial
@@ -30,7 +29,6 @@ class TreeVehicle(ExudynVehicle):
     def __init__(self, model: Model):
         super().__init__(model)
         mbs = self.mbs
-        v = model.scene.vehicle
         lay = layout(model)
         self._wheelrail = self.wheelrail_function(TREE, N_TREE)  # the tree's coordinates are the tree layout
         J = exu.JointType
@@ -55,7 +53,7 @@ class TreeVehicle(ExudynVehicle):
             referenceCoordinates=[0.0] * N_TREE, initialCoordinates=list(q0), initialCoordinates_t=list(qt0),
             numberOfODE2Coordinates=N_TREE))
         self.tree = mbs.AddObject(ei.ObjectKinematicTree(
-            nodeNumber=self.node, gravity=[0.0, 0.0, -v.g], jointTypes=types, linkParents=parents,
+            nodeNumber=self.node, gravity=[0.0, 0.0, -lay.g], jointTypes=types, linkParents=parents,
             # Exudyn's stubs give Matrix3DList/Vector3DList no initialiser argument; the bindings take a list
             jointTransformations=exu.Matrix3DList([np.eye(3)] * N_TREE),  # type: ignore[call-arg]
             jointOffsets=exu.Vector3DList(offsets),  # type: ignore[call-arg]
@@ -82,11 +80,11 @@ class TreeVehicle(ExudynVehicle):
                 markerNumbers=[mb, mc], stiffness=bar.k, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
 
-        h_floor = model.scene.output.floor_height
+        h_floor = model.run.floor_height
         ovt = exu.OutputVariableType
         self.floor = {p: self.sensor(kind="SensorKinematicTree", objectNumber=self.tree, linkNumber=LINK_CARBODY,
                                      localPosition=[xp, 0.0, h_floor], outputVariableType=ovt.Acceleration)
-                      for p, xp in floor_points(model.scene).items()}
+                      for p, xp in model.floor.items()}
         self.s_q = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates)
         self.s_qt = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates_t)
         mbs.Assemble()

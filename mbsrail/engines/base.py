@@ -67,8 +67,9 @@ class Samples:
                        {k: np.concatenate([p.floor[k] for p in parts]) for k in parts[0].floor},
                        np.concatenate([p.loads for p in parts]), np.concatenate([p.zeta for p in parts]))
 
-    def channels(self, scene) -> dict[str, np.ndarray]:
-        return build_channels(scene, self.q, self.omega, self.floor, self.loads, self.zeta)
+    def channels(self, _unused_scene: object = None) -> dict[str, np.ndarray]:
+        """The named channels (the argument is ignored: frequency_run.py still passes its scene)."""
+        return build_channels(self.q, self.omega, self.floor, self.loads, self.zeta)
 
 
 @dataclass(frozen=True)
@@ -142,7 +143,7 @@ class EngineFunctions:
 
 def derail_bound(model) -> float:
     """|y_w - zeta| beyond which a wheelset has left the track: sigma/2 + max_flange_excess."""
-    return model.contact.half_sigma + model.scene.simulation.max_flange_excess
+    return model.contact.half_sigma + model.run.max_flange_excess
 
 
 def failure_message(model, failure: Failure) -> str:
@@ -173,7 +174,7 @@ def first_failure(model, s: Samples) -> tuple[int, Failure | None]:
 
 def steps_of(model) -> tuple[float, int, int]:
     """(step h, output every n steps, total steps) of the scene."""
-    sim = model.scene.simulation
+    sim = model.run
     h = sim.step
     return h, max(1, int(round(1.0 / (sim.output_rate * h)))), int(round(sim.duration / h))
 
@@ -217,7 +218,7 @@ def drive(
             parts.append(samples)
             done += todo
             if on_chunk is not None and len(samples):
-                on_chunk(samples.t, samples.channels(model.scene))
+                on_chunk(samples.t, samples.channels())
             if progress is not None:
                 progress(done * h)
     except KeyboardInterrupt:
@@ -226,5 +227,5 @@ def drive(
     out = Samples.concat(parts)
     info = dict(getattr(stepper, "info", {}) or {})
     info.setdefault("steps", done)
-    return RunResult(t=out.t, channels=out.channels(model.scene), status=status, message=message,
+    return RunResult(t=out.t, channels=out.channels(), status=status, message=message,
                      wall_time_s=wall, engine=engine.name, info=info)

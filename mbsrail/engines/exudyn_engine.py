@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..channels import floor_points
 from ..layout import N_DOF, N_LOAD, N_STATE, N_WHEELSETS
 from ..linear import LinearModel
 from ..model import Model
@@ -32,7 +31,7 @@ FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": Ri
 
 
 def check_supported(model: Model) -> None:
-    sim = model.scene.simulation
+    sim = model.run
     if sim.integrator != "rk4":
         raise SceneError(
             f"simulation.integrator = '{sim.integrator}': the Exudyn engine integrates with Exudyn's "
@@ -42,7 +41,7 @@ def check_supported(model: Model) -> None:
 
 def build_vehicle(model: Model, formulation: str | None = None) -> ExudynVehicle:
     """The assembled Exudyn system of the formulation the scene selects (or ``formulation``)."""
-    return FORMULATIONS[formulation or model.scene.simulation.exudyn_formulation](model)
+    return FORMULATIONS[formulation or model.run.exudyn_formulation](model)
 
 
 def linearize_tree(model: Model, x: np.ndarray | None = None, eps: float = 1e-7,
@@ -98,8 +97,8 @@ def linearize(model: Model) -> LinearModel:
     M, K, D = linearize_tree(model)
     idx = _tree_to_ours()
     M, K, D = (X[np.ix_(idx, idx)] for X in (M, K, D))
-    return LinearModel(speed_kmh=model.scene.track.speed_kmh, engine=NAME, M=M, C=D, K=K, A=state_matrix(model),
-                       info={"formulation": model.scene.simulation.exudyn_formulation})
+    return LinearModel(speed_kmh=model.run.speed_kmh, engine=NAME, M=M, C=D, K=K, A=state_matrix(model),
+                       info={"formulation": model.run.exudyn_formulation})
 
 
 def stability(model: Model) -> dict:
@@ -146,7 +145,7 @@ class ExudynStepper:
             with np.errstate(all="ignore"):
                 loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
                               self._tree_args, self._tree_scratch, loads, zeta)
-        floor = {p: raw[p][:, 2] for p in floor_points(model.scene)}  # global y component
+        floor = {p: raw[p][:, 2] for p in model.floor}  # global y component
         V = speed_evaluate(model.law, t)[1]
         return Samples(t=t, q=q_tree[:, TREE_OF_Q], omega=qt_tree[:, TREE_SPIN] - V[:, None] / model.contact.r0,
                        floor=floor, loads=loads, zeta=zeta)

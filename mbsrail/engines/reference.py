@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .._jit import njit
-from ..channels import floor_acceleration, floor_points
+from ..channels import floor_acceleration
 from ..layout import N_DOF, N_LOAD, N_STATE, N_WHEELSETS, WHEELSET_Y
 from ..linear import LinearModel, second_order_form
 from ..model import Model
@@ -157,7 +157,7 @@ def linearize(model: Model) -> LinearModel:
     zero creepage, flange inactive), with the alignment input matrices."""
     A = jacobian(model)
     M, C, K = second_order_form(A, model.mass, model.contact.J_yw)
-    return LinearModel(speed_kmh=model.scene.track.speed_kmh, engine=NAME, M=M, C=C, K=K, A=A,
+    return LinearModel(speed_kmh=model.run.speed_kmh, engine=NAME, M=M, C=C, K=K, A=A,
                        E=input_matrices(model))
 
 
@@ -182,8 +182,8 @@ def check_supported(model: Model) -> None:
 
 def _samples(model: Model, t, xs, xds, loads, zeta) -> Samples:
     qdd = xds[:, NQ:2 * NQ]
-    h_floor = model.scene.output.floor_height
-    floor = {p: floor_acceleration(qdd, xp, h_floor) for p, xp in floor_points(model.scene).items()}
+    h_floor = model.run.floor_height
+    floor = {p: floor_acceleration(qdd, xp, h_floor) for p, xp in model.floor.items()}
     return Samples(t=t, q=xs[:, :NQ], omega=xs[:, 2 * NQ:], floor=floor, loads=loads, zeta=zeta)
 
 
@@ -235,7 +235,7 @@ class ScipyStepper:
 
     def __init__(self, model: Model) -> None:
         self.model = model
-        sim = model.scene.simulation
+        sim = model.run
         self.h, self.every, self.n_steps = steps_of(model)
         self.dt_out = self.every * self.h
         self.x = model.x0.copy()
@@ -308,7 +308,7 @@ def rows_to_samples(model: Model, t: np.ndarray, xs: np.ndarray) -> Samples:
 
 
 def start(model: Model):
-    return RK4Stepper(model) if model.scene.simulation.integrator == "rk4" else ScipyStepper(model)
+    return RK4Stepper(model) if model.run.integrator == "rk4" else ScipyStepper(model)
 
 
 ENGINE = EngineFunctions(NAME, check_supported, stability, start, linearize)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..channels import floor_points
 from ..layout import DOF_NAMES, N_DOF, N_STATE, SPIN_NAMES
 from ..physics import suspension
 from ..physics.contact_constants import contact_constants as _contact_constants
@@ -35,6 +36,31 @@ TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at 
 
 
 @dataclass(frozen=True)
+class RunSettings:
+    """What an engine reads of a scene's simulation and output sections: its integration and its
+    output grid (the assembled model keeps these, so no engine reads the scene back)."""
+
+    engine: str
+    integrator: str
+    step: float
+    duration: float
+    output_rate: float
+    rtol: float
+    atol: float
+    max_flange_excess: float
+    exudyn_formulation: str
+    floor_height: float
+    speed_kmh: float  # track.speed_kmh, the speed a linearisation is labelled with
+
+
+def run_settings(scene: Scene) -> RunSettings:
+    sim = scene.simulation
+    return RunSettings(sim.engine, sim.integrator, sim.step, sim.duration, sim.output_rate, sim.rtol, sim.atol,
+                       sim.max_flange_excess, sim.exudyn_formulation, scene.output.floor_height,
+                       scene.track.speed_kmh)
+
+
+@dataclass(frozen=True)
 class Model:
     scene: Scene
     V: float  # track.speed_kmh [m/s] (the speed law's speed when it is constant)
@@ -48,12 +74,21 @@ class Model:
     derived: dict = field(default_factory=dict)
     law: SpeedLaw = None  # type: ignore[assignment]  # V(t), X(t), dV/dt of the run; None: constant V
     vehicle: suspension.VehicleData = None  # type: ignore[assignment]  # bodies and suspension elements
+    run: RunSettings = None  # type: ignore[assignment]  # integration and output settings
+    floor: dict = None  # type: ignore[assignment]  # floor point -> x ahead of the carbody centre [m]
 
     def __post_init__(self) -> None:
+        # the engines read only the fields above; `scene` stays for the callers that still
+        # read it back (runner, criteria, frequency_run), and fills these when a caller
+        # assembles a Model by hand
         if self.law is None:
             object.__setattr__(self, "law", constant_speed(self.V))
         if self.vehicle is None:
             object.__setattr__(self, "vehicle", suspension.seed_vehicle(self.scene.vehicle, self.contact.r0))
+        if self.run is None:
+            object.__setattr__(self, "run", run_settings(self.scene))
+        if self.floor is None:
+            object.__setattr__(self, "floor", floor_points(self.scene))
 
     @property
     def minv(self) -> np.ndarray:
@@ -234,6 +269,7 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
     K, C = suspension.assemble(vehicle)
     return Model(
         scene=scene, V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile), vehicle=vehicle,
+        run=run_settings(scene), floor=floor_points(scene),
         mass=suspension.mass_matrix(vehicle), K=K, C=C, contact=cc, track=grid,
         offsets=wheelset_offsets(v.a_c, v.a_b), x0=initial_state(scene), derived=derived,
     )

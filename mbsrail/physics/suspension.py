@@ -68,6 +68,7 @@ class VehicleData:
     inertia: tuple[tuple[float, float, float], ...]
     elements: tuple[Element, ...]
     roll_bars: tuple[RollBar, ...]
+    g: float  # gravitational acceleration [m/s2]
 
 
 def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
@@ -112,7 +113,7 @@ def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
                                   (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), q_pri))
         if v.k_phic > 0.0:
             bars.append(RollBar(b, car, v.k_phic))
-    return VehicleData(com, mass, inertia, tuple(el), tuple(bars))
+    return VehicleData(com, mass, inertia, tuple(el), tuple(bars), v.g)
 
 
 def _dof(b: int, name: str) -> int | None:
