@@ -234,3 +234,30 @@ def test_body_mode_damping_bogies_free(make_model):
     ev = ev[np.argsort(np.abs(ev))][:3]
     zeta = -ev.real / np.abs(ev)
     np.testing.assert_allclose(zeta, [0.05, 0.11, 0.15], atol=0.006)
+
+
+@pytest.mark.parametrize("v", VEHICLES[:3])
+def test_primary_rows_are_the_primary_lateral_force(v):
+    """The Exudyn user function takes each wheelset's primary lateral force from the assembled
+    K and C rows (mbsrail.model.rhs.primary_rows, in a permuted coordinate layout): it must be
+    seed eq. 3.3a's -2k_yb (y_w - y_b - h_b1 phi_b -+ a_b alpha_b) - 2c_yb (...)', upper sign
+    for the leading wheelset of each bogie."""
+    from mbsrail.layout import BODY, DOF, WHEELSETS
+    from mbsrail.model.rhs import primary_forces, primary_rows
+
+    K, C = suspension.stiffness_damping(v)
+    rng = np.random.default_rng(1)
+    perm = rng.permutation(N)  # an engine whose coordinates are ordered differently
+    coord = {name: int(perm[i]) for name, i in DOF.items()}
+    q, qd = rng.standard_normal(N) * 1e-3, rng.standard_normal(N) * 1e-2
+    qe, qde = np.empty(N), np.empty(N)
+    qe[perm], qde[perm] = q, qd
+    out = np.empty(len(WHEELSETS))
+    primary_forces(qe, qde, primary_rows(K, C, coord), out)
+    for j, w in enumerate(WHEELSETS):
+        b = BODY[w].parent
+        s = 1.0 if j % 2 == 0 else -1.0
+        idx = [DOF[f"{w}/y"], DOF[f"{b}/y"], DOF[f"{b}/phi"], DOF[f"{b}/alpha"]]
+
+        d, dd = (x[idx[0]] - x[idx[1]] - v.h_b1 * x[idx[2]] - s * v.a_b * x[idx[3]] for x in (q, qd))
+        assert out[j] == pytest.approx(-2 * v.k_yb * d - 2 * v.c_yb * dd, rel=1e-12), w

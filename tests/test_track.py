@@ -181,3 +181,21 @@ def test_wheelset_delays_in_run(make_model):
         expect = np.where(x > 0, cosine_sum(h, np.maximum(x, 0.0))[0], 0.0)
         got = res.channels[f"wheelset{j}/zeta"]
         np.testing.assert_allclose(got, expect, rtol=0, atol=1e-8)
+
+
+def test_constant_speed_law_is_exactly_v_t():
+    """Constant speed is the one-point speed law: its look-up returns (V t, V, 0) to the bit, so
+    the constant-speed runs keep their arithmetic; before t = 0 every law holds its first speed."""
+    from mbsrail.physics.speed import constant_speed, evaluate, speed_law
+
+    rng = np.random.default_rng(7)
+    t = np.concatenate([rng.uniform(0.0, 100.0, 1000), [0.0, 0.005, 25.0]])
+    for V in (200 / 3.6, 1.0 / 3.0, 83.33):
+        X, Vt, A = evaluate(constant_speed(V), t)
+        assert np.array_equal(X, V * t) and np.all(Vt == V) and np.all(A == 0.0)
+    X, Vt, A = evaluate(speed_law([[0, 100], [10, 200]]), np.array([-2.0, 5.0, 10.0, 20.0]))
+    v0, v1 = 100 / 3.6, 200 / 3.6
+    np.testing.assert_allclose(X, [-2 * v0, 5 * v0 + 0.5 * (v1 - v0) / 10 * 25, 10 * (v0 + v1) / 2,
+                                   10 * (v0 + v1) / 2 + 10 * v1], rtol=1e-14)
+    np.testing.assert_allclose(Vt, [v0, (v0 + v1) / 2, v1, v1], rtol=1e-14)
+    np.testing.assert_allclose(A, [0.0, (v1 - v0) / 10, 0.0, 0.0], atol=1e-15)

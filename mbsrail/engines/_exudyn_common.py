@@ -81,7 +81,6 @@ class ExudynVehicle:
 
     def __init__(self, model: Model):
         self.model = model
-        self.V = model.V
         self.SC = exu.SystemContainer()
         self.mbs = self.SC.AddSystem()
         self.t_shift = 0.0  # linearisation evaluates at t < 0, i.e. on the design alignment

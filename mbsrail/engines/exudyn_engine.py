@@ -60,7 +60,7 @@ def linearize_tree(model: Model, x: np.ndarray | None = None, eps: float = 1e-7,
     kN m/rad in carbody roll), though Exudyn's nonlinear equations contain them.
     """
     veh = build_vehicle(model if x is None else _with_initial(model, x), formulation)
-    veh.t_shift = -1.0 - 10.0 * model.offsets[-1] / model.V
+    veh.t_shift = -1.0 - 10.0 * model.offsets[-1] / model.law.v[0]  # every wheelset before the track's start
     return veh.linearize(eps)
 
 
