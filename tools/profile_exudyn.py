@@ -20,6 +20,7 @@ medians of ``--repeat`` runs of ``--duration`` s, variants interleaved (the mach
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -53,7 +54,7 @@ def _one(variant: str, duration: float) -> dict:
 
         def bare(m):
             lay = real_layout(m)
-            return type(lay)(lay.com, lay.mass, lay.inertia, (), ())
+            return dataclasses.replace(lay, elements=(), roll_bars=())
 
         XR.layout = bare
     veh = XR.RigidVehicle(model)

@@ -34,7 +34,6 @@ from ..model import Model
 from ..physics.suspension import VehicleData
 from ._exudyn_loads import N_TREE, TREE_OF_Q, TREE_SPIN, WheelRailArgs, exudyn_wheelrail, scratch, wheelrail_args
 
-NQ = N_DOF
 BODY_CARBODY = BODIES.index("carbody")
 
 
@@ -49,9 +48,9 @@ def tree_initial(model: Model) -> tuple[np.ndarray, np.ndarray]:
     """Initial (q, q') in the tree layout: the reference state, the spin angles turning at V0/r0 + omega."""
     q0 = np.zeros(N_TREE)
     qt0 = np.zeros(N_TREE)
-    q0[TREE_OF_Q] = model.x0[:NQ]
-    qt0[TREE_OF_Q] = model.x0[NQ:2 * NQ]
-    qt0[TREE_SPIN] = model.law.v[0] / model.contact.r0 + model.x0[2 * NQ:]
+    q0[TREE_OF_Q] = model.x0[:N_DOF]
+    qt0[TREE_OF_Q] = model.x0[N_DOF:2 * N_DOF]
+    qt0[TREE_SPIN] = model.law.v[0] / model.contact.r0 + model.x0[2 * N_DOF:]
     return q0, qt0
 
 

@@ -26,7 +26,6 @@ from ._exudyn_tree import TreeVehicle
 from .base import EngineFunctions, Failure, Samples, rk4_stability_limit, steps_of
 
 NAME = "exudyn"
-NQ = N_DOF
 FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}
 
 
@@ -79,10 +78,10 @@ def state_matrix(model: Model, formulation: str | None = None) -> np.ndarray:
     A_v = -Minv @ D
     A = np.zeros((N_STATE, N_STATE))
     idx_v = np.concatenate([TREE_OF_Q, TREE_SPIN])  # velocity-like tree coordinates -> [q', omega]
-    A[:NQ, NQ:2 * NQ] = np.eye(NQ)
-    rows = np.arange(NQ, N_STATE)
-    A[np.ix_(rows, np.arange(NQ))] = A_q[np.ix_(idx_v, TREE_OF_Q)]
-    A[np.ix_(rows, np.arange(NQ, N_STATE))] = A_v[np.ix_(idx_v, idx_v)]
+    A[:N_DOF, N_DOF:2 * N_DOF] = np.eye(N_DOF)
+    rows = np.arange(N_DOF, N_STATE)
+    A[np.ix_(rows, np.arange(N_DOF))] = A_q[np.ix_(idx_v, TREE_OF_Q)]
+    A[np.ix_(rows, np.arange(N_DOF, N_STATE))] = A_v[np.ix_(idx_v, idx_v)]
     return A
 
 

@@ -22,7 +22,6 @@ from ..results import Status
 from .base import EngineFunctions, Failure, Samples, derail_bound, rk4_stability_limit, steps_of
 
 NAME = "reference"
-NQ = N_DOF
 NW = N_WHEELSETS
 # kernel status codes (numba returns ints): 0 fine, 1 non-finite state, 2 + j wheelset j derailed
 STATUS_OK, STATUS_NAN, STATUS_DERAIL = 0, 1, 2
@@ -181,10 +180,10 @@ def check_supported(model: Model) -> None:
 
 
 def _samples(model: Model, t, xs, xds, loads, zeta) -> Samples:
-    qdd = xds[:, NQ:2 * NQ]
+    qdd = xds[:, N_DOF:2 * N_DOF]
     h_floor = model.run.floor_height
     floor = {p: floor_acceleration(qdd, xp, h_floor) for p, xp in model.floor.items()}
-    return Samples(t=t, q=xs[:, :NQ], omega=xs[:, 2 * NQ:], floor=floor, loads=loads, zeta=zeta)
+    return Samples(t=t, q=xs[:, :N_DOF], omega=xs[:, 2 * N_DOF:], floor=floor, loads=loads, zeta=zeta)
 
 
 def _kernel_failure(model: Model, status: int, t: float) -> Failure:

@@ -28,7 +28,6 @@ from ..physics.profile_contact import contact_loads
 from ..physics.speed import SpeedLaw, kinematics
 from ..physics.track import AlignmentGrid, track_under
 
-NQ = N_DOF
 # columns of an index table (one row per wheelset): what the kernel reads from q, q' and the
 # spin-rate array, and where it adds F_y, M_z and the spin moment in the force vector
 R_Y, R_YD, R_A, R_AD, R_PB, R_PBD, R_SPIN, W_FY, W_MZ, W_SPIN = range(10)
@@ -56,9 +55,9 @@ def _reference_table() -> np.ndarray:
     """The index table of the state x = [q, q', omega] (read) and of the generalised force
     vector F (N_STATE: q rows, then the spin moments at the omega rows)."""
     coord = dict(DOF)
-    rate = {k: NQ + i for k, i in DOF.items()}
+    rate = {k: N_DOF + i for k, i in DOF.items()}
     for j, w in enumerate(WHEELSETS):
-        coord[f"{w}/theta"] = rate[f"{w}/theta"] = 2 * NQ + j
+        coord[f"{w}/theta"] = rate[f"{w}/theta"] = 2 * N_DOF + j
     return index_table(coord, rate, coord)
 
 
@@ -181,18 +180,18 @@ def suspension_pattern(K, C):
 if numba.config.DISABLE_JIT:
     # plain-Python import (the benchmark's baseline): the vectorised numpy a user would write
     def suspension_forces_into(K, C, x, start, cols, F):
-        F[:NQ] = -(K @ x[:NQ]) - (C @ x[NQ:2 * NQ])
+        F[:N_DOF] = -(K @ x[:N_DOF]) - (C @ x[N_DOF:2 * N_DOF])
 else:
     @njit(inline="always")
     def suspension_forces_into(K, C, x, start, cols, F):
         """-K q - C q' (q = x[:N_DOF], q' = x[N_DOF:2 N_DOF]) into F[:N_DOF], over the nonzero
         entries only: bit for bit the dense sums (a skipped term is 0 q + 0 q' = 0, the state
         being finite), 5x less work (K and C are 19 % nonzero), no allocation."""
-        for i in range(NQ):
+        for i in range(N_DOF):
             acc = 0.0
             for m in range(start[i], start[i + 1]):
                 k = cols[m]
-                acc -= K[i, k] * x[k] + C[i, k] * x[NQ + k]
+                acc -= K[i, k] * x[k] + C[i, k] * x[N_DOF + k]
             F[i] = acc
 
 
@@ -206,9 +205,9 @@ def rhs_given(V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
         F[tab[j, W_SPIN]] = 0.0
         w.f_other[j] = F[tab[j, W_FY]]
     wheelrail(V, A, x, x, x, False, tab, w.f_other, sy.cc, zeta, zetad, zetadd, F, loads)
-    for i in range(NQ):
-        xdot[i] = x[NQ + i]
-        xdot[NQ + i] = F[i] * sy.minv[i]
+    for i in range(N_DOF):
+        xdot[i] = x[N_DOF + i]
+        xdot[N_DOF + i] = F[i] * sy.minv[i]
     for j in range(tab.shape[0]):
         xdot[tab[j, W_SPIN]] = F[tab[j, W_SPIN]] / sy.cc.J_yw
 
