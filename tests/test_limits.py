@@ -41,6 +41,19 @@ def test_track_estimate_bounds_the_measured_peak():
     assert peak <= est <= 3 * peak, (peak, est)
 
 
+def test_track_estimate_covers_a_speed_profile():
+    """Under a speed profile the alignment covers the distance travelled (model.track_length):
+    the estimate, made at the profile's top speed, must not fall below it, however low
+    track.speed_kmh is (it sized the track at track.speed_kmh before)."""
+    over = {"simulation.duration": 20.0, "simulation.transient": 1.0, "track.speed_kmh": 50.0,
+            "track.irregularity.spectrum": "none"}
+    sc = _scene(over | {"track.speed_profile": [[0, 50], [2, 400]]})
+    const = _scene(over)
+    n_grid = M.track_length(sc) / limits.TRACK_DX + 2
+    assert M.track_length(sc) > 5 * M.track_length(const)
+    assert limits.estimate(sc)["track_bytes"] >= 3 * 8 * n_grid * 2
+
+
 def test_output_estimate_bounds_the_result_arrays():
     """The engine's output arrays: one third of the estimate (which allows three copies)."""
     sc = _scene({"simulation.engine": "reference", "simulation.duration": 0.5, "simulation.transient": 0.1,
