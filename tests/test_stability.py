@@ -232,7 +232,7 @@ def test_step_check_covers_the_whole_speed_profile():
     sc = mbsrail.load_scene(REF, {"simulation.engine": "reference", "track.speed_profile": [[0, 200], [5, 30]]})
     model = build_model(sc)
     info = reference.stability(model)
-    assert info["rk4_step_limit_s"] == pytest.approx(slow, rel=1e-9) and info["speed_kmh"] == pytest.approx(30)
+    assert info["rk4_step_limit_s"] == pytest.approx(slow, rel=1e-9) and info["at_speed_kmh"] == pytest.approx(30)
     at_8ms = {"simulation.step": 0.008, "simulation.output_rate": 125, "simulation.duration": 1.0,
               "simulation.transient": 0.0}
     assert mbsrail.simulate(mbsrail.load_scene(REF, {"simulation.engine": "reference"} | at_8ms)).ok

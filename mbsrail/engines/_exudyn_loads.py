@@ -53,23 +53,22 @@ def wheelrail_args(model, coord: dict[str, int]) -> WheelRailArgs:
 
 
 class Scratch(NamedTuple):
+    """The user function's work arrays (few of them: each array costs the compiled entry point
+    an unboxing per call, 5 calls per RK44 step)."""
+
     f: np.ndarray  # the user function's force vector
     loads: np.ndarray  # (wheelsets, N_LOAD)
-    zeta: np.ndarray
-    zetad: np.ndarray
-    zetadd: np.ndarray
-    f_other: np.ndarray
+    track: np.ndarray  # (4, wheelsets): zeta, d zeta/dt, d2 zeta/dt2, the primary lateral force
 
 
 def scratch(n_coords: int) -> Scratch:
-    n = N_WHEELSETS
-    return Scratch(np.zeros(n_coords), np.zeros((n, N_LOAD)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+    return Scratch(np.zeros(n_coords), np.zeros((N_WHEELSETS, N_LOAD)), np.zeros((4, N_WHEELSETS)))
 
 
 @njit
 def exudyn_wheelrail(t, q, qt, a, s):
     """Generalised wheel/rail forces ``s.f`` on the coordinates ``q`` at time t (entries not in
-    the index table are zeroed); fills the by-products ``s.loads`` and ``s.zeta``.
+    the index table are zeroed); fills the by-products ``s.loads`` and zeta (``s.track[0]``).
 
     F_y acts on the wheelset's lateral coordinate, M_z (with the explicit gyroscopic moment) on
     its yaw coordinate, M_spin (eq. 3.3c, plus the braking torque under a speed law) on its spin
@@ -77,10 +76,11 @@ def exudyn_wheelrail(t, q, qt, a, s):
     f = s.f
     for i in range(f.size):
         f[i] = 0.0
+    zeta, zetad, zetadd, f_other = s.track[0], s.track[1], s.track[2], s.track[3]
     X, V, A = kinematics(t, a.law)
-    track_under(X, V, A, a.s_body, a.track, s.zeta, s.zetad, s.zetadd)
-    primary_forces(q, qt, a.rows, s.f_other)
-    wheelrail(V, A, q, qt, qt, True, a.tab, s.f_other, a.cc, s.zeta, s.zetad, s.zetadd, f, s.loads)
+    track_under(X, V, A, a.s_body, a.track, zeta, zetad, zetadd)
+    primary_forces(q, qt, a.rows, f_other)
+    wheelrail(V, A, q, qt, qt, True, a.tab, f_other, a.cc, zeta, zetad, zetadd, f, s.loads)
 
 
 @njit
@@ -90,4 +90,4 @@ def loads_history(t, q, qt, a, s, out_loads, out_zeta):
     for r in range(t.size):
         exudyn_wheelrail(t[r], q[r], qt[r], a, s)
         out_loads[r] = s.loads
-        out_zeta[r] = s.zeta
+        out_zeta[r] = s.track[0]

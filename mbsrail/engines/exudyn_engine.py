@@ -1,13 +1,15 @@
 """The Exudyn engine: the seed's vehicle (sec. 2, eqs 3.1-3.3) as an Exudyn multibody system.
 
-Only this module and its ``_exudyn_*`` helpers import Exudyn. The wheel/rail loads are those of
-the reference engine (:mod:`mbsrail.physics.wheelrail`, called through :mod:`._exudyn_loads`);
-inertia, the suspension elements, gravity, the integrator (explicit RK44 at ``simulation.step``)
-and the sensors are Exudyn's. Two formulations (``simulation.exudyn_formulation``): 'rigid'
-(:mod:`._exudyn_rigid`, rigid bodies with force-free locked coordinates, the fast default) and
-'tree' (:mod:`._exudyn_tree`, one kinematic tree with the 21 minimal coordinates, the exact
-reference). The design choices, the measured costs and what was tried and rejected are in the
-README (sections "Engines" and "Speed").
+Only this module and its ``_exudyn_*`` helpers import Exudyn. The wheel/rail loads come from the
+assembled model's kernel, the one the reference engine's right-hand side calls
+(:func:`mbsrail.model.rhs.wheelrail` with the speed law and the track look-up, through
+:mod:`._exudyn_loads` and an index table); inertia, the suspension elements (the model's list),
+gravity, the integrator (explicit RK44 at ``simulation.step``) and the sensors are Exudyn's.
+Two formulations (``simulation.exudyn_formulation``): 'rigid' (:mod:`._exudyn_rigid`, rigid
+bodies with force-free locked coordinates, the fast default) and 'tree' (:mod:`._exudyn_tree`,
+one kinematic tree with the 21 minimal coordinates, the exact reference). The design choices,
+the measured costs and what was tried and rejected are in the README (sections "Engines" and
+"Speed").
 """
 from __future__ import annotations
 
@@ -108,7 +110,7 @@ def stability(model: Model) -> dict:
     for V in sorted(set(model.speed_range)):
         eig = np.linalg.eigvals(state_matrix(model.at_speed(V)))
         info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
-                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "speed_kmh": V * 3.6}
+                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "at_speed_kmh": V * 3.6}
         if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
             worst = info
     return worst

@@ -169,7 +169,7 @@ def stability(model: Model) -> dict:
         eig = np.linalg.eigvals(jacobian(model.at_speed(V)))
         # unstable (hunting) modes are the physics, not the integrator: judge the decaying ones
         info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
-                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "speed_kmh": V * 3.6}
+                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "at_speed_kmh": V * 3.6}
         if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
             worst = info
     return worst
