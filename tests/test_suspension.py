@@ -14,12 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from _seed_suspension import mass_diagonal as seed_mass_diagonal
+from _seed_suspension import stiffness_damping as seed_stiffness_damping
 
 from mbsrail.physics import suspension
 from mbsrail.scene import Vehicle
 
 N = suspension.N_DOF
-IDX = {name: i for i, name in enumerate(suspension.DOF_NAMES)}
+IDX = {name: i for i, name in enumerate(suspension.DOF)}
 
 
 def _body(name: str) -> dict[str, int | None]:
@@ -114,6 +116,31 @@ def test_matrices_match_element_assembly(v):
     np.testing.assert_allclose(C, C_ref, rtol=1e-12, atol=1e-12 * np.abs(C_ref).max())
 
 
+@pytest.mark.parametrize("v", VEHICLES)
+def test_matrices_equal_the_seed_transcription(v):
+    """The element assembly against the literal row-by-row transcription of seed eqs 3.1-3.3
+    with E4 (tests/_seed_suspension.py): equal to rounding, with the same nonzero pattern (the
+    reference engine's sparse sums skip exactly the zeros), and the same mass matrix."""
+    K, C = suspension.stiffness_damping(v)
+    K_seed, C_seed = seed_stiffness_damping(v)
+    np.testing.assert_allclose(K, K_seed, rtol=1e-13, atol=1e-14 * np.abs(K_seed).max())
+    np.testing.assert_allclose(C, C_seed, rtol=1e-13, atol=1e-14 * np.abs(C_seed).max())
+    assert np.array_equal(K != 0, K_seed != 0) and np.array_equal(C != 0, C_seed != 0)
+    assert np.array_equal(suspension.mass_diagonal(v), seed_mass_diagonal(v))
+
+
+def test_elements_carry_the_weight(vehicle):
+    """The preloads are the weight above each level: the secondary elements carry the carbody,
+    the primary ones the carbody and the bogies (what Exudyn's vertical springs are preset to)."""
+    vd = suspension.seed_vehicle(vehicle)
+    kinds = [b.kind for b in suspension.BODY_TABLE]
+    sec = sum(e.preload for e in vd.elements if kinds[e.b0] == "bogie")
+    pri = sum(e.preload for e in vd.elements if kinds[e.b0] == "wheelset")
+    g = vehicle.g
+    assert sec == pytest.approx(vehicle.m_c * g, rel=1e-14)
+    assert pri == pytest.approx((vehicle.m_c + 2 * vehicle.m_b) * g, rel=1e-14)
+
+
 def test_element_assembly_is_positive_without_gravity(vehicle):
     """Sanity of the reference assembly itself: without gravity, sum k B^T B is positive
     semi-definite, and a rigid lateral shift of the whole vehicle deflects no element."""
@@ -122,7 +149,7 @@ def test_element_assembly_is_positive_without_gravity(vehicle):
     assert w.min() > -1e-9 * w.max()
     # rigid lateral translation of the whole vehicle deflects nothing
     u = np.zeros(N)
-    u[[IDX[n] for n in suspension.DOF_NAMES if n.endswith("/y")]] = 1.0
+    u[[IDX[n] for n in suspension.DOF if n.endswith("/y")]] = 1.0
     assert np.linalg.norm(K_ref @ u) < 1e-9 * w.max()
 
 
@@ -207,3 +234,30 @@ def test_body_mode_damping_bogies_free(make_model):
     ev = ev[np.argsort(np.abs(ev))][:3]
     zeta = -ev.real / np.abs(ev)
     np.testing.assert_allclose(zeta, [0.05, 0.11, 0.15], atol=0.006)
+
+
+@pytest.mark.parametrize("v", VEHICLES[:3])
+def test_primary_rows_are_the_primary_lateral_force(v):
+    """The Exudyn user function takes each wheelset's primary lateral force from the assembled
+    K and C rows (mbsrail.model.rhs.primary_rows, in a permuted coordinate layout): it must be
+    seed eq. 3.3a's -2k_yb (y_w - y_b - h_b1 phi_b -+ a_b alpha_b) - 2c_yb (...)', upper sign
+    for the leading wheelset of each bogie."""
+    from mbsrail.layout import BODY, DOF, WHEELSETS
+    from mbsrail.model.rhs import primary_forces, primary_rows
+
+    K, C = suspension.stiffness_damping(v)
+    rng = np.random.default_rng(1)
+    perm = rng.permutation(N)  # an engine whose coordinates are ordered differently
+    coord = {name: int(perm[i]) for name, i in DOF.items()}
+    q, qd = rng.standard_normal(N) * 1e-3, rng.standard_normal(N) * 1e-2
+    qe, qde = np.empty(N), np.empty(N)
+    qe[perm], qde[perm] = q, qd
+    out = np.empty(len(WHEELSETS))
+    primary_forces(qe, qde, primary_rows(K, C, coord), out)
+    for j, w in enumerate(WHEELSETS):
+        b = BODY[w].parent
+        s = 1.0 if j % 2 == 0 else -1.0
+        idx = [DOF[f"{w}/y"], DOF[f"{b}/y"], DOF[f"{b}/phi"], DOF[f"{b}/alpha"]]
+
+        d, dd = (x[idx[0]] - x[idx[1]] - v.h_b1 * x[idx[2]] - s * v.a_b * x[idx[3]] for x in (q, qd))
+        assert out[j] == pytest.approx(-2 * v.k_yb * d - 2 * v.c_yb * dd, rel=1e-12), w

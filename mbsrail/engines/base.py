@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 
 from ..channels import FLOOR_POINTS, build_channels
-from ..layout import N_DOF, N_LOAD, WHEELSET_Y
+from ..layout import N_DOF, N_LOAD, N_WHEELSETS, WHEELSET_Y
 from ..results import RunResult, Status
 
 ProgressFn = Callable[[float], None]
@@ -36,11 +36,11 @@ class Samples:
     """Output samples of a run or a chunk: what :func:`mbsrail.channels.build_channels` takes."""
 
     t: np.ndarray  # (n,)
-    q: np.ndarray  # (n, 17)
-    omega: np.ndarray  # (n, 4)
+    q: np.ndarray  # (n, N_DOF)
+    omega: np.ndarray  # (n, wheelsets)
     floor: dict[str, np.ndarray]  # point -> (n,)
-    loads: np.ndarray  # (n, 4, N_LOAD)
-    zeta: np.ndarray  # (n, 4)
+    loads: np.ndarray  # (n, wheelsets, N_LOAD)
+    zeta: np.ndarray  # (n, wheelsets)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -51,8 +51,9 @@ class Samples:
 
     @staticmethod
     def empty() -> Samples:
-        return Samples(np.zeros(0), np.zeros((0, N_DOF)), np.zeros((0, 4)), {p: np.zeros(0) for p in FLOOR_POINTS},
-                       np.zeros((0, 4, N_LOAD)), np.zeros((0, 4)))
+        nw = N_WHEELSETS
+        return Samples(np.zeros(0), np.zeros((0, N_DOF)), np.zeros((0, nw)), {p: np.zeros(0) for p in FLOOR_POINTS},
+                       np.zeros((0, nw, N_LOAD)), np.zeros((0, nw)))
 
     @staticmethod
     def concat(parts: list[Samples]) -> Samples:
@@ -66,8 +67,9 @@ class Samples:
                        {k: np.concatenate([p.floor[k] for p in parts]) for k in parts[0].floor},
                        np.concatenate([p.loads for p in parts]), np.concatenate([p.zeta for p in parts]))
 
-    def channels(self, scene) -> dict[str, np.ndarray]:
-        return build_channels(scene, self.q, self.omega, self.floor, self.loads, self.zeta)
+    def channels(self, _unused_scene: object = None) -> dict[str, np.ndarray]:
+        """The named channels (the argument is ignored: frequency_run.py still passes its scene)."""
+        return build_channels(self.q, self.omega, self.floor, self.loads, self.zeta)
 
 
 @dataclass(frozen=True)
@@ -141,11 +143,11 @@ class EngineFunctions:
 
 def derail_bound(model) -> float:
     """|y_w - zeta| beyond which a wheelset has left the track: sigma/2 + max_flange_excess."""
-    return model.contact.half_sigma + model.scene.simulation.max_flange_excess
+    return model.contact.half_sigma + model.run.max_flange_excess
 
 
 def failure_message(model, failure: Failure) -> str:
-    where = f"at t = {failure.t:.4f} s, x = {model.V * failure.t:.1f} m along the track"
+    where = f"at t = {failure.t:.4f} s, x = {model.distance(failure.t):.1f} m along the track"
     if failure.kind == Status.DIVERGED:
         return f"the simulation diverged (non-finite state) {where}" + (f" ({failure.detail})" if failure.detail else "")
     return (f"wheelset {failure.wheelset} left the track {where}: |y_w - zeta| exceeded sigma/2 + "
@@ -172,7 +174,7 @@ def first_failure(model, s: Samples) -> tuple[int, Failure | None]:
 
 def steps_of(model) -> tuple[float, int, int]:
     """(step h, output every n steps, total steps) of the scene."""
-    sim = model.scene.simulation
+    sim = model.run
     h = sim.step
     return h, max(1, int(round(1.0 / (sim.output_rate * h)))), int(round(sim.duration / h))
 
@@ -216,7 +218,7 @@ def drive(
             parts.append(samples)
             done += todo
             if on_chunk is not None and len(samples):
-                on_chunk(samples.t, samples.channels(model.scene))
+                on_chunk(samples.t, samples.channels())
             if progress is not None:
                 progress(done * h)
     except KeyboardInterrupt:
@@ -225,5 +227,5 @@ def drive(
     out = Samples.concat(parts)
     info = dict(getattr(stepper, "info", {}) or {})
     info.setdefault("steps", done)
-    return RunResult(t=out.t, channels=out.channels(model.scene), status=status, message=message,
+    return RunResult(t=out.t, channels=out.channels(), status=status, message=message,
                      wall_time_s=wall, engine=engine.name, info=info)

@@ -1,38 +1,38 @@
 """The Exudyn engine: the seed's vehicle (sec. 2, eqs 3.1-3.3) as an Exudyn multibody system.
 
-Only this module and its ``_exudyn_*`` helpers import Exudyn. The wheel/rail loads are those of
-the reference engine (:mod:`mbsrail.physics.wheelrail`, called through :mod:`._exudyn_loads`);
-inertia, the suspension elements, gravity, the integrator (explicit RK44 at ``simulation.step``)
-and the sensors are Exudyn's. Two formulations (``simulation.exudyn_formulation``): 'rigid'
-(:mod:`._exudyn_rigid`, rigid bodies with force-free locked coordinates, the fast default) and
-'tree' (:mod:`._exudyn_tree`, one kinematic tree with the 21 minimal coordinates, the exact
-reference). The design choices, the measured costs and what was tried and rejected are in the
-README (sections "Engines" and "Speed").
+Only this module and its ``_exudyn_*`` helpers import Exudyn. The wheel/rail loads come from the
+assembled model's kernel, the one the reference engine's right-hand side calls
+(:func:`mbsrail.model.rhs.wheelrail` with the speed law and the track look-up, through
+:mod:`._exudyn_loads` and an index table); inertia, the suspension elements (the model's list),
+gravity, the integrator (explicit RK44 at ``simulation.step``) and the sensors are Exudyn's.
+Two formulations (``simulation.exudyn_formulation``): 'rigid' (:mod:`._exudyn_rigid`, rigid
+bodies with force-free locked coordinates, the fast default) and 'tree' (:mod:`._exudyn_tree`,
+one kinematic tree with the 21 minimal coordinates, the exact reference). The design choices,
+the measured costs and what was tried and rejected are in the README (sections "Engines" and
+"Speed").
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..channels import floor_points
-from ..layout import N_DOF, N_LOAD, N_STATE
+from ..layout import N_DOF, N_LOAD, N_STATE, N_WHEELSETS
 from ..linear import LinearModel
 from ..model import Model
+from ..physics.speed import evaluate as speed_evaluate
 from ..results import Status
 from ..scene import SceneError
-from ._exudyn_common import ExudynVehicle, load_args
-from ._exudyn_loads import TREE_OF_Q, TREE_SPIN, loads_history
+from ._exudyn_common import ExudynVehicle
+from ._exudyn_loads import N_TREE, TREE, TREE_OF_Q, TREE_SPIN, loads_history, scratch, wheelrail_args
 from ._exudyn_rigid import RigidVehicle
 from ._exudyn_tree import TreeVehicle
 from .base import EngineFunctions, Failure, Samples, rk4_stability_limit, steps_of
 
 NAME = "exudyn"
-NQ = N_DOF
 FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}
-Vehicle = TreeVehicle  # the exact reference among the Exudyn models
 
 
 def check_supported(model: Model) -> None:
-    sim = model.scene.simulation
+    sim = model.run
     if sim.integrator != "rk4":
         raise SceneError(
             f"simulation.integrator = '{sim.integrator}': the Exudyn engine integrates with Exudyn's "
@@ -42,7 +42,7 @@ def check_supported(model: Model) -> None:
 
 def build_vehicle(model: Model, formulation: str | None = None) -> ExudynVehicle:
     """The assembled Exudyn system of the formulation the scene selects (or ``formulation``)."""
-    return FORMULATIONS[formulation or model.scene.simulation.exudyn_formulation](model)
+    return FORMULATIONS[formulation or model.run.exudyn_formulation](model)
 
 
 def linearize_tree(model: Model, x: np.ndarray | None = None, eps: float = 1e-7,
@@ -61,7 +61,7 @@ def linearize_tree(model: Model, x: np.ndarray | None = None, eps: float = 1e-7,
     kN m/rad in carbody roll), though Exudyn's nonlinear equations contain them.
     """
     veh = build_vehicle(model if x is None else _with_initial(model, x), formulation)
-    veh.t_shift = -1.0 - 10.0 * model.offsets[-1] / model.V
+    veh.t_shift = -1.0 - 10.0 * model.offsets[-1] / model.law.v[0]  # every wheelset before the track's start
     return veh.linearize(eps)
 
 
@@ -80,10 +80,10 @@ def state_matrix(model: Model, formulation: str | None = None) -> np.ndarray:
     A_v = -Minv @ D
     A = np.zeros((N_STATE, N_STATE))
     idx_v = np.concatenate([TREE_OF_Q, TREE_SPIN])  # velocity-like tree coordinates -> [q', omega]
-    A[:NQ, NQ:2 * NQ] = np.eye(NQ)
-    rows = np.arange(NQ, N_STATE)
-    A[np.ix_(rows, np.arange(NQ))] = A_q[np.ix_(idx_v, TREE_OF_Q)]
-    A[np.ix_(rows, np.arange(NQ, N_STATE))] = A_v[np.ix_(idx_v, idx_v)]
+    A[:N_DOF, N_DOF:2 * N_DOF] = np.eye(N_DOF)
+    rows = np.arange(N_DOF, N_STATE)
+    A[np.ix_(rows, np.arange(N_DOF))] = A_q[np.ix_(idx_v, TREE_OF_Q)]
+    A[np.ix_(rows, np.arange(N_DOF, N_STATE))] = A_v[np.ix_(idx_v, idx_v)]
     return A
 
 
@@ -98,16 +98,22 @@ def linearize(model: Model) -> LinearModel:
     M, K, D = linearize_tree(model)
     idx = _tree_to_ours()
     M, K, D = (X[np.ix_(idx, idx)] for X in (M, K, D))
-    return LinearModel(speed_kmh=model.scene.track.speed_kmh, engine=NAME, M=M, C=D, K=K, A=state_matrix(model),
-                       info={"formulation": model.scene.simulation.exudyn_formulation})
+    return LinearModel(speed_kmh=model.run.speed_kmh, engine=NAME, M=M, C=D, K=K, A=state_matrix(model),
+                       info={"formulation": model.run.exudyn_formulation})
 
 
 def stability(model: Model) -> dict:
     """RK44 step limit from the eigenvalues of Exudyn's own linearisation (the same stability
-    polynomial as RK4), and the fastest eigenvalue."""
-    eig = np.linalg.eigvals(state_matrix(model))
-    return {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
-            "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig)))}
+    polynomial as RK4), and the fastest eigenvalue; under a speed law at its lowest and highest
+    speeds, the stricter of the two (as the reference engine)."""
+    worst: dict = {}
+    for V in sorted(set(model.speed_range)):
+        eig = np.linalg.eigvals(state_matrix(model.at_speed(V)))
+        info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
+                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "at_speed_kmh": V * 3.6}
+        if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
+            worst = info
+    return worst
 
 
 class ExudynStepper:
@@ -118,6 +124,8 @@ class ExudynStepper:
         self.h, self.every, self.n_steps = steps_of(model)
         self.veh = build_vehicle(model)
         self.done = 0
+        self._tree_args = wheelrail_args(model, TREE)  # both formulations report the tree layout
+        self._tree_scratch = scratch(N_TREE)
         import sys
 
         self.info: dict = {"formulation": f"{self.veh.formulation}: {self.veh.description}",
@@ -132,26 +140,15 @@ class ExudynStepper:
         q_tree = raw["q"][:, 1:]
         qt_tree = raw["qt"][:, 1:]
         n = t.size
-        loads = np.zeros((n, 4, N_LOAD))
-        zeta = np.zeros((n, 4))
-        prof = self.veh.profile
-        if n and prof is None:
+        loads = np.zeros((n, N_WHEELSETS, N_LOAD))
+        zeta = np.zeros((n, N_WHEELSETS))
+        if n:
             with np.errstate(all="ignore"):
                 loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
-                              *load_args(model), loads, zeta)
-        elif n:  # track.speed_profile (see _exudyn_moving)
-            from ._exudyn_moving import loads_history_moving
-
-            assert prof is not None  # the branch above took n and prof is None
-            with np.errstate(all="ignore"):
-                loads_history_moving(prof.speed(t), prof.distance(t), prof.acceleration(t),
-                                     np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
-                                     *load_args(model)[1:], loads, zeta)
-        floor = {p: raw[p][:, 2] for p in floor_points(model.scene)}  # global y component
-        V = model.V if prof is None else prof.speed(t)
-        r0 = model.contact.r0
-        return Samples(t=t, q=q_tree[:, TREE_OF_Q],
-                       omega=qt_tree[:, TREE_SPIN] - (V / r0 if prof is None else np.asarray(V)[:, None] / r0),
+                              self._tree_args, self._tree_scratch, loads, zeta)
+        floor = {p: raw[p][:, 2] for p in model.floor}  # global y component
+        V = speed_evaluate(model.law, t)[1]
+        return Samples(t=t, q=q_tree[:, TREE_OF_Q], omega=qt_tree[:, TREE_SPIN] - V[:, None] / model.contact.r0,
                        floor=floor, loads=loads, zeta=zeta)
 
     def advance(self, n_steps: int) -> tuple[Samples, Failure | None]:

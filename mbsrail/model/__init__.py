@@ -8,15 +8,18 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .layout import N_STATE  # noqa: F401 (re-exported)
-from .physics import suspension
-from .physics.contact_constants import contact_constants as _contact_constants
-from .physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
-from .physics.track import (
+from ..channels import floor_points
+from ..layout import DOF_NAMES, N_DOF, N_STATE, SPIN_NAMES
+from ..physics import suspension
+from ..physics.contact_constants import contact_constants as _contact_constants
+from ..physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
+from ..physics.speed import SpeedLaw, constant_speed, scene_law
+from ..physics.speed import evaluate as speed_evaluate
+from ..physics.track import (
     SPECTRUM_LEVELS,
     AlignmentGrid,
     apply_fade_in,
@@ -25,29 +28,89 @@ from .physics.track import (
     harmonics,
     wheelset_offsets,
 )
-from .physics.wheelrail import ContactConstants
-from .scene import Scene, SceneError
-from .yamlio import clip
+from ..physics.wheelrail import ContactConstants
+from ..scene import Scene, SceneError
+from ..yamlio import clip
 
 TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at the 3 m band edge
 
 
 @dataclass(frozen=True)
+class RunSettings:
+    """What an engine reads of a scene's simulation and output sections: its integration and its
+    output grid (the assembled model keeps these, so no engine reads the scene back)."""
+
+    engine: str
+    integrator: str
+    step: float
+    duration: float
+    output_rate: float
+    rtol: float
+    atol: float
+    max_flange_excess: float
+    exudyn_formulation: str
+    floor_height: float
+    speed_kmh: float  # track.speed_kmh, the speed a linearisation is labelled with
+
+
+def run_settings(scene: Scene) -> RunSettings:
+    sim = scene.simulation
+    return RunSettings(sim.engine, sim.integrator, sim.step, sim.duration, sim.output_rate, sim.rtol, sim.atol,
+                       sim.max_flange_excess, sim.exudyn_formulation, scene.output.floor_height,
+                       scene.track.speed_kmh)
+
+
+@dataclass(frozen=True)
 class Model:
     scene: Scene
-    V: float
-    mass: np.ndarray  # (17,) diagonal mass matrix
-    K: np.ndarray  # (17, 17)
-    C: np.ndarray  # (17, 17)
+    V: float  # track.speed_kmh [m/s] (the speed law's speed when it is constant)
+    mass: np.ndarray  # (N_DOF,) diagonal mass matrix
+    K: np.ndarray  # (N_DOF, N_DOF)
+    C: np.ndarray  # (N_DOF, N_DOF)
     contact: ContactConstants
     track: AlignmentGrid
-    offsets: np.ndarray  # (4,) wheelset distance behind the first [m]
-    x0: np.ndarray  # (38,) initial state
+    offsets: np.ndarray  # (wheelsets,) wheelset distance behind the first [m]
+    x0: np.ndarray  # (N_STATE,) initial state
     derived: dict = field(default_factory=dict)
+    law: SpeedLaw = None  # type: ignore[assignment]  # V(t), X(t), dV/dt of the run; None: constant V
+    vehicle: suspension.VehicleData = None  # type: ignore[assignment]  # bodies and suspension elements
+    run: RunSettings = None  # type: ignore[assignment]  # integration and output settings
+    floor: dict = None  # type: ignore[assignment]  # floor point -> x ahead of the carbody centre [m]
+
+    def __post_init__(self) -> None:
+        # the engines read only the fields above; `scene` stays for the callers that still
+        # read it back (runner, criteria, frequency_run), and fills these when a caller
+        # assembles a Model by hand
+        if self.law is None:
+            object.__setattr__(self, "law", constant_speed(self.V))
+        if self.vehicle is None:
+            object.__setattr__(self, "vehicle", suspension.seed_vehicle(self.scene.vehicle, self.contact.r0))
+        if self.run is None:
+            object.__setattr__(self, "run", run_settings(self.scene))
+        if self.floor is None:
+            object.__setattr__(self, "floor", floor_points(self.scene))
 
     @property
     def minv(self) -> np.ndarray:
         return 1.0 / self.mass
+
+    @property
+    def s_body(self) -> np.ndarray:
+        """Arc length of each wheelset relative to the leading one [m] (-offsets)."""
+        return -self.offsets
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        """(lowest, highest) speed of the run [m/s]."""
+        return float(self.law.v.min()), float(self.law.v.max())
+
+    def distance(self, t: float) -> float:
+        """Distance travelled at time t [m]."""
+        return float(speed_evaluate(self.law, t)[0][0])
+
+    def at_speed(self, V: float) -> Model:
+        """The same model at the constant speed V [m/s] (linearisations, step limits)."""
+        return replace(self, V=float(V), law=constant_speed(V))
 
 
 def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
@@ -64,13 +127,11 @@ def contact_constants(scene: Scene) -> tuple[ContactConstants, dict]:
 
 
 def track_length(scene: Scene) -> float:
+    """The alignment a run needs [m]: the distance travelled under the speed law over the run,
+    plus the vehicle's length, plus a metre."""
     v = scene.vehicle
-    if scene.track.speed_profile is not None:  # the distance travelled under the profile
-        from .physics.speed import SpeedProfile
-
-        run = float(SpeedProfile(scene.track.speed_profile).distance(scene.simulation.duration))
-        return run + 2 * v.a_c + 2 * v.a_b + 1.0
-    return scene.speed * scene.simulation.duration + 2 * v.a_c + 2 * v.a_b + 1.0
+    run = float(speed_evaluate(scene_law(scene.speed, scene.track.speed_profile), scene.simulation.duration)[0][0])
+    return run + 2 * v.a_c + 2 * v.a_b + 1.0
 
 
 def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
@@ -129,14 +190,14 @@ def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
 
 def initial_state(scene: Scene) -> np.ndarray:
     x0 = np.zeros(N_STATE)
-    names = suspension.DOF_NAMES + suspension.SPIN_NAMES
+    names = DOF_NAMES + SPIN_NAMES
     for key, value in scene.simulation.initial.items():
         if key not in names:
             raise SceneError(
                 f"simulation.initial: unknown DOF '{clip(key)}'; accepted: {', '.join(names)}"
             )
         idx = names.index(key)
-        x0[idx if idx < suspension.N_DOF else 2 * suspension.N_DOF + idx - suspension.N_DOF] = value
+        x0[idx if idx < N_DOF else 2 * N_DOF + idx - N_DOF] = value
     return x0
 
 
@@ -144,10 +205,9 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
     """The table-based contact constants (:mod:`mbsrail.physics.profile_contact`) of a scene with
     ``contact.geometry: profiles``; the geometry table is built or read from the cache, and the
     EN 15302 equivalent conicity joins ``derived``."""
-    from .geometry_cmd import AMPLITUDES_MM, default_cache
-    from .physics.profile_contact import contact_from_table
-    from .profiles.conicity import ConicityError, conicity_en15302
-    from .profiles.geometry import GeometryError, geometry_table, setup_from_scene
+    from ..physics.profile_contact import contact_from_table
+    from ..profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302
+    from ..profiles.geometry import GeometryError, default_cache, geometry_table, setup_from_scene
 
     c = scene.contact
     try:
@@ -161,7 +221,7 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
             f"vehicle.flangeback = {scene.vehicle.flangeback:g} m cannot be built: {exc}") from None
     table = df
     if c.equivalent_amplitude is not None:  # linear analyses at a chosen amplitude
-        from .physics.profile_contact import equivalent_table
+        from ..physics.profile_contact import equivalent_table
 
         table = equivalent_table(df, c.equivalent_amplitude)
     pc, d = contact_from_table(cc, table, c.E, c.nu, (c.kalker.C11, c.kalker.C22, c.kalker.C23))
@@ -203,10 +263,13 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
         grid, info = build_alignment(scene)
         derived.update(info)
     else:
-        z = np.zeros(4)
+        z = np.zeros(4)  # the smallest grid the Hermite look-up accepts
         grid = AlignmentGrid(z, z, z, 1.0)
-    K, C = suspension.stiffness_damping(v)
+    vehicle = suspension.seed_vehicle(v, cc.r0)
+    K, C = suspension.assemble(vehicle)
     return Model(
-        scene=scene, V=scene.speed, mass=suspension.mass_diagonal(v), K=K, C=C, contact=cc, track=grid,
+        scene=scene, V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile), vehicle=vehicle,
+        run=run_settings(scene), floor=floor_points(scene),
+        mass=suspension.mass_matrix(vehicle), K=K, C=C, contact=cc, track=grid,
         offsets=wheelset_offsets(v.a_c, v.a_b), x0=initial_state(scene), derived=derived,
     )
