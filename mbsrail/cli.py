@@ -1,4 +1,5 @@
-"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study|geometry|stability|compare|design ...``."""
+"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study|geometry|stability|compare|design ...``
+(each command in :mod:`mbsrail.commands`), and ``mbsrail --version``."""
 from __future__ import annotations
 
 import importlib
@@ -6,22 +7,28 @@ import inspect
 import sys
 
 COMMANDS = {
-    "run": ("mbsrail.run", "run one scene and write its run folder"),
-    "crosscheck": ("mbsrail.crosscheck", "compare the Exudyn and reference engines on a scene"),
-    "replay": ("mbsrail.replay", "open a run's MCAP log in the rerun viewer"),
-    "study": ("mbsrail.study", "run a parameter study on Dask"),
-    "geometry": ("mbsrail.geometry_cmd", "wheel/rail contact-geometry table and equivalent conicity of a scene's profiles"),
-    "compare": ("mbsrail.compare", "frequency engine (tangent, statistical) vs the time-domain mean of N realisations"),
-    "stability": ("mbsrail.stability.cli", "modes, root locus, linear and non-linear critical speed"),
-    "design": ("mbsrail.design", "optimise, trade off or screen suspension designs on Dask"),
+    "run": ("mbsrail.commands.run", "run one scene and write its run folder"),
+    "crosscheck": ("mbsrail.commands.crosscheck", "compare the Exudyn and reference engines on a scene"),
+    "replay": ("mbsrail.commands.replay", "open a run's MCAP log in the rerun viewer"),
+    "study": ("mbsrail.commands.study", "run a parameter study on Dask"),
+    "geometry": ("mbsrail.commands.geometry", "wheel/rail contact-geometry table and equivalent conicity of a scene's profiles"),
+    "compare": ("mbsrail.commands.compare", "frequency engine (tangent, statistical) vs the time-domain mean of N realisations"),
+    "stability": ("mbsrail.commands.stability", "modes, root locus, linear and non-linear critical speed"),
+    "design": ("mbsrail.commands.design", "optimise, trade off or screen suspension designs on Dask"),
 }
 
 
 def main(argv: list[str] | None = None) -> int:
     from_command_line = argv is None
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--version":
+        from . import __version__
+
+        print(f"mbsrail {__version__}")
+        return 0
     if not argv or argv[0] in {"-h", "--help"} or argv[0] not in COMMANDS:
-        print("usage: mbsrail COMMAND [ARGS]\n\ncommands:")
+        print("usage: mbsrail COMMAND [ARGS]   (mbsrail COMMAND --help for its options and an example; "
+              "mbsrail --version)\n\ncommands:")
         for name, (_, text) in COMMANDS.items():
             print(f"  {name:<11} {text}")
         if argv and argv[0] not in {"-h", "--help"}:

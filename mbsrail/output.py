@@ -27,8 +27,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .channels import unit_of
+from .errors import InputError
 from .results import RunResult
-from .scene import Scene, SceneError, dump_scene, provenance
+from .scene import Scene, dump_scene, provenance
 
 TIMESERIES = "timeseries.parquet"
 SUMMARY, SCENE_FILE, FIGURE = "summary.json", "scene.yaml", "floor_acceleration.png"
@@ -38,7 +39,7 @@ RUN_FILES = (SUMMARY, TIMESERIES, SCENE_FILE, FIGURE, MCAP_FINAL, MCAP_PARTIAL)
 _TMP = re.compile(r"^\.tmp-\d+-(?P<name>.+)$")
 
 
-class RunFolderError(SceneError):
+class RunFolderError(InputError):
     """The run folder cannot be used (locked, holds another run, not a folder): exit code 2."""
 
 
@@ -152,11 +153,6 @@ def open_run_dir(out: Path | None, name: str, overwrite: bool = False, root: Pat
 # atomic files
 
 
-def _sync(fd: int) -> None:
-    """fsync (its own function so that tests can make the disk 'full' here)."""
-    os.fsync(fd)
-
-
 def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
     """``write(tmp)`` to ``.tmp-<pid>-<name>`` beside ``path``, fsync, rename over ``path``. On
     any error the temporary file is removed and ``path`` is untouched."""
@@ -166,7 +162,7 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
         write(tmp)
         fd = os.open(tmp, os.O_RDONLY)
         try:
-            _sync(fd)
+            os.fsync(fd)
         finally:
             os.close(fd)
         os.replace(tmp, path)
@@ -351,7 +347,7 @@ def finish_run(run_dir: Path, figure=None, finalize=None, discard: bool = False,
             try:
                 fd = os.open(tmp, os.O_RDONLY)
                 try:
-                    _sync(fd)
+                    os.fsync(fd)
                 finally:
                     os.close(fd)
                 os.replace(tmp, run_dir / FIGURE)

@@ -20,6 +20,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fie
 from pydantic_core import PydanticCustomError
 
 from . import __version__
+from .errors import InputError
 from .limits import MIN_STAT_SAMPLES
 from .limits import check as check_resources
 from .yamlio import YamlInputError, clip, clip_repr, load_file, load_text
@@ -41,8 +42,8 @@ NonNeg = Annotated[float, BeforeValidator(_not_bool), Field(ge=0)]
 Int = Annotated[int, BeforeValidator(_not_bool)]
 
 
-class SceneError(Exception):
-    """Invalid scene input. The message names the file and key and what is accepted."""
+class SceneError(InputError):
+    """Invalid scene input (exit code 2, :mod:`mbsrail.errors`). The message names the file and key and what is accepted."""
 
 
 def _slope(v: Any) -> Any:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
-from mbsrail.design.cli import main, run_design
+from mbsrail.commands.design import main, run_design
 from mbsrail.design.execute import SerialExecutor
 from mbsrail.design.schema import load_design
 
@@ -114,7 +114,7 @@ def test_interrupt_and_resume_give_the_same_designs(tmp_path):
                                                                             "seed": 4})
     path = _write(tmp_path, body)
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "mbsrail.design.cli", str(path), "--out", str(out), "--workers", "2", "--quiet",
+    cmd = [sys.executable, "-m", "mbsrail.commands.design", str(path), "--out", str(out), "--workers", "2", "--quiet",
            "--no-figures"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "journal.jsonl"
@@ -240,7 +240,7 @@ def test_shipped_designs_are_valid_and_as_specified():
 def test_one_variable_optimum_agrees_with_the_c_yc_study(tmp_path):
     """The seed study's c_yc optimum (issue 5) against a 1-D optimisation of the same objective,
     on the same engine and realisation (the design file's engine as configured)."""
-    from mbsrail.study import main as study_main
+    from mbsrail.commands.study import main as study_main
 
     body = {"name": "c_yc_1d", "mode": "optimise", "base": str(REF), "engine": "frequency",
             "set": {"track.speed_kmh": 200.0, "simulation.duration": 25.0, "simulation.transient": 5.0},

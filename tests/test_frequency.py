@@ -331,9 +331,9 @@ def test_the_five_seed_studies_in_one_command_with_figures_from_the_worker(tmp_p
 
     import pandas as pd
 
+    from mbsrail.commands.study import main
     from mbsrail.studies.figures import study_figure
     from mbsrail.studies.schema import load_study
-    from mbsrail.study import main
 
     names = ["speed", "k_yc", "c_yc", "k_yb", "c_yb"]
     out = tmp_path / "seed"
@@ -357,7 +357,7 @@ def test_the_five_seed_studies_in_one_command_with_figures_from_the_worker(tmp_p
 
 
 def test_compare_command_prints_both_linearisations_and_the_time_domain_interval(capsys):
-    from mbsrail.compare import main
+    from mbsrail.commands.compare import main
 
     assert main([str(REF), "--realisations", "2", "--duration", "8", "--set", "track.speed_kmh=120"]) == 0
     out = capsys.readouterr().out
@@ -375,7 +375,7 @@ def test_compare_command_prints_both_linearisations_and_the_time_domain_interval
 def test_tangent_linearisation_is_exact_for_the_linear_model(speed):
     """20 realisations x 120 s (after a 5 s transient) of the reference engine with linear creep
     and the flange out of reach: the frequency r.m.s. lies in their 95 % interval and within 2 %."""
-    from mbsrail.compare import frequency, time_domain
+    from mbsrail.commands.compare import frequency, time_domain
 
     sc = mbsrail.load_scene(REF, {**LINEAR, "track.speed_kmh": speed, "output.mcap": False})
     td = time_domain(sc, 20, duration=125.0)
@@ -390,7 +390,7 @@ def test_tangent_linearisation_is_exact_for_the_linear_model(speed):
 def test_statistical_linearisation_closes_the_gap_of_the_stiff_primary_damper():
     """c_yb = 1e5 (Polach, flange on), the case where tangent and time domain differ by tens of
     per cent: the statistical r.m.s. is nearer the time-domain mean at every floor point."""
-    from mbsrail.compare import compare
+    from mbsrail.commands.compare import compare
 
     sc = mbsrail.load_scene(REF, {"vehicle.c_yb": 1e5, "output.mcap": False})
     r = compare(sc, 4, duration=45.0)

@@ -226,7 +226,7 @@ def test_wheels_that_do_not_reach_the_rails():
 
 
 def test_geometry_command_writes_table_figures_and_conicity(tmp_path, capsys, cache_dir, s1002_on_60e1):
-    from mbsrail import geometry_cmd
+    from mbsrail.commands import geometry as geometry_cmd
 
     scene = tmp_path / "s.yaml"
     scene.write_text("name: s\ncontact:\n  geometry: profiles\n  inclination: '1:40'\n")
@@ -255,7 +255,7 @@ def test_geometry_command_writes_table_figures_and_conicity(tmp_path, capsys, ca
     ("inclination", "contact.inclination"),
 ])
 def test_geometry_command_bad_input_exits_2(tmp_path, capsys, case, match):
-    from mbsrail import geometry_cmd
+    from mbsrail.commands import geometry as geometry_cmd
 
     lines = ["name: s", "contact:", "  geometry: profiles"]
     wheel = tmp_path / "w.csv"

@@ -15,8 +15,8 @@ from _cli import invoke_module
 ROOT = Path(__file__).resolve().parent.parent
 REF = str(ROOT / "scenes" / "ref.yaml")
 LATERAL = (ROOT / "scenes" / "designs" / "lateral.yaml").read_text()
-MODULES = {"replay": "mbsrail.replay", "run": "mbsrail.run", "stability": "mbsrail.stability.cli", "design": "mbsrail.design",
-           "geometry": "mbsrail.geometry_cmd", "compare": "mbsrail.compare"}
+MODULES = {"replay": "mbsrail.commands.replay", "run": "mbsrail.run", "stability": "mbsrail.commands.stability",
+           "design": "mbsrail.commands.design", "geometry": "mbsrail.commands.geometry", "compare": "mbsrail.commands.compare"}
 FAST = ["--set", "simulation.engine=reference", "--set", "simulation.duration=2", "--set", "simulation.transient=1",
         "--set", "output.mcap=false", "--set", "output.figure=false"]
 

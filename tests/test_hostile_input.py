@@ -266,7 +266,7 @@ def _argv(case: Case, t: Path) -> list[str]:
 
 def _call(case: Case, argv: list[str], capsys) -> tuple[int, str, str]:
     if case.sub:
-        mod = {"run": "mbsrail.run", "study": "mbsrail.study", "replay": "mbsrail.cli"}[case.tool]
+        mod = {"run": "mbsrail.run", "study": "mbsrail.commands.study", "replay": "mbsrail.cli"}[case.tool]
         pre = ["replay"] if case.tool == "replay" else []
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         p = subprocess.run([sys.executable, "-m", mod, *pre, *argv], capture_output=True, text=True, check=False,

@@ -49,8 +49,8 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 def invoke(command: str, args: list[str]) -> tuple[int | str, str, str]:
     """(exit code, stdout, stderr) of ``mbsrail <command> args`` in this process."""
-    return invoke_module({"run": "mbsrail.run", "replay": "mbsrail.replay", "study": "mbsrail.study",
-                          "crosscheck": "mbsrail.crosscheck"}[command], args)
+    return invoke_module({"run": "mbsrail.run", "replay": "mbsrail.commands.replay", "study": "mbsrail.commands.study",
+                          "crosscheck": "mbsrail.commands.crosscheck"}[command], args)
 
 
 def snapshot(d: Path) -> dict | None:
@@ -531,16 +531,14 @@ def test_disk_full_in_the_log_writer_leaves_a_salvageable_partial(monkeypatch, t
 def test_disk_full_writing_the_run_folder(monkeypatch, tmp_path, target):
     """A write that fails (at the fsync, as a full disk may report it) leaves no summary.json,
     no temporary file, and the files already in place whole; the exit code is 3, not 0."""
-    import mbsrail.output as output
-
-    real = output._sync
+    real = os.fsync
 
     def sync(fd):
         if os.readlink(f"/proc/self/fd/{fd}").endswith(target):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(fd)
 
-    monkeypatch.setattr(output, "_sync", sync)
+    monkeypatch.setattr(os, "fsync", sync)  # the disk 'full' at the fsync of one file
     d = tmp_path / "out"
     code, _, err = invoke("run", [REF, *SHORT, "--out", str(d)])
     assert code == 3 and "Traceback" not in err, err
@@ -554,7 +552,7 @@ def test_disk_full_writing_the_run_folder(monkeypatch, tmp_path, target):
     if target != "summary.json":
         return
     # the folder is still usable: the lock was released and --overwrite replaces the debris
-    monkeypatch.setattr(output, "_sync", real)
+    monkeypatch.setattr(os, "fsync", real)
     code, _, err = invoke("run", [REF, *SHORT, "--out", str(d), "--overwrite"])
     assert code == 0, err
     assert_run_complete(d)
@@ -788,7 +786,7 @@ def test_a_failing_point_never_stops_the_study_outputs(micro_run, tmp_path, monk
 def test_ctrl_c_on_a_study_stops_quietly_within_2_s(tmp_path):
     """Ctrl-C in a terminal signals the whole process group (the study and its Dask workers)."""
     out = tmp_path / "study"
-    cmd = [sys.executable, "-m", "mbsrail.study", str(ROOT / "scenes" / "studies" / "tiny.yaml"), "--out", str(out),
+    cmd = [sys.executable, "-m", "mbsrail.commands.study", str(ROOT / "scenes" / "studies" / "tiny.yaml"), "--out", str(out),
            "--workers", "1", "--batch", "1", "--set", "set.simulation.duration=12.0", "--set", "seeds=8", "--quiet"]
     p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)

@@ -1,7 +1,8 @@
 """Interruption stress test (issue 8): SIGTERM at 20 different moments of a run.
 
-Most moments are hit deterministically: the run command sends itself SIGTERM the n-th time it
-reaches a named phase (``MBSRAIL_TEST_SIGNAL=phase:n``, see ``mbsrail.run._self_signal``): before
+Most moments are hit deterministically: the run command, started through ``tests/_signal_at.py``,
+sends itself SIGTERM the n-th time it reaches a named phase (``phase:n``; the wrapper wraps the
+functions the command calls, the command has no test hook): before
 the scene is read, after the model is built, after a chunk, inside a sink's hand-over, while a
 sink closes, after the simulation, before each file of the run folder. A few more are sent from
 outside at fixed delays into a long run (where they land within a chunk does not matter: the
@@ -64,9 +65,9 @@ def _check_folder(out: Path, proc: subprocess.CompletedProcess | subprocess.Pope
 @pytest.mark.parametrize("phase,engine", HOOKED, ids=[f"{p}-{'ref' if e else 'exudyn'}" for p, e in HOOKED])
 def test_signal_at_a_phase(tmp_path, phase, engine):
     out = tmp_path / "run"
-    env = dict(os.environ, MBSRAIL_TEST_SIGNAL=phase)
-    p = subprocess.run([sys.executable, "-m", "mbsrail.run", REF, *engine, *SHORT, "--quiet", "--out", str(out)],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.run([sys.executable, str(ROOT / "tests" / "_signal_at.py"), phase, REF, *engine, *SHORT,
+                        "--quiet", "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     _check_folder(out, p, p.stderr)
 
 

@@ -111,8 +111,8 @@ def test_mcap_channels_equal_run_arrays(short_run):
 def test_rerun_import_converted_to_rrd_gives_the_same_scalars(short_run, tmp_path):
     from rerun.chunk import RrdReader
 
+    from mbsrail.commands.replay import main as replay_main
     from mbsrail.recording.layout import TIMELINE, plot_entities
-    from mbsrail.replay import main as replay_main
 
     run_dir, t_run, ch = short_run
     rrd = tmp_path / "run.rrd"
@@ -154,7 +154,7 @@ def _start_long_run(run_dir: Path) -> subprocess.Popen:
 
 
 def test_killed_writer_is_salvaged(tmp_path):
-    from mbsrail.replay import main as replay_main
+    from mbsrail.commands.replay import main as replay_main
     from mbsrail.runner import execute
 
     run_dir = tmp_path / "killed"

@@ -203,7 +203,7 @@ def test_whole_range_stable_or_unstable_is_reported_not_raised(family):
                                        (["--step", "0"], "--step"),
                                        (["--ramp", "--ramp-from", "150", "--ramp-to", "300"], "--ramp-to")])
 def test_bad_speed_ranges_exit_2_naming_the_option(argv, key, capsys, tmp_path):
-    from mbsrail.stability.cli import main
+    from mbsrail.commands.stability import main
 
     rc = main([REF, "--set", "simulation.engine=reference", "--locus", "--out", str(tmp_path), *argv])
     assert rc == 2
@@ -226,7 +226,7 @@ def test_speed_profile_validation():
 def test_cli_writes_summary_and_figures(tmp_path):
     import json
 
-    from mbsrail.stability.cli import main
+    from mbsrail.commands.stability import main
 
     rc = main([REF, "--set", "simulation.engine=reference", "--step", "5", "--out", str(tmp_path), "--quiet"])
     assert rc == 0

@@ -15,10 +15,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mbsrail.commands.study import main
 from mbsrail.studies import execute as X
 from mbsrail.studies import stats
 from mbsrail.studies.schema import StudyError, load_study
-from mbsrail.study import main
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ROOT / "scenes" / "studies" / "tiny.yaml"
@@ -106,7 +106,7 @@ def test_interrupted_study_resumes_to_the_same_table(tiny_two_workers, tmp_path)
     out = tmp_path / "resumed"
     # longer runs, one per task, one worker, 3 points x 8 seeds: an interrupt lands mid-study
     n_runs = 24
-    cmd = [sys.executable, "-m", "mbsrail.study", str(TINY), "--out", str(out), "--workers", "1", "--batch", "1",
+    cmd = [sys.executable, "-m", "mbsrail.commands.study", str(TINY), "--out", str(out), "--workers", "1", "--batch", "1",
            "--set", "set.simulation.duration=12.0", "--set", "seeds=8", "--quiet"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "results.jsonl"
@@ -252,10 +252,10 @@ def test_invalid_base_scene_exit_2(tmp_path, capsys, base_text, expect):
 
 def test_invalid_study_cli_exit_2_without_traceback(tmp_path):
     study = _study_file(tmp_path, "broken", "sweep: {vehicle.k_yc: {start: 1.0, stop: 2.0}}\n")
-    r = subprocess.run([sys.executable, "-m", "mbsrail.study", str(study)], cwd=ROOT, capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "mbsrail.commands.study", str(study)], cwd=ROOT, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and "exactly one of 'num'" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "mbsrail.study", str(tmp_path / "missing.yaml")], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "mbsrail.commands.study", str(tmp_path / "missing.yaml")], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "not found" in r.stderr and "Traceback" not in r.stderr
 

@@ -160,7 +160,7 @@ def test_web_viewer_renders_replay(tmp_path):
                      "--set", "output.figure=false", "--out", str(run_dir), "--quiet"]) == 0
     web_port = _free_port()
     replay = subprocess.Popen(
-        [sys.executable, "-m", "mbsrail.replay", str(run_dir / "run.mcap"), "--web", "--port", str(web_port),
+        [sys.executable, "-m", "mbsrail.commands.replay", str(run_dir / "run.mcap"), "--web", "--port", str(web_port),
          "--serve-seconds", "240"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:

@@ -5,7 +5,7 @@
 - ``reference``: ``python -m mbsrail.run scenes/ref.yaml --set simulation.engine=reference``;
 - ``exudyn``: ``python -m mbsrail.run scenes/ref.yaml`` (the default engine);
 - ``studies``: the five seed studies on the frequency engine in one command (issue 11),
-  ``python -m mbsrail.study scenes/studies/{speed,k_yc,c_yc,k_yb,c_yb}.yaml --set engine=frequency
+  ``python -m mbsrail.commands.study scenes/studies/{speed,k_yc,c_yc,k_yb,c_yb}.yaml --set engine=frequency
   --no-figures`` (tables and summaries; ``studies_figures`` with the five PNG figures too).
 Every output of the run is on (table, summary.json, parquet, MCAP log, figure). Warm: the numba
 cache exists (median of ``repeat`` runs); cold: mbsrail's numba cache and bytecode removed first
@@ -31,8 +31,8 @@ COMMANDS = {
     "help": ["-c", "import sys; from mbsrail.cli import main; sys.exit(main(['--help']))"],
     "reference": ["-m", "mbsrail.run", "scenes/ref.yaml", "--set", "simulation.engine=reference"],
     "exudyn": ["-m", "mbsrail.run", "scenes/ref.yaml"],
-    "studies": ["-m", "mbsrail.study", *SEED_STUDIES, "--set", "engine=frequency", "--no-figures"],
-    "studies_figures": ["-m", "mbsrail.study", *SEED_STUDIES, "--set", "engine=frequency"],
+    "studies": ["-m", "mbsrail.commands.study", *SEED_STUDIES, "--set", "engine=frequency", "--no-figures"],
+    "studies_figures": ["-m", "mbsrail.commands.study", *SEED_STUDIES, "--set", "engine=frequency"],
 }
 GOALS_S = {"help": 0.3, "reference": 1.0, "exudyn": 1.5, "studies": 2.0, "studies_figures": 2.0}
 

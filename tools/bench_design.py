@@ -37,7 +37,7 @@ optimiser: {population: 50, generations: %d, seed: 1}
 
 
 def _rate(path: Path, overrides: list[str], executor) -> dict:
-    from mbsrail.design.cli import run_design
+    from mbsrail.commands.design import run_design
     from mbsrail.design.schema import load_design
 
     loaded = load_design(path, overrides)

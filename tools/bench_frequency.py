@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--realisations", type=int, default=10)
     ap.add_argument("--no-grid", action="store_true")
     a = ap.parse_args(argv)
-    from mbsrail.compare import time_domain
+    from mbsrail.commands.compare import time_domain
     from mbsrail.engines.frequency import frequency_model, respond
 
     base = mbsrail.load_scene(a.scene, {"output.mcap": False})

@@ -2,7 +2,7 @@
 """Benchmark of the Dask studies (issue 5): ``bench_study()`` returns the measured numbers.
 
 1. ``five_studies_wall_s``: the five seed studies (one realisation, 25 s runs = 5 s transient +
-   20 s statistics) in one ``python -m mbsrail.study`` process on the default LocalCluster,
+   20 s statistics) in one ``python -m mbsrail.commands.study`` process on the default LocalCluster,
    wall time of the whole command (interpreter start, cluster start, warm-up, runs, tables,
    figures). The numba cache is warmed first (untimed) so a compile after a code edit is not
    counted; the target is < 20 s on the 2-core machine.
@@ -43,7 +43,7 @@ def _warm_cache() -> None:
 def five_studies(out: Path) -> dict:
     files = [str(ROOT / "scenes" / "studies" / f"{s}.yaml") for s in STUDIES]
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "mbsrail.study", *files, "--out", str(out), "--quiet"], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "mbsrail.commands.study", *files, "--out", str(out), "--quiet"], cwd=ROOT,
                        capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if r.returncode != 0:

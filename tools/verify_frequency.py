@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mbsrail  # noqa: E402
-from mbsrail.compare import compare  # noqa: E402
+from mbsrail.commands.compare import compare  # noqa: E402
 from mbsrail.output import json_safe  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

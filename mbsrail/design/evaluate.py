@@ -24,6 +24,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import InputError
+
 SCENE_QUANTITIES = (
     "rms_centre", "rms_front", "rms_rear", "rms_max", "wd_rms_critical", "wd_rms_max",
     "critical_speed_kmh", "min_damping_ratio", "sigma_y_ratio", "packaging_deflection_m",
@@ -179,12 +181,10 @@ class SceneEvaluator:
     def evaluate(self, values: dict[str, float]) -> dict[str, Any]:
         import mbsrail
 
-        from ..scene import SceneError
-
         out: dict[str, Any] = {"status": "ok", "reason": ""}
         try:
             scene = self.scene(values)
-        except SceneError as exc:
+        except InputError as exc:  # a scene or profile file error
             return {"status": "failed", "reason": f"invalid scene: {exc}"}
         reasons = []
         # stability first: it is cheap, and an unstable design's ride run may diverge

@@ -24,7 +24,7 @@ from typing import Any, cast
 import numpy as np
 
 from .evaluate import Evaluator, safe_evaluate
-from .schema import LoadedDesign
+from .schema import DesignError, LoadedDesign
 
 JOURNAL = "journal.jsonl"
 BIG = 1e12  # objective of a failed design: worse than any real one, still finite for the optimiser
@@ -132,11 +132,14 @@ class Book:
     def __post_init__(self):
         self.path = self.out_dir / JOURNAL
         if self.path.exists():
-            for line in self.path.read_text().splitlines():
+            for n, line in enumerate(self.path.read_text(errors="replace").splitlines(), 1):
                 try:
                     row = json.loads(line)
                 except json.JSONDecodeError:  # cut short by a hard kill: evaluated again
                     continue
+                if not isinstance(row, dict) or not isinstance(row.get("key"), str):
+                    raise DesignError(f"--resume: {self.path} line {n}: not an evaluation record "
+                                      f"({line[:60]!r}); remove that line or start a new folder")
                 if row.get("status") != "failed" or not str(row.get("reason", "")).startswith("lost on the cluster"):
                     self.cache[row["key"]] = row
         self._fh = open(self.path, "a")

@@ -25,10 +25,12 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import brentq
 
-from ..scene import SceneError
+from ..errors import InputError
+
+AMPLITUDES_MM = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)  # the amplitudes a conicity table is given at
 
 
-class ConicityError(SceneError):
+class ConicityError(InputError):
     """Delta r does not allow the requested amplitude (no zero, wrong sign, data too short)."""
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
-from ..scene import SceneError
+from ..errors import InputError
 
 MIN_POINTS = 20          # fewer points cannot carry a curvature
 MAX_MEDIAN_SPACING = 1.0e-3  # [m] median point spacing above which a profile is too coarse
@@ -34,7 +34,7 @@ RAIL_GAUGE_SIDE_DEPTH = 0.015  # [m] single-valued at least this far down: below
 RAIL_FIELD_SIDE_DEPTH = 0.005  # [m]
 
 
-class ProfileError(SceneError):
+class ProfileError(InputError):
     """A wheel or rail profile is missing, malformed or unusable; the message names it."""
 
 

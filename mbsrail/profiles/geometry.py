@@ -56,6 +56,7 @@ import bisect
 import hashlib
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -217,6 +218,12 @@ class _Sol:
     zc: float
     sL: float
     sR: float
+
+
+def default_cache() -> Path:
+    """The folder of cached geometry tables: ``$MBSRAIL_CACHE/geometry``, else ``~/.cache/mbsrail/geometry``."""
+    root = os.environ.get("MBSRAIL_CACHE")
+    return (Path(root) if root else Path.home() / ".cache" / "mbsrail") / "geometry"
 
 
 class GeometryError(ProfileError):

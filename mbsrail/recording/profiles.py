@@ -24,8 +24,7 @@ def uses_profiles(scene) -> bool:
 
 def table(scene):
     """(geometry table, left Side, right Side) of the scene, built or read from the run's cache."""
-    from ..geometry_cmd import default_cache
-    from ..profiles.geometry import geometry_table, input_hash, place, setup_from_scene
+    from ..profiles.geometry import default_cache, geometry_table, input_hash, place, setup_from_scene
 
     setup = setup_from_scene(scene)
     key = input_hash(setup)

@@ -10,6 +10,7 @@ engine whose linearisation has other speed dependence), every speed is linearise
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -124,6 +125,8 @@ class Locus:
 
 def validate_range(v_from: float, v_to: float, step: float) -> None:
     for name, v in (("--from", v_from), ("--to", v_to), ("--step", step)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise SceneError(f"{name}: must be a speed in km/h (a number), got {v!r}")
         if not math.isfinite(v) or v <= 0:
             raise SceneError(f"{name}: must be a positive speed in km/h, got {v:g}")
     if v_to <= v_from:
@@ -133,6 +136,11 @@ def validate_range(v_from: float, v_to: float, step: float) -> None:
         raise SceneError(f"--step {step:g}: larger than the range --from {v_from:g} --to {v_to:g}")
 
 
+def speed_grid_size(v_from: float, v_to: float, step: float) -> float:
+    """The number of speeds of :func:`speed_grid` (a float: asked before the grid is built)."""
+    return math.floor((v_to - v_from) / step + 1e-9) + 2.0
+
+
 def speed_grid(v_from: float, v_to: float, step: float) -> np.ndarray:
     validate_range(v_from, v_to, step)
     n = int(math.floor((v_to - v_from) / step + 1e-9))
@@ -140,14 +148,20 @@ def speed_grid(v_from: float, v_to: float, step: float) -> np.ndarray:
     return grid if grid[-1] >= v_to - 1e-9 else np.append(grid, v_to)
 
 
-def root_locus(family: SpeedFamily, speeds_kmh: np.ndarray, name_at_kmh: float | None = None) -> Locus:
+def root_locus(family: SpeedFamily, speeds_kmh: np.ndarray, name_at_kmh: float | None = None,
+               on_speed: Callable[[int], None] | None = None) -> Locus:
     """Tracked eigenvalues at every speed; each branch named from the modes at ``name_at_kmh``
     (default: the scene's speed if in the range, else the middle of it), where it is matched by
-    eigenvalue to :func:`mbsrail.stability.modes.mode_table`."""
+    eigenvalue to :func:`mbsrail.stability.modes.mode_table`. ``on_speed(k)`` after the k-th
+    speed (a progress bar; it may raise to stop)."""
     from .modes import mode_table
 
     speeds_kmh = np.asarray(speeds_kmh, float)
-    eigs = [eig_all(family.A(v)) for v in speeds_kmh]
+    eigs = []
+    for k, v in enumerate(speeds_kmh):
+        eigs.append(eig_all(family.A(v)))
+        if on_speed is not None:
+            on_speed(k + 1)
     lam, quality = track(eigs)
     v_name = name_at_kmh if name_at_kmh is not None else family.scene.track.speed_kmh
     if not speeds_kmh[0] <= v_name <= speeds_kmh[-1]:

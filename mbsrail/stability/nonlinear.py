@@ -17,7 +17,18 @@ import math
 
 import numpy as np
 
-from ..scene import SceneError
+from ..scene import SceneError, Track
+
+
+def _speed_range() -> tuple[float, float]:
+    """The range of ``track.speed_kmh`` as the scene's schema states it."""
+    meta = Track.model_fields["speed_kmh"].metadata
+    lo = next(float(m.ge) for m in meta if getattr(m, "ge", None) is not None)
+    hi = next(float(m.le) for m in meta if getattr(m, "le", None) is not None)
+    return lo, hi
+
+
+MIN_SPEED_KMH, MAX_SPEED_KMH = _speed_range()
 
 KICK_M = 0.003  # initial lateral displacement of every wheelset [m]
 HOLD_S = 6.0  # time at the start speed before the ramp, for the limit cycle to establish
@@ -28,12 +39,18 @@ SMALL_M = 0.0005  # the upward sweep's disturbance [m]
 DEAD_M = 1e-4  # below this amplitude a steady state counts as "no limit cycle" [m]
 
 
-def validate_ramp(v_from: float, v_to: float, rate: float) -> None:
-    for name, v in (("--ramp-from", v_from), ("--ramp-to", v_to), ("--ramp-rate", rate)):
+def validate_ramp(v_from: float, v_to: float, rate: float,
+                  names: tuple[str, str, str] = ("--ramp-from", "--ramp-to", "--ramp-rate")) -> None:
+    """``names``: the options the three values came from, as the messages name them."""
+    for name, v in zip(names, (v_from, v_to, rate)):
         if not math.isfinite(v) or v <= 0:
             raise SceneError(f"{name}: must be positive, got {v:g}")
+    for name, v in zip(names[:2], (v_from, v_to)):
+        if not MIN_SPEED_KMH <= v <= MAX_SPEED_KMH:
+            raise SceneError(f"{name}: {v:g} km/h is outside the speeds a scene accepts "
+                             f"({MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h, as track.speed_kmh)")
     if v_to >= v_from:
-        raise SceneError(f"--ramp-to {v_to:g}: a ramp-down must end below its start --ramp-from {v_from:g} km/h")
+        raise SceneError(f"{names[1]} {v_to:g}: must be below {names[0]} {v_from:g} km/h")
 
 
 def ideal_track(scene, **changes):
@@ -71,9 +88,10 @@ def envelope(y: np.ndarray, n: int) -> np.ndarray:
 
 
 def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: float = 0.5,
-              kick_m: float = KICK_M) -> dict:
+              kick_m: float = KICK_M, progress=None, should_stop=None) -> dict:
     """Hold ``v_from`` for HOLD_S after a kick of every wheelset, then decelerate at
-    ``rate_kmh_s`` to ``v_to``; the speed at which the limit cycle dies."""
+    ``rate_kmh_s`` to ``v_to``; the speed at which the limit cycle dies. ``progress(t)`` and
+    ``should_stop()`` as :func:`mbsrail.simulate` (an interrupted ramp gives status 'interrupted')."""
     import mbsrail
 
     from ..physics.speed import SpeedProfile
@@ -85,7 +103,7 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     sc = ideal_track(scene, **{"track.speed_profile": profile, "track.speed_kmh": v_to, "simulation.duration": duration,
                                "simulation.initial": {f"wheelset{j}/y": kick_m for j in range(1, 5)}})
     sc = mbsrail.load_scene(sc, {"simulation.step": _step_for(sc, (v_to, v_from))})
-    run = mbsrail.simulate(sc)
+    run = mbsrail.simulate(sc, progress=progress, should_stop=should_stop)
     t = run.t
     v = SpeedProfile(profile).speed(t) * 3.6
     y = np.max(np.abs(np.stack([run[f"wheelset{j}/y_rel"] for j in range(1, 5)])), axis=0)
@@ -184,7 +202,7 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
 
     if n_speeds < 2:
         raise SceneError(f"--speeds {n_speeds}: need at least 2 speeds per branch")
-    validate_ramp(v_high, v_low, 1.0)
+    validate_ramp(v_high, v_low, 1.0, ("--bif-to", "--bif-from", "rate"))
     sc = ideal_track(scene, **{"simulation.step": _step_for(ideal_track(scene), (v_low, v_high))})
     data = scene_dict(sc)
     speeds = list(np.linspace(v_high, v_low, n_speeds))

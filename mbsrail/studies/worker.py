@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..channels import FLOOR_POINTS
+from ..errors import InputError
 
 _WARM: dict | None = None
 
@@ -99,7 +100,7 @@ def run_one(item: dict) -> dict[str, Any]:
         if item.get("error"):
             raise _Invalid(item["error"])
         from ..api import load_scene, simulate, step_limit
-        from ..scene import SceneError, scene_from_dict, scene_hash
+        from ..scene import scene_from_dict, scene_hash
 
         try:
             scene = scene_from_dict(item["scene"], source=item.get("source", "study point"))
@@ -112,7 +113,7 @@ def run_one(item: dict) -> dict[str, Any]:
                     scene = load_scene(scene, {"simulation.step": h})
             run = simulate(scene, step_info=info)
             result, summary = run.result, run.summary
-        except SceneError as exc:
+        except InputError as exc:  # a scene or profile file error
             raise _Invalid(str(exc)) from None
         rms = summary.rms_lateral_acceleration or {}
         peak = summary.max_abs_lateral_acceleration or {}

@@ -17,38 +17,29 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import time
 from pathlib import Path
 
-EXIT_OK, EXIT_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+from . import kit
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description="Run mbsrail parameter studies on Dask.")
+    p = kit.parser(prog, "Run mbsrail parameter studies on Dask.",
+                   "scenes/studies/speed.yaml --seeds 3 --workers 2", scene=None,
+                   overrides="override a study key: seeds=3, set.simulation.duration=10, report.figure=false",
+                   out="output folder (default logs/studies/<name>-<timestamp>; DIR/<name> for several studies)",
+                   overwrite=False, quiet="no progress bar and no result tables", scheduler=True)
     p.add_argument("studies", nargs="+", type=Path, help="study file(s), e.g. scenes/studies/speed.yaml")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
-                   help="use this running Dask cluster instead of starting a local one")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="seconds to wait for --scheduler (default 10)")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default logs/studies/<name>-<timestamp>; DIR/<name> for several studies)")
+                   help="seconds to wait for --scheduler")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted study: the --out folder, else the latest one of this study")
     p.add_argument("--seeds", type=int, default=None, help="number of track realisations (overrides the file)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a study key: seeds=3, set.simulation.duration=10, report.figure=false")
-    p.add_argument("--batch", default="auto", help="runs per Dask task: a number or 'auto' (default)")
-    p.add_argument("--retries", type=int, default=2, help="Dask retries of a task that raises (default 2)")
+    p.add_argument("--batch", default="auto", help="runs per Dask task: a number or 'auto'")
+    p.add_argument("--retries", type=int, default=2, help="Dask retries of a task that raises")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bar and no result tables")
     return p
-
-
-def _sigterm(signum, frame):  # noqa: ARG001
-    raise KeyboardInterrupt
 
 
 def print_report(run, execution) -> None:
@@ -93,9 +84,13 @@ def print_report(run, execution) -> None:
               + f"; folder {run.out_dir}")
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -> int:
+def main(argv: list[str] | None = None, prog: str = "mbsrail study") -> int:
     args = build_parser(prog).parse_args(argv)
-    from .studies.schema import StudyError, load_study
+    return kit.execute("study", lambda work: _main(args, work.stop))
+
+
+def _main(args, stop: kit.StopFlag) -> int:
+    from ..studies.schema import StudyError, load_study
 
     batch: int | str = args.batch
     if batch != "auto":
@@ -103,23 +98,18 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
             batch = int(batch)
             assert batch >= 1
         except (ValueError, AssertionError):
-            print(f"error: --batch must be a positive number or 'auto' (got {args.batch!r})", file=sys.stderr)
-            return EXIT_INPUT
-    if args.workers is not None and args.workers < 1:
-        print("error: --workers must be at least 1", file=sys.stderr)
-        return EXIT_INPUT
+            raise kit.InputError(f"--batch must be a positive number or 'auto' (got {args.batch!r})") from None
     if args.seeds is not None and args.seeds < 1:
-        print("error: --seeds must be at least 1", file=sys.stderr)
-        return EXIT_INPUT
+        raise kit.InputError("--seeds must be at least 1")
 
     # figures are drawn in a background process, started now: it imports matplotlib while the
     # studies load and run, and draws each study's figure as soon as its tables are in
     worker = None
     if not args.no_figures:
-        from .plots import FigureWorker
+        from ..plots import FigureWorker
 
         worker = FigureWorker(preload=("mbsrail.studies.figures",), warm_up=False)  # busy from the first study on
-    from .studies import execute as X
+    from ..studies import execute as X
 
     runs = []
     try:
@@ -130,53 +120,51 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
         for lo in loaded:
             out = args.out if (args.out is None or len(loaded) == 1) else args.out / lo.name
             runs.append(X.prepare(lo, out, args.resume))
-    except StudyError as exc:
+    except BaseException:
         for r in runs:
             r.journal.close()
         if worker is not None:
             worker.stop()
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        raise
 
-    old = signal.signal(signal.SIGTERM, _sigterm)
     client = cluster = None
     execution = X.Execution()
     t0 = time.perf_counter()
     try:
-        from .studies import local as L  # frequency engine: milliseconds per run, no cluster
+        from ..studies import local as L  # frequency engine: milliseconds per run, no cluster
 
-        def done_early(run) -> None:  # a study complete while others still run: write it now
-            X.finalise(run, "complete", figures=not args.no_figures, worker=worker)
+        with stop.interruptible():  # Dask's waits and the local pool block: a signal raises at once
 
-        if any(r.todo for r in runs) and L.is_local(runs, args.scheduler):
-            execution = L.execute_local(runs, args.workers, progress=not args.quiet, on_study_done=done_early)
-        elif any(r.todo for r in runs):
-            try:
-                tc = time.perf_counter()
-                client, cluster = X.start_client(args.scheduler, args.workers, args.connect_timeout)
-                t_cluster = time.perf_counter() - tc
-            except KeyboardInterrupt:
-                raise
-            except Exception as exc:  # noqa: BLE001
-                print(f"error: could not start or reach the Dask cluster: {exc}", file=sys.stderr)
-                for r in runs:
-                    X.finalise(r, "failed", figures=False)
-                if worker is not None:
-                    worker.stop()
-                return EXIT_FAILED
-            execution = X.execute_runs(runs, client, batch=batch, retries=args.retries, progress=not args.quiet,
-                                       on_study_done=done_early)
-            execution.start_s += t_cluster
-    except KeyboardInterrupt:
+            def done_early(run) -> None:  # a study complete while others still run: write it now
+                X.finalise(run, "complete", figures=not args.no_figures, worker=worker)
+
+            if any(r.todo for r in runs) and L.is_local(runs, args.scheduler):
+                execution = L.execute_local(runs, args.workers, progress=not args.quiet, on_study_done=done_early)
+            elif any(r.todo for r in runs):
+                try:
+                    tc = time.perf_counter()
+                    client, cluster = X.start_client(args.scheduler, args.workers, args.connect_timeout)
+                    t_cluster = time.perf_counter() - tc
+                except KeyboardInterrupt:
+                    raise
+                except Exception as exc:  # noqa: BLE001
+                    for r in runs:
+                        X.finalise(r, "failed", figures=False)
+                    if worker is not None:
+                        worker.stop()
+                    raise kit.RunFailed(f"could not start or reach the Dask cluster: {exc}") from None
+                execution = X.execute_runs(runs, client, batch=batch, retries=args.retries, progress=not args.quiet,
+                                           on_study_done=done_early)
+                execution.start_s += t_cluster
+    except (KeyboardInterrupt, kit.Interrupted):
         execution.interrupted = True
-    finally:  # after Ctrl-C: quick (issue 9: quiet and within 2 s)
+    finally:  # after Ctrl-C: quick (issue 9: quiet and within 2 s); from here a signal only sets the flag
         X.stop_client(client, cluster, timeout=1.0 if execution.interrupted else 5.0, interrupted=execution.interrupted)
-        signal.signal(signal.SIGTERM, old)
     wall = time.perf_counter() - t0
 
     t_fin = time.perf_counter()
     status = "interrupted" if execution.interrupted else "complete"
-    code = EXIT_INTERRUPTED if execution.interrupted else EXIT_OK
+    code = kit.EXIT_INTERRUPTED if execution.interrupted else kit.EXIT_OK
     for r in runs:
         # after Ctrl-C the tables only (the figure comes with the --resume that completes it)
         if not r.outputs.get("summary"):
@@ -198,12 +186,15 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.study") -
         if not execution.interrupted and summary_ok == 0:
             print(f"error: study {r.loaded.name}: no run succeeded "
                   f"(first message: {r.outputs['points']['message'].iloc[0][:200]})", file=sys.stderr)
-            code = EXIT_FAILED
+            code = kit.EXIT_FAILED
     t_fin = time.perf_counter() - t_fin
     if not args.quiet:
         print(f"{len(runs)} stud{'ies' if len(runs) > 1 else 'y'}, {sum(len(r.todo) for r in runs)} runs in "
               f"{execution.n_tasks} Dask tasks on {execution.n_workers} workers: {wall:.1f} s wall "
               f"(cluster + warm-up {execution.start_s:.1f} s), tables and figures {t_fin:.1f} s", file=sys.stderr)
+    if stop() and not execution.interrupted:  # a signal while the tables were written: all written
+        print("interrupted while the results were written (every study is complete)", file=sys.stderr)
+        return kit.EXIT_INTERRUPTED
     if execution.interrupted:
         print("interrupted: finished runs are kept; continue with --resume"
               + (f" --out {runs[0].out_dir}" if len(runs) == 1 else ""), file=sys.stderr)
@@ -215,9 +206,9 @@ def exit_process(code: int) -> None:
     flushed; the interpreter's own teardown (numba, Dask, Arrow state: 1-2 s on a loaded
     machine) is skipped so that the study stops within 2 s (issue 9). Otherwise the usual exit,
     without the final garbage collection (:mod:`mbsrail._exit`)."""
-    from ._exit import exit_command
+    from .._exit import exit_command
 
-    if code == EXIT_INTERRUPTED:
+    if code == kit.EXIT_INTERRUPTED:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()

@@ -4,24 +4,28 @@ linearisation) against the time-domain mean over N track realisations, side by s
 The time-domain runs are the scene on its time-domain engine (``--engine``, default the
 reference engine) with seeds seed, seed+1, ...; their mean r.m.s. per floor point has a 95 %
 interval mean +- t_{0.975, N-1} s / sqrt(N). The gaps are (frequency - time mean) / time mean.
-Exit codes as the run command: 0, 2 invalid input, 3 unstable (no stationary response).
+Exit codes as the run command: 0, 2 invalid input (or too much work asked for), 3 unstable (no
+stationary response) or a realisation failed, 130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from typing import Any
 
 import numpy as np
 
-from .channels import FLOOR_POINTS
+from ..channels import FLOOR_POINTS
+from ..errors import RunFailed
+from . import kit
+
+MAX_SIMULATED_S = 2.0e5  # realisations x duration: simulated seconds of time domain (about an hour)
 
 
 def _time_scene_overrides(scene, duration: float | None) -> dict[str, Any]:
     """Overrides so that the synthesised alignment does not repeat within the run."""
-    from .model import track_length
+    from ..model import track_length
 
     ov: dict[str, Any] = {}
     if duration is not None:
@@ -38,16 +42,17 @@ def _time_scene_overrides(scene, duration: float | None) -> dict[str, Any]:
 def auto_step(scene) -> float:
     """The studies' step rule: the largest output-interval divisor <= 2.5 ms and <= 0.8 x the RK4
     stability limit of the scene (the r.m.s. agrees with 1 ms to < 0.06 %, scenes/studies/speed.yaml)."""
-    from .api import step_limit
-    from .studies.worker import auto_step as rule_step
+    from ..api import step_limit
+    from ..studies.worker import auto_step as rule_step
 
     return rule_step(scene, {"max": 0.0025, "safety": 0.8}, step_limit(scene))
 
 
 def time_domain(scene, realisations: int, engine: str = "reference", duration: float | None = None,
-                progress=None, step: float | str | None = "auto") -> dict[str, Any]:
+                progress=None, step: float | str | None = "auto", should_stop=None) -> dict[str, Any]:
     """Mean, standard deviation and 95 % interval of the floor r.m.s. over ``realisations`` seeds
-    (``step`` 'auto': the studies' rule for the reference engine's RK4; None: the scene's)."""
+    (``step`` 'auto': the studies' rule for the reference engine's RK4; None: the scene's).
+    ``progress(k)`` after the k-th realisation; ``should_stop()`` polled within each."""
     from scipy import stats
 
     import mbsrail
@@ -61,9 +66,12 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
     rows = []
     t0 = time.perf_counter()
     for k in range(realisations):
-        run = mbsrail.simulate(mbsrail.load_scene(base, {"track.irregularity.seed": seed0 + k}))
+        run = mbsrail.simulate(mbsrail.load_scene(base, {"track.irregularity.seed": seed0 + k}),
+                               should_stop=should_stop)
+        if run.status == "interrupted":
+            raise kit.Interrupted(f"after {k} of {realisations} time-domain realisations")
         if not run.ok:
-            raise RuntimeError(f"time-domain realisation seed {seed0 + k}: {run.status}: {run.message}")
+            raise RunFailed(f"time-domain realisation seed {seed0 + k}: {run.status}: {run.message}")
         rows.append([run.summary.rms_lateral_acceleration[p] for p in FLOOR_POINTS])
         if progress is not None:
             progress(k + 1)
@@ -82,7 +90,7 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
 def frequency(scene, method: str) -> dict[str, Any]:
     import mbsrail
 
-    from .engines.frequency import frequency_model, respond
+    from ..engines.frequency import frequency_model, respond
 
     sc = mbsrail.load_scene(scene, {"simulation.engine": "frequency", "simulation.linearisation": method})
     r = respond(frequency_model(sc))
@@ -91,11 +99,11 @@ def frequency(scene, method: str) -> dict[str, Any]:
 
 
 def compare(scene, realisations: int = 10, engine: str = "reference", duration: float | None = None,
-            progress=None) -> dict[str, Any]:
+            progress=None, should_stop=None) -> dict[str, Any]:
     """Both linearisations and the time-domain statistics of one scene, with the relative gaps."""
     frequency(scene, "tangent")  # loads the compiled code, so the timings below are the engine's
     out: dict[str, Any] = {"tangent": frequency(scene, "tangent"), "statistical": frequency(scene, "statistical")}
-    td = time_domain(scene, realisations, engine, duration, progress)
+    td = time_domain(scene, realisations, engine, duration, progress, should_stop=should_stop)
     out["time"] = td
     for m in ("tangent", "statistical"):
         out[m]["gap"] = {p: out[m]["rms"][p] / td["mean"][p] - 1.0 for p in FLOOR_POINTS}
@@ -125,50 +133,56 @@ def print_comparison(res: dict, title: str) -> None:
               f"{td['wall_time_s']:.1f} s")
 
 
+def build_parser(prog: str = "mbsrail compare") -> argparse.ArgumentParser:
+    p = kit.parser(prog, (__doc__ or "").splitlines()[0], "scenes/ref.yaml --realisations 5 --duration 20",
+                   scene="scene YAML file", out=None)
+    p.add_argument("--realisations", type=int, default=10, help="time-domain realisations (seeds)")
+    p.add_argument("--engine", default="reference", choices=["reference", "exudyn"], help="time-domain engine")
+    p.add_argument("--duration", type=float, default=None,
+                   help="time-domain duration per realisation [s] (default: the scene's)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    return p
+
+
 def main(argv: list[str] | None = None, prog: str = "mbsrail compare") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    ap.add_argument("scene", help="scene YAML file")
-    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--realisations", type=int, default=10, help="time-domain realisations (seeds), default 10")
-    ap.add_argument("--engine", default="reference", choices=["reference", "exudyn"], help="time-domain engine")
-    ap.add_argument("--duration", type=float, default=None, help="time-domain duration per realisation [s]")
-    ap.add_argument("--json", action="store_true", help="print the result as JSON")
-    args = ap.parse_args(argv)
-    from .engines.frequency import UnstableError
-    from .scene import SceneError, load_scene
+    args = build_parser(prog).parse_args(argv)
+    return kit.execute("compare", lambda work: _main(args, work))
+
+
+def _main(args, work: kit.Work) -> int:
+    from ..engines.frequency import UnstableError
+    from ..scene import load_scene
 
     if not 2 <= args.realisations <= 10000:
-        print(f"error: --realisations: need 2 to 10000 (at least 2 for an interval), got {args.realisations}",
-              file=sys.stderr)
-        return 2
+        raise kit.InputError(f"--realisations: need 2 to 10000 (at least 2 for an interval), got {args.realisations}")
     if args.duration is not None and not (math.isfinite(args.duration) and 0 < args.duration <= 86400):
-        print(f"error: --duration: a time-domain duration per realisation in seconds, > 0 and <= 86400, "
-              f"got {args.duration:g}", file=sys.stderr)
-        return 2
+        raise kit.InputError(f"--duration: a time-domain duration per realisation in seconds, > 0 and <= 86400, "
+                             f"got {args.duration:g}")
+    scene = load_scene(args.scene, args.overrides)
+    duration = args.duration if args.duration is not None else scene.simulation.duration
+    kit.refuse_work("--realisations", args.realisations * duration, MAX_SIMULATED_S,
+                    "simulated seconds of time domain", f"--realisations {args.realisations} x --duration "
+                    f"{duration:g} s; fewer realisations or a shorter --duration")
+    bar = kit.progress(args.realisations, "time-domain realisations", "runs", quiet=args.json)
     try:
-        scene = load_scene(args.scene, args.overrides)
-        res = compare(scene, args.realisations, args.engine, args.duration)
-    except SceneError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        res = compare(scene, args.realisations, args.engine, args.duration,
+                      progress=lambda k: bar.update(k - bar.n), should_stop=work.stop)
     except UnstableError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 3
-    except RuntimeError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 3
+        raise RunFailed(str(exc)) from None
+    finally:
+        bar.close()
     if args.json:
         import json
 
-        from .output import json_safe
+        from ..output import json_safe
 
         print(json.dumps(json_safe(res), indent=2))
     else:
         print_comparison(res, f"{scene.name} at {scene.track.speed_kmh:g} km/h: frequency domain vs time domain")
-    return 0
+    return kit.EXIT_OK
 
 
 if __name__ == "__main__":
-    from ._exit import exit_command
+    from .._exit import exit_command
 
     exit_command(main())

@@ -11,23 +11,28 @@ rerun's own MCAP import of the file, with lenses that turn the logged fields int
 
 A log whose writer was killed is salvaged: every complete chunk is read, and what was lost is
 said on stderr (given a run folder without ``run.mcap``, the ``run.mcap.partial`` a killed run
-left is used). A file without the MCAP magic bytes is refused as "not an MCAP file". Exit codes:
-0 done, 2 no such file / not a run log.
+left is used). A file without the MCAP magic bytes is refused as "not an MCAP file". The .rrd
+is written under a temporary name and renamed when complete. Exit codes: 0 done, 2 no such
+file / not a run log, 3 the .rrd could not be written, 130 interrupted before the .rrd was complete.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
-import signal
 import sys
 import time
 import uuid
 from pathlib import Path
 
+from ..errors import InputError
+from ..output import temporary_name
+from . import kit
+
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description="Open a run's MCAP log in the rerun viewer.")
+    p = kit.parser(prog, "Open a run's MCAP log in the rerun viewer.", "logs/ref-20250101-120000 --rrd ref.rrd",
+                   scene=None, overrides=None, out=None, quiet=None)
     p.add_argument("log", type=Path, help="logs/<run>/run.mcap (or the run folder)")
     p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL")
     p.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="write a .rrd with the layout")
@@ -39,8 +44,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 def load(path: Path):
     """(LogData, Scene or None, alignment grid or None) of a run log."""
-    from .recording.mcap_log import read_log
-    from .scene import SceneError, scene_from_dict
+    from ..recording.mcap_log import read_log
+    from ..scene import SceneError, scene_from_dict
 
     log = read_log(path)
     scene = track = None
@@ -54,7 +59,7 @@ def load(path: Path):
             scene = scene_from_dict(data)
         else:
             try:
-                from .model import build_model
+                from ..model import build_model
 
                 track = build_model(scene).track
             except Exception:  # the rails then follow the wheelsets' logged alignment
@@ -67,8 +72,8 @@ def send(rec, path: Path, log, scene, track, magnify: float) -> None:
     import rerun as rr
     from rerun.chunk import McapReader
 
-    from .channels import channel_names
-    from .recording.layout import log_motion, log_static, replay_lenses
+    from ..channels import channel_names
+    from ..recording.layout import log_motion, log_static, replay_lenses
 
     stream = McapReader(path, timeline_type="duration", recover=not log.salvage.complete).stream()
     rr.send_chunks(replay_lenses(stream, channel_names()), recording=rec)
@@ -78,81 +83,74 @@ def send(rec, path: Path, log, scene, track, magnify: float) -> None:
         log_motion(rec, scene, log.t, log.channels, magnify, track=track)
 
 
-class _BadArgs(Exception):
-    pass
-
-
 def _check_paths(log: Path, rrd: Path | None) -> Path:
     """The log to read (a run folder gives its run.mcap, or the run.mcap.partial a killed run
     left), after checking it is an MCAP file and that ``rrd`` can be written (issue 9)."""
-    from .recording.mcap_log import NotMcapError, check_magic
+    from ..recording.mcap_log import NotMcapError, check_magic
 
     path = log
     if log.is_dir() and log.suffix == ".mcap":
-        raise _BadArgs(f"'{log}' is a folder, not a run log")
+        raise InputError(f"'{log}' is a folder, not a run log")
     if log.is_dir():
         path = log / "run.mcap"
         if not path.is_file() and (log / "run.mcap.partial").is_file():
             path = log / "run.mcap.partial"
             print(f"the run in {log} did not finish its log: salvaging {path.name}", file=sys.stderr)
     if path.is_dir():
-        raise _BadArgs(f"'{path}' is a folder, not a run log")
+        raise InputError(f"'{path}' is a folder, not a run log")
     if not path.is_file():
         hint = f" (the run folder {log} has no run.mcap)" if log.is_dir() else ""
-        raise _BadArgs(f"no such log '{path}'{hint}")
+        raise InputError(f"no such log '{path}'{hint}")
     try:
         check_magic(path)
     except NotMcapError as exc:
-        raise _BadArgs(f"'{path}' is {exc}") from None
+        raise InputError(f"'{path}' is {exc}") from None
     except OSError as exc:
-        raise _BadArgs(f"cannot read '{path}': {exc.strerror or exc}") from None
+        raise InputError(f"cannot read '{path}': {exc.strerror or exc}") from None
     if rrd is not None:
         if rrd.is_dir():
-            raise _BadArgs(f"--rrd {rrd}: is a folder; give a file name, e.g. {rrd / 'run.rrd'}")
+            raise InputError(f"--rrd {rrd}: is a folder; give a file name, e.g. {rrd / 'run.rrd'}")
         if rrd.exists() and rrd.resolve() == path.resolve():
-            raise _BadArgs(f"--rrd {rrd}: is the log being replayed; give another file name")
+            raise InputError(f"--rrd {rrd}: is the log being replayed; give another file name")
         parent = rrd.parent
         blocker = next((p for p in [parent, *parent.parents] if p.exists()), None)
         if blocker is not None and not blocker.is_dir():
-            raise _BadArgs(f"--rrd {rrd}: '{blocker}' is a file, so no folder can be made below it")
+            raise InputError(f"--rrd {rrd}: '{blocker}' is a file, so no folder can be made below it")
         try:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise _BadArgs(f"--rrd {rrd}: cannot create its folder: {exc.strerror or exc}") from None
+            raise InputError(f"--rrd {rrd}: cannot create its folder: {exc.strerror or exc}") from None
         if not os.access(parent, os.W_OK):
-            raise _BadArgs(f"--rrd {rrd}: the folder {parent} is not writable")
+            raise InputError(f"--rrd {rrd}: the folder {parent} is not writable")
     return path
 
 
 def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
     args = build_parser(prog).parse_args(argv)
+    return kit.execute("replay", lambda work: _main(args, work.stop))
+
+
+def _main(args, stop: kit.StopFlag) -> int:
     if args.magnify is not None and not (math.isfinite(args.magnify) and 0 < args.magnify <= 1e6):
-        print(f"error: --magnify must be a finite number > 0 and <= 1e6 (got {args.magnify})", file=sys.stderr)
-        return 2
+        raise InputError(f"--magnify must be a finite number > 0 and <= 1e6 (got {args.magnify})")
     try:
         path = _check_paths(args.log, args.rrd)
-    except _BadArgs as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     except OSError as exc:  # a path the file system refuses (too long, no permission ...)
         name = str(exc.filename or args.log)
         shown = name if len(name) <= 200 else f"{name[:200]}... ({len(name) - 200} more characters)"
-        print(f"error: cannot use '{shown}': {exc.strerror or exc}", file=sys.stderr)
-        return 2
+        raise InputError(f"cannot use '{shown}': {exc.strerror or exc}") from None
     import rerun as rr
 
-    from .recording.layout import APP_ID, DEFAULT_MAGNIFY, blueprint
-    from .recording.live import ViewerServer, has_display
+    from ..recording.layout import APP_ID, DEFAULT_MAGNIFY, blueprint
+    from ..recording.live import ViewerServer, has_display
 
     try:
         log, scene, track = load(path)
-    except Exception as exc:
-        print(f"error: '{path}' is not a readable run log: {exc}", file=sys.stderr)
-        return 2
+    except Exception as exc:  # noqa: BLE001 - whatever the reader met, the file is not a usable log
+        raise InputError(f"'{path}' is not a readable run log: {exc}") from None
     print(log.salvage.describe(log), file=sys.stderr if not log.salvage.complete else sys.stdout, flush=True)
     if log.t.size == 0 and scene is None:
-        print(f"error: '{path}' holds nothing to replay (no samples, no scene)", file=sys.stderr)
-        return 2
+        raise InputError(f"'{path}' holds nothing to replay (no samples, no scene)")
     if scene is None:
         print("warning: the log holds no scene: plots only, no 3D view", file=sys.stderr)
     magnify = DEFAULT_MAGNIFY if args.magnify is None else args.magnify
@@ -162,22 +160,24 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
     server = None
     rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
     sinks = []
-    if args.rrd is not None:
-        args.rrd.parent.mkdir(parents=True, exist_ok=True)
-        sinks.append(rr.FileSink(str(args.rrd)))
-    old = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    tmp = None if args.rrd is None else temporary_name(args.rrd)
+    if tmp is not None:
+        sinks.append(rr.FileSink(str(tmp)))
     try:
-        if view:
-            server = ViewerServer(web=web, web_port=args.port)
-            sinks.append(rr.GrpcSink(url=server.proxy_url))
-        rec.set_sinks(*sinks, default_blueprint=blueprint(magnify))
-        try:
-            send(rec, path, log, scene, track, magnify)
-        except (ValueError, OSError, RuntimeError) as exc:  # rerun's MCAP import refused the file
-            print(f"error: rerun could not import '{path}': {exc}", file=sys.stderr)
-            return 2
-        rec.flush(timeout_sec=60.0)
-        if args.rrd is not None:
+        with stop.interruptible():  # rerun's calls block: a signal ends them at once
+            if view:
+                server = ViewerServer(web=web, web_port=args.port)
+                sinks.append(rr.GrpcSink(url=server.proxy_url))
+            rec.set_sinks(*sinks, default_blueprint=blueprint(magnify))
+            try:
+                send(rec, path, log, scene, track, magnify)
+            except (ValueError, OSError, RuntimeError) as exc:  # rerun's MCAP import refused the file
+                raise InputError(f"rerun could not import '{path}': {exc}") from None
+            rec.flush(timeout_sec=60.0)
+        if tmp is not None:
+            rec.disconnect()
+            os.replace(tmp, args.rrd)
+            tmp = None
             print(f"wrote {args.rrd}", flush=True)
         if server is not None:
             if server.web:
@@ -185,22 +185,21 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
             else:
                 print("replay: native rerun viewer (Ctrl-C or close the viewer to stop)", flush=True)
             end = None if args.serve_seconds is None else time.monotonic() + args.serve_seconds
-            while (end is None or time.monotonic() < end) and server.proc.poll() is None:
+            while (end is None or time.monotonic() < end) and server.proc.poll() is None and not stop():
                 time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
     finally:
-        signal.signal(signal.SIGTERM, old)
         try:
             rec.flush(timeout_sec=10.0)
             rec.disconnect()
         finally:
             if server is not None:
                 server.stop()
-    return 0
+            if tmp is not None:
+                Path(tmp).unlink(missing_ok=True)
+    return kit.EXIT_OK  # a viewer stopped by Ctrl-C is the way to end it: done
 
 
 if __name__ == "__main__":
-    from ._exit import exit_command
+    from .._exit import exit_command
 
     exit_command(main())

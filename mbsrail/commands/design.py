@@ -14,43 +14,43 @@ design is reported); 3 failed (every evaluation failed, or the cluster could not
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import re
-import signal
 import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from .execute import DaskExecutor, SerialExecutor
+from ..output import atomic_write, atomic_write_text
+from . import kit
+from .folder import OutputFolder
 
-EXIT_OK, EXIT_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+if TYPE_CHECKING:
+    from ..design.execute import DaskExecutor, SerialExecutor
+
 META = "design.json"
 ROOT = "logs/designs"
+FILES = (META, "design.yaml", "journal.jsonl", "journal.parquet", "journal.csv", "best.yaml", "front.png",
+         "parallel.png", "convergence.png", "sensitivity.png")
+MAX_EVALUATIONS = 1.0e6  # a million evaluations: hours even on the frequency engine's milliseconds
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description="Suspension design: optimisation, Pareto fronts and "
-                                "global sensitivity of a design file, on Dask.")
+    p = kit.parser(prog, "Suspension design: optimisation, Pareto fronts and global sensitivity of a design "
+                   "file, on Dask.", "scenes/designs/lateral.yaml --set optimiser.generations=5 --workers 2",
+                   scene=None, overrides="override a design key: optimiser.generations=5, engine=reference, "
+                                         "set.track.speed_kmh=160",
+                   out=f"output folder (default {ROOT}/<name>-<timestamp>)", quiet="no progress bar and no report",
+                   scheduler=True)
     p.add_argument("design", type=Path, help="design file, e.g. scenes/designs/lateral.yaml")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None, help="use this running Dask cluster")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--serial", action="store_true", help="evaluate in this process, without Dask")
-    p.add_argument("--out", type=Path, default=None, help=f"output folder (default {ROOT}/<name>-<timestamp>)")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run: the --out folder, else the latest one of this design")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a design key: optimiser.generations=5, engine=reference, set.track.speed_kmh=160")
     p.add_argument("--no-verify", action="store_true", help="skip the time-domain verification")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
     return p
-
-
-def _sigterm(signum, frame):  # noqa: ARG001
-    raise KeyboardInterrupt
 
 
 def _latest(name: str, root: str = ROOT) -> Path | None:
@@ -59,25 +59,58 @@ def _latest(name: str, root: str = ROOT) -> Path | None:
     return c[-1] if c else None
 
 
-def prepare_dir(loaded, out: Path | None, resume: bool) -> Path:
-    from ..output import new_run_dir
-    from .execute import JOURNAL
-    from .schema import DesignError
+def evaluations(loaded) -> tuple[float, str]:
+    """The number of evaluations a design asks for, and the keys that set it."""
+    d = loaded.design
+    if d.mode == "sensitivity":
+        s, n_var = d.sensitivity, len(loaded.keys)
+        n = 0.0
+        if s.method in ("sobol", "both"):
+            n += s.n * (n_var + 2.0)
+        if s.method in ("morris", "both"):
+            n += s.trajectories * (n_var + 1.0)
+        return n, "sensitivity.n x (variables + 2) + sensitivity.trajectories x (variables + 1)"
+    return float(d.optimiser.population) * d.optimiser.generations, "optimiser.population x optimiser.generations"
+
+
+def check_work(loaded) -> None:
+    n, keys = evaluations(loaded)
+    kit.refuse_work(keys.split(" ")[0], n, MAX_EVALUATIONS, "evaluations", f"{keys}; lower them")
+
+
+def open_dir(loaded, out: Path | None, resume: bool, overwrite: bool = False) -> OutputFolder:
+    """The design's folder, locked: a new one, or (``resume``) the earlier run's, checked to be
+    this design's. A folder holding other output is refused unless ``overwrite``."""
+    from ..design.schema import DesignError
 
     if resume:
         d = out if out is not None else _latest(loaded.name)
         if d is None or not (d / META).is_file():
             raise DesignError(f"--resume: no earlier run of design '{loaded.name}' found at "
                               f"{d if d is not None else ROOT + '/' + loaded.name + '-*'}")
-        meta = json.loads((d / META).read_text())
+        try:
+            meta = json.loads((d / META).read_text())
+            if not isinstance(meta, dict):
+                raise ValueError("not a JSON object")
+        except (ValueError, OSError) as exc:
+            raise DesignError(f"--resume: {d / META} is not a design record ({type(exc).__name__}: "
+                              f"{str(exc)[:120]}); start a new folder") from None
         if meta.get("spec_hash") != loaded.spec_hash():
             raise DesignError(f"--resume: {d} was run with a different design definition; start a new folder")
-        return d
-    d = out if out is not None else new_run_dir(loaded.name, ROOT)
-    if (d / JOURNAL).exists() and (d / JOURNAL).stat().st_size > 0:
-        raise DesignError(f"--out {d}: holds an earlier run; pass --resume to continue it, or choose another folder")
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+        return OutputFolder(d, loaded.name, "design", (), overwrite=False, resuming=True)
+    try:
+        return OutputFolder(out, loaded.name, "design", FILES, overwrite, root=ROOT)
+    except kit.InputError as exc:
+        if out is not None and (Path(out) / META).is_file():
+            raise DesignError(f"{exc}; or pass --resume to continue it") from None
+        raise
+
+
+def prepare_dir(loaded, out: Path | None, resume: bool) -> Path:
+    """The folder only (for callers in this process that hold no lock): see :func:`open_dir`."""
+    folder = open_dir(loaded, out, resume)
+    folder.close()
+    return folder.path
 
 
 def _write_meta(d: Path, loaded, status: str, extra: dict | None = None) -> None:
@@ -86,8 +119,8 @@ def _write_meta(d: Path, loaded, status: str, extra: dict | None = None) -> None
     meta = {"design": loaded.name, "design_file": str(loaded.path), "spec_hash": loaded.spec_hash(),
             "mode": loaded.design.mode, "engine": loaded.engine, "engine_note": loaded.engine_note,
             "status": status, "definition": loaded.design.model_dump(mode="json"), **(extra or {})}
-    (d / META).write_text(json.dumps(meta, indent=2, default=str))
-    (d / "design.yaml").write_text(yaml.safe_dump(loaded.design.model_dump(mode="json"), sort_keys=False))
+    atomic_write_text(d / META, json.dumps(meta, indent=2, default=str))
+    atomic_write_text(d / "design.yaml", yaml.safe_dump(loaded.design.model_dump(mode="json"), sort_keys=False))
 
 
 def journal_frame(book):
@@ -114,7 +147,7 @@ def journal_frame(book):
 
 
 def book_quantities(book) -> tuple[str, ...]:
-    from .evaluate import quantities_of
+    from ..design.evaluate import quantities_of
 
     return quantities_of(book.loaded.design.evaluator)
 
@@ -146,7 +179,7 @@ def _row_brief(lo, r: dict | None) -> dict | None:
         return None
     out = {"values": r["values"], "objectives": dict(zip([o.label for o in lo.design.objectives], r["objectives"])),
            "status": r["status"], "reason": r.get("reason", ""), "violation": r["violation"]}
-    from .evaluate import quantities_of
+    from ..design.evaluate import quantities_of
 
     out["quantities"] = {q: r.get(q) for q in quantities_of(lo.design.evaluator)}
     if r.get("critical_point"):
@@ -155,12 +188,15 @@ def _row_brief(lo, r: dict | None) -> dict | None:
 
 
 def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: bool = True,
-               figures: bool = True) -> tuple[int, dict]:
-    """Run one loaded design into ``out_dir`` on ``executor``; returns (exit code, summary)."""
+               figures: bool = True, guard=contextlib.nullcontext) -> tuple[int, dict]:
+    """Run one loaded design into ``out_dir`` on ``executor``; returns (exit code, summary).
+    ``guard()``: the context the evaluations run in (the command's: a signal interrupts them at
+    once); the tables, ``best.yaml`` and ``summary.json`` (last) are written atomically after it."""
     import numpy as np
 
+    from ..design.execute import JOURNAL as JOURNAL_NAME
+    from ..design.execute import Book, least_violating, pareto_rows, run_optimiser, run_sensitivity
     from ..output import json_safe
-    from .execute import Book, least_violating, pareto_rows, run_optimiser, run_sensitivity
 
     d = loaded.design
     book = Book(loaded, out_dir, executor, progress=progress)
@@ -169,9 +205,11 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
     summary: dict = {"design": loaded.name, "mode": d.mode, "engine": loaded.engine, "folder": str(out_dir)}
     if loaded.engine_note:
         summary["engine_note"] = loaded.engine_note
-    status, code = "done", EXIT_OK
+    status, code = "done", kit.EXIT_OK
     ref_row = None
+    held = contextlib.ExitStack()
     try:
+        held.enter_context(guard())
         if loaded.reference_values is not None:  # the reference vehicle, for the figures and the improvement
             # evaluated at its own values (they may lie outside the bounds), keyed by its unit coordinates
             u_ref = np.array([[v.to_unit(loaded.reference_values[k]) for k, v in loaded.variables.items()]])
@@ -184,9 +222,10 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
             summary["optimiser"] = None
         else:
             summary["optimiser"] = run_optimiser(book, evaluator)
-    except KeyboardInterrupt:
-        status, code = "interrupted", EXIT_INTERRUPTED
+    except (KeyboardInterrupt, kit.Interrupted):
+        status, code = "interrupted", kit.EXIT_INTERRUPTED
     finally:
+        held.close()
         book.close_bar()
     summary["evaluations"] = {"new": book.n_new, "from_journal": book.n_cached, "wall_s": time.perf_counter() - t0,
                               "workers": getattr(executor, "n_workers", 1)}
@@ -222,12 +261,12 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
             lv = least_violating(book)
             summary["least_violating"] = _row_brief(loaded, lv)
             if lv is not None and counts.get("failed", 0) < len(phase_rows):
-                status, code = "no feasible design", EXIT_INPUT
+                status, code = "no feasible design", kit.EXIT_INPUT
                 summary["error"] = (f"{loaded.path}: objectives: no feasible design in the whole box after "
                                     f"{len(phase_rows)} evaluations; least violating: {lv.get('reason')} at "
                                     + ", ".join(f"{k} = {v:.4g}" for k, v in lv["values"].items()))
             else:
-                status, code = "failed", EXIT_FAILED
+                status, code = "failed", kit.EXIT_FAILED
                 summary["error"] = "every evaluation failed: " + str(lv.get("reason") if lv else "")
     if ref_row is not None and best is not None:
         imp = {}
@@ -237,7 +276,7 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
                 imp[q] = 100.0 * (a - b) / a
         summary["improvement_percent"] = imp
     if status == "done" and verify and d.verify.enabled and d.evaluator == "scene" and best is not None:
-        from .verify import verify as do_verify
+        from ..design.verify import verify as do_verify
 
         picks = [("best", best)]
         if front:
@@ -246,28 +285,36 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
         if ref_row is not None:
             picks.append(("reference", ref_row))
         try:
-            summary["verification"] = do_verify(book, picks)
-        except KeyboardInterrupt:
-            status, code = "interrupted", EXIT_INTERRUPTED
+            with guard():
+                summary["verification"] = do_verify(book, picks)
+        except (KeyboardInterrupt, kit.Interrupted):
+            status, code = "interrupted", kit.EXIT_INTERRUPTED
     book.close()
     summary["status"] = status
     # ---- outputs
     frame = journal_frame(book)
-    frame.to_parquet(out_dir / "journal.parquet", index=False)
-    frame.to_csv(out_dir / "journal.csv", index=False)
+    files = {"journal": JOURNAL_NAME, "meta": META, "definition": "design.yaml"}
+    atomic_write(out_dir / "journal.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
+    atomic_write(out_dir / "journal.csv", lambda tmp: frame.to_csv(tmp, index=False))
+    files.update(table="journal.parquet", table_csv="journal.csv")
     if best is not None and d.evaluator == "scene":
-        (out_dir / "best.yaml").write_text(_best_scene_yaml(loaded, best["values"]))
+        atomic_write_text(out_dir / "best.yaml", _best_scene_yaml(loaded, best["values"]))
         summary["best_scene"] = str(out_dir / "best.yaml")
+        files["best_scene"] = "best.yaml"
     summary["history"] = book.history[:: max(1, len(book.history) // 500)]
     if figures and phase_rows:
         summary["figures"] = _figures(loaded, book, out_dir, phase_rows, front, ref_row, best, summary)
-    (out_dir / "summary.json").write_text(json.dumps(json_safe(summary), indent=2, default=str))
+    for key, path in (summary.get("figures") or {}).items():
+        if key != "error":
+            files[f"{key}_png"] = Path(path).name
     _write_meta(out_dir, loaded, status)
+    summary.update(command="design", files=files)  # summary.json last: the folder is complete
+    atomic_write_text(out_dir / "summary.json", json.dumps(json_safe(summary), indent=2, default=str))
     return code, summary
 
 
 def _figures(loaded, book, out_dir: Path, rows, front, ref_row, best, summary) -> dict:
-    from . import figures as FG
+    from ..design import figures as FG
 
     d = loaded.design
     out = {}
@@ -360,61 +407,56 @@ def print_report(loaded, summary: dict) -> None:
 
 def main(argv: list[str] | None = None, prog: str = "mbsrail design") -> int:
     args = build_parser(prog).parse_args(argv)
-    from ..scene import SceneError
-    from .schema import load_design
+    return kit.execute("design", lambda work: _main(args, work))
 
-    if args.workers is not None and args.workers < 1:
-        print("error: --workers must be at least 1", file=sys.stderr)
-        return EXIT_INPUT
-    try:
-        loaded = load_design(args.design, args.overrides)
-        out_dir = prepare_dir(loaded, args.out, args.resume)
-    except SceneError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+
+def _main(args, work: kit.Work) -> int:
+    from ..design.schema import load_design
+
+    loaded = load_design(args.design, args.overrides)
+    check_work(loaded)
+    folder = open_dir(loaded, args.out, args.resume, args.overwrite)
+    work.folder = folder
+    out_dir = folder.path
     if loaded.engine_note and not args.quiet:
         print(f"note: {loaded.engine_note}", file=sys.stderr)
     _write_meta(out_dir, loaded, "running")
-    old = signal.signal(signal.SIGTERM, _sigterm)
     client = cluster = None
     try:
         if args.serial:
-            from .execute import SerialExecutor
+            from ..design.execute import SerialExecutor
 
             executor: SerialExecutor | DaskExecutor = SerialExecutor()
         else:
             import warnings
 
+            from ..design.execute import DaskExecutor
             from ..studies.execute import start_client
-            from .execute import DaskExecutor
 
             warnings.filterwarnings("ignore", message=".*already in use")  # distributed's dashboard port notice
             try:
-                client, cluster = start_client(args.scheduler, args.workers)
-            except (ConnectionError, OSError) as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return EXIT_FAILED
-            if loaded.design.evaluator == "scene":
-                from ..studies import worker as W
+                with work.stop.interruptible():
+                    client, cluster = start_client(args.scheduler, args.workers)
+                    if loaded.design.evaluator == "scene":
+                        from ..studies import worker as W
 
-                client.run(W.warmup)  # the numba code once per worker, outside every evaluation
+                        client.run(W.warmup)  # the numba code once per worker, outside every evaluation
+            except (ConnectionError, OSError) as exc:
+                raise kit.RunFailed(f"could not start or reach the Dask cluster: {exc}") from None
             executor = DaskExecutor(client, loaded.design.batch)
-        code, summary = run_design(loaded, out_dir, executor, progress=not args.quiet,
-                                   verify=not args.no_verify, figures=not args.no_figures)
-    except KeyboardInterrupt:
-        print(f"interrupted; continue with --resume --out {out_dir}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        code, summary = run_design(loaded, out_dir, executor, progress=not args.quiet, verify=not args.no_verify,
+                                   figures=not args.no_figures, guard=work.stop.interruptible)
+        folder.close()  # run_design wrote summary.json last
     finally:
-        signal.signal(signal.SIGTERM, old)
         if client is not None:
             from ..studies.execute import stop_client
 
             stop_client(client, cluster)
     if not args.quiet:
         print_report(loaded, summary)
-    if code == EXIT_INPUT and summary.get("error"):
+    if code == kit.EXIT_INPUT and summary.get("error"):
         print(f"error: {summary['error']}", file=sys.stderr)
-    if code == EXIT_INTERRUPTED:
+    if code == kit.EXIT_INTERRUPTED:
         print(f"interrupted; continue with --resume --out {out_dir}", file=sys.stderr)
     return code
 

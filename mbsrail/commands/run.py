@@ -1,0 +1,167 @@
+"""The run command: ``python -m mbsrail.run SCENE [--set key.path=value ...] [--out DIR] [--live]``
+(entry point :mod:`mbsrail.run`, and ``mbsrail run``).
+
+Runs one scene and writes its run folder under ``logs/`` (:mod:`mbsrail.output`: locked, each
+file atomic, ``summary.json`` last). Exit codes: 0 done, 2 invalid input, 3 the simulation failed
+(diverged or derailed; everything computed up to then is written), 130 interrupted (Ctrl-C /
+SIGTERM; likewise written).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from . import kit
+
+
+def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser:
+    p = kit.parser(prog, "Run one mbsrail scene.", "scenes/ref.yaml --set track.speed_kmh=160 --out logs/ref-160",
+                   out="run folder (default logs/<name>-<UTC time>)")
+    p.add_argument("--live", action="store_true", help="stream to the rerun viewer while simulating")
+    return p
+
+
+def _compiled_cache_present() -> bool:
+    """numba's on-disk cache of the reference engine (written by the first run; keyed by the
+    package's sources, see :func:`mbsrail._key_numba_cache`)."""
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    return root is not None and any(Path(root).rglob("reference.rk4_chunk*.nbi"))
+
+
+def print_table(summary: dict, run_dir: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    rms = summary.get("rms_lateral_acceleration") or {}
+    peak = summary.get("max_abs_lateral_acceleration") or {}
+    tab = Table(title=f"{summary['scene_name']} at {summary['speed_kmh']:g} km/h "
+                      f"({summary['engine']} engine, seed {summary['seed']})")
+    tab.add_column("floor point")
+    tab.add_column("RMS a_y \\[m/s²]", justify="right")
+    tab.add_column("max |a_y| \\[m/s²]", justify="right")
+    for p in ("centre", "front", "rear"):
+        r = rms.get(p)
+        mark = "  ← critical" if summary.get("critical_point") == p else ""
+        tab.add_row(p, "-" if r is None else f"{r:.4f}{mark}", "-" if p not in peak else f"{peak[p]:.3f}")
+    con.print(tab)
+    extra = []
+    if summary.get("max_abs_Y_Q") is not None:
+        extra.append(f"max |Y/Q| {summary['max_abs_Y_Q']:.3f}")
+    if summary.get("max_flange_force_N") is not None:
+        extra.append(f"max flange force {summary['max_flange_force_N'] / 1e3:.2f} kN")
+    if summary.get("real_time_factor"):
+        extra.append(f"{summary['simulated_s']:.1f} s simulated in {summary['wall_time_s']:.2f} s "
+                     f"({summary['real_time_factor']:.0f}x real time)")
+    con.print("  ".join(extra))
+    for w in summary.get("warnings", []):
+        con.print(f"[yellow]warning:[/yellow] {w}")
+    inst = summary.get("instability") or {}  # EN 14363 criteria (mbsrail/criteria.py)
+    if inst.get("message") and inst.get("unstable_from_m") is None:
+        con.print(inst["message"])
+    con.print(f"status: {summary['status']}" + (f" — {summary['message']}" if summary["message"] else ""))
+    con.print(f"run folder: {run_dir}")
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
+    args = build_parser(prog).parse_args(argv)
+    return kit.execute("run", lambda work: _main(args, work.stop))
+
+
+def _main(args, stop: kit.StopFlag) -> int:
+    # the figure's process first, before the scene is even read: it imports matplotlib and warms
+    # its renderer up while this one imports numba and runs; ended at once if no figure is wanted
+    from ..plots import FigureWorker
+
+    figure = FigureWorker()
+    try:
+        return _run(args, stop, figure)
+    finally:
+        if not figure.submitted:
+            figure.stop()
+
+
+def _run(args, stop: kit.StopFlag, figure) -> int:
+    from ..output import finish_run, open_run_dir, release_run_dir, write_run
+    from ..scene import load_scene
+
+    scene = load_scene(args.scene, args.overrides)
+    if scene.simulation.engine == "frequency" or not scene.output.figure:
+        figure.stop()
+        figure = None
+    if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
+        from ..frequency_run import run_command
+
+        return run_command(scene, args.out, args.quiet, overwrite=args.overwrite)
+    from ..runner import prepare, run_model
+    from ..sinks import make_sinks
+
+    if not args.quiet and not _compiled_cache_present():
+        print("first run in this checkout: compiling the model (about 10-20 s, cached afterwards) ...",
+              file=sys.stderr, flush=True)
+    try:
+        model, checks = prepare(scene)
+    except (ArithmeticError, ValueError) as exc:  # the schema's ranges should prevent this: last guard
+        raise kit.InputError(f"{args.scene}: the scene's values give an unusable model "
+                             f"({type(exc).__name__}: {str(exc)[:200]}); check the values near the ends of "
+                             f"their ranges") from None
+    # created, locked against a second writer, refused if it holds another run (issue 9)
+    run_dir = open_run_dir(args.out, scene.name, overwrite=args.overwrite)
+    try:
+        sinks = make_sinks(scene, run_dir, live=args.live)
+    except BaseException:
+        release_run_dir(run_dir)
+        raise
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=scene.simulation.duration, unit="s sim", bar_format=(
+            "{desc}{percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]"),
+            desc=f"{scene.name} ({scene.simulation.engine}) ", file=sys.stderr, leave=False, mininterval=0.5)
+
+    def progress(t: float) -> None:
+        if bar is not None:
+            bar.update(t - bar.n)
+
+    try:
+        result, summary = run_model(model, checks, progress=progress, sinks=sinks, should_stop=stop)
+    except Exception as exc:  # an engine error we did not foresee: say it, keep the exit code
+        release_run_dir(run_dir)
+        raise kit.RunFailed(f"the {scene.simulation.engine} engine failed: {type(exc).__name__}: {exc}") from None
+    finally:
+        if bar is not None:
+            bar.close()
+    try:  # each file atomically, summary.json last (issue 9); the lock is held until finish_run
+        write_run(run_dir, scene, result, summary, figure, release=False)
+    except OSError as exc:
+        finish_run(run_dir, figure, discard=True)
+        raise kit.RunFailed(f"could not write the run folder {run_dir}: {exc}") from None
+    if not args.quiet:
+        print_table(summary.to_dict(), run_dir)
+
+    def finalize(sd: dict) -> dict:  # right before summary.json: an interruption while writing
+        if stop() and result.status == "ok":
+            return dict(sd, status="interrupted",
+                        message="interrupted while the results were written (the results are complete)")
+        return sd
+
+    try:  # the figure in place, summary.json last, the lock released
+        finish_run(run_dir, figure, finalize)
+    except OSError as exc:
+        raise kit.RunFailed(f"could not write the run folder {run_dir}: {exc}") from None
+    if result.status == "interrupted" or stop():
+        why = result.message if result.status == "interrupted" else "interrupted while the results were written"
+        print(f"interrupted: {why}; the results are in {run_dir}", file=sys.stderr)
+        return kit.EXIT_INTERRUPTED
+    if not result.ok:
+        raise kit.RunFailed(f"{result.message}; results up to then are in {run_dir}")
+    return kit.EXIT_OK
+
+
+if __name__ == "__main__":
+    from .._exit import exit_command
+
+    exit_command(main())
