@@ -37,11 +37,17 @@ def load_scene(path_or_dict: str | Path | Mapping[str, Any] | Scene,
             return path_or_dict
         return scene_from_dict(apply_overrides(scene_dict(path_or_dict), _as_overrides(overrides)),
                                source=path_or_dict.name)
+    if overrides is not None and not isinstance(overrides, (Mapping, list, tuple)):
+        raise SceneError(f"overrides: a dict {{'track.speed_kmh': 160}} or a list ['track.speed_kmh=160'], "
+                         f"got {type(overrides).__name__} {overrides!r:.60}")
     if isinstance(path_or_dict, Mapping):
         data = dict(path_or_dict)
         if overrides:
             data = apply_overrides(data, _as_overrides(overrides))
         return scene_from_dict(data, source="scene (dict)")
+    if not isinstance(path_or_dict, (str, Path)):
+        raise SceneError(f"scene: a Scene, a path to a scene YAML file or a dict, got "
+                         f"{type(path_or_dict).__name__} {path_or_dict!r:.60}")
     return _load_file(path_or_dict, _as_overrides(overrides) if overrides else None)
 
 
@@ -100,10 +106,14 @@ class Run:
     def save(self, run_dir: str | Path, overwrite: bool = False) -> dict[str, Path]:
         """Write the run folder exactly as the command line does (summary.json, timeseries,
         resolved scene, figure; locked, each file atomically). A folder that holds another run is
-        refused (:class:`~mbsrail.scene.SceneError`) unless ``overwrite``. Returns the paths."""
+        refused (:class:`~mbsrail.output.RunFolderError`, an input error) unless ``overwrite``.
+        Returns the paths."""
         from .output import open_run_dir, write_run
 
-        d = open_run_dir(Path(run_dir), self.scene.name, overwrite=overwrite)
+        if not isinstance(run_dir, (str, Path)):
+            raise SceneError(f"run_dir: a folder path, got {type(run_dir).__name__} {run_dir!r:.60}")
+        d = open_run_dir(Path(run_dir), self.scene.name, overwrite=overwrite, option="run_dir",
+                         overwrite_option="overwrite=True")
         return write_run(d, self.scene, self.result, self.summary)
 
 
@@ -133,17 +143,36 @@ def simulate(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | Non
     (``write(t, channels)``) and the summary at the end (``close(summary_dict)``); a sink that
     fails is dropped with a warning and the run goes on. Invalid input raises
     :class:`~mbsrail.scene.SceneError` before anything runs; a failed or interrupted run
-    returns normally with its ``status`` and everything computed up to then."""
+    returns normally with its ``status`` and everything computed up to then. Arguments of the
+    wrong kind (a progress that is not callable, a sink without ``write``) are refused up front."""
     from .runner import prepare, run_model
 
+    sinks = _check_run_args(sinks, progress, should_stop)
     scene = _with_engine(load_scene(scene) if not isinstance(scene, Scene) else scene, engine)
     if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
         from .frequency_run import simulate_frequency
 
         return simulate_frequency(scene)
     model, checks = prepare(scene, stability_info=step_info)
-    result, summary = run_model(model, checks, progress=progress, sinks=list(sinks), should_stop=should_stop)
+    result, summary = run_model(model, checks, progress=progress, sinks=sinks, should_stop=should_stop)
     return Run(scene=scene, result=result, summary=summary, model=model)
+
+
+def _check_run_args(sinks, progress, should_stop) -> list:
+    """The sinks as a list, after checking every argument's kind (a SceneError naming it)."""
+    for name, fn in (("progress", progress), ("should_stop", should_stop)):
+        if fn is not None and not callable(fn):
+            raise SceneError(f"{name}: a function (or None), got {type(fn).__name__} {fn!r:.60}")
+    if isinstance(sinks, (str, bytes)) or not isinstance(sinks, Iterable):
+        raise SceneError(f"sinks: a list of sinks (objects with write(t, channels) and close(summary)), "
+                         f"got {type(sinks).__name__}")
+    out = list(sinks)
+    for k, s in enumerate(out):
+        missing = [m for m in ("write", "close") if not callable(getattr(s, m, None))]
+        if missing:
+            raise SceneError(f"sinks[{k}]: a {type(s).__name__} has no {' and no '.join(missing)} method; a sink "
+                             f"needs write(t, channels) and close(summary)")
+    return out
 
 
 def linearize(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | None = None,
@@ -154,6 +183,8 @@ def linearize(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | No
     from .engines import get_engine
     from .model import build_model
 
+    if speed_kmh is not None and (isinstance(speed_kmh, bool) or not isinstance(speed_kmh, (int, float))):
+        raise SceneError(f"speed_kmh: a speed in km/h (a number), got {type(speed_kmh).__name__} {speed_kmh!r:.60}")
     scene = _with_engine(load_scene(scene) if not isinstance(scene, Scene) else scene, engine, speed_kmh)
     if not math.isfinite(scene.track.speed_kmh) or scene.track.speed_kmh <= 0:
         raise SceneError(f"speed_kmh: must be a positive speed, got {scene.track.speed_kmh}")

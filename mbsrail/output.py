@@ -70,9 +70,10 @@ def _is_run_file(name: str) -> bool:
     return name in RUN_FILES or (m is not None and m["name"] in RUN_FILES)
 
 
-def lock_run_dir(d: Path) -> None:
+def lock_run_dir(d: Path, option: str = "--out") -> None:
     """Exclusive, non-blocking flock on ``d/.mbsrail.lock``, held until :func:`release_run_dir`
-    or the process ends (the kernel drops it even after SIGKILL: no stale locks)."""
+    or the process ends (the kernel drops it even after SIGKILL: no stale locks). ``option``:
+    how the messages name the folder (the command's ``--out``, the API's ``run_dir``)."""
     import fcntl
 
     key = str(d.resolve())
@@ -80,7 +81,7 @@ def lock_run_dir(d: Path) -> None:
     try:
         fd = os.open(d / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as exc:
-        raise RunFolderError(f"--out {d}: cannot create the lock file {LOCK_NAME} there: "
+        raise RunFolderError(f"{option} {d}: cannot create the lock file {LOCK_NAME} there: "
                              f"{exc.strerror or exc}") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -92,9 +93,9 @@ def lock_run_dir(d: Path) -> None:
         os.close(fd)
         if exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
             who = f" (pid {holder})" if holder.isdigit() else ""
-            raise RunFolderError(f"--out {d}: another mbsrail run{who} is writing to this folder; "
+            raise RunFolderError(f"{option} {d}: another mbsrail run{who} is writing to this folder; "
                                  f"wait for it to finish or choose another folder") from None
-        raise RunFolderError(f"--out {d}: cannot lock the folder: {exc.strerror or exc}") from None
+        raise RunFolderError(f"{option} {d}: cannot lock the folder: {exc.strerror or exc}") from None
     os.ftruncate(fd, 0)
     os.write(fd, f"{os.getpid()}\n".encode())
     _LOCKS[key] = fd
@@ -109,7 +110,8 @@ def release_run_dir(d: Path) -> None:
             pass
 
 
-def open_run_dir(out: Path | None, name: str, overwrite: bool = False, root: Path | str = "logs") -> Path:
+def open_run_dir(out: Path | None, name: str, overwrite: bool = False, root: Path | str = "logs",
+                 option: str = "--out", overwrite_option: str = "--overwrite") -> Path:
     """The run folder, created and locked: ``out`` or a new ``<root>/<name>-<time>``. Raises
     :class:`RunFolderError` if another process writes to it, if it holds another run's files
     (unless ``overwrite``: those files are deleted), or if one of the run's file names is taken
@@ -122,26 +124,26 @@ def open_run_dir(out: Path | None, name: str, overwrite: bool = False, root: Pat
     else:
         d = Path(out)
         if d.exists() and not d.is_dir():
-            raise RunFolderError(f"--out {d}: exists and is not a folder; give a folder (it is created if missing)")
+            raise RunFolderError(f"{option} {d}: exists and is not a folder; give a folder (it is created if missing)")
         try:
             d.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise RunFolderError(f"--out {d}: cannot create the run folder: {exc.strerror or exc}") from None
-    lock_run_dir(d)
+            raise RunFolderError(f"{option} {d}: cannot create the run folder: {exc.strerror or exc}") from None
+    lock_run_dir(d, option)
     try:
         ours = sorted(e for e in d.iterdir() if _is_run_file(e.name))
         dirs = [e.name for e in ours if e.is_dir() and not e.is_symlink()]
         if dirs:
-            raise RunFolderError(f"--out {d}: '{dirs[0]}' there is a directory, where the run writes a file; "
+            raise RunFolderError(f"{option} {d}: '{dirs[0]}' there is a directory, where the run writes a file; "
                                  f"remove it or choose another folder")
         if ours and not overwrite:
-            raise RunFolderError(f"--out {d}: holds another run ({', '.join(e.name for e in ours)}); "
-                                 f"pass --overwrite to replace it, or choose another folder")
+            raise RunFolderError(f"{option} {d}: holds another run ({', '.join(e.name for e in ours)}); "
+                                 f"pass {overwrite_option} to replace it, or choose another folder")
         for e in ours:  # --overwrite: only the files a run writes, nothing else of the folder
             try:
                 e.unlink()
             except OSError as exc:
-                raise RunFolderError(f"--out {d}: --overwrite could not delete {e.name}: "
+                raise RunFolderError(f"{option} {d}: {overwrite_option} could not delete {e.name}: "
                                      f"{exc.strerror or exc}") from None
     except BaseException:
         release_run_dir(d)

@@ -135,6 +135,15 @@ class Setup:
     r0: float = 0.460
     gauge_height: float = 0.014
 
+    def __post_init__(self) -> None:
+        # the flanges sit between the flange backs and the gauge faces: a flange-back distance at
+        # or beyond the gauge leaves them no room (the table would be built on a wheelset that
+        # cannot stand on the track)
+        if not self.flangeback < self.gauge:
+            raise ProfileError(f"vehicle.flangeback = {self.flangeback:g} m is not less than track.gauge = "
+                               f"{self.gauge:g} m: the wheelset's flanges do not fit between the rails; "
+                               f"a flange-back distance is about 75 mm less than the gauge (1.360 m on 1.435 m)")
+
     def digest(self) -> dict:
         def prof(p: Profile) -> dict:
             # the points and the curve through them (a smoothing changes the curve, not the points)

@@ -104,9 +104,12 @@ def _parse_simpack(text: str, name: str) -> tuple[np.ndarray, np.ndarray, str]:
         if block == "point":
             parts = line.split()
             try:
-                pts.append((float(parts[0]), float(parts[1])))
+                pt = (float(parts[0]), float(parts[1]))
             except (ValueError, IndexError):
                 raise ProfileError(f"{name}: line {lineno}: expected a point 'y z [weight]', got {line[:60]!r}") from None
+            if not all(np.isfinite(pt)):
+                raise ProfileError(f"{name}: line {lineno}: a point must be finite numbers y z, got {line[:60]!r}")
+            pts.append(pt)
         elif block in ("header", "spline"):
             if "=" not in line:
                 raise ProfileError(f"{name}: line {lineno}: expected 'key = value' in the {block} block, got {line[:60]!r}")
@@ -116,26 +119,32 @@ def _parse_simpack(text: str, name: str) -> tuple[np.ndarray, np.ndarray, str]:
         raise ProfileError(f"{name}: no 'type' in a header.begin ... header.end block (0 = rail, 1 = wheel)")
     try:
         kind = {0: "rail", 1: "wheel"}[int(float(header["type"]))]
-    except (KeyError, ValueError):
+    except (KeyError, ValueError, OverflowError):  # OverflowError: 'inf'
         raise ProfileError(f"{name}: header type must be 0 (rail) or 1 (wheel), got {header['type']!r}") from None
     if not pts:
         raise ProfileError(f"{name}: no points between point.begin and point.end")
 
     def num(key: str, default: float) -> float:
         try:
-            return float(spline.get(key, default))
+            v = float(spline.get(key, default))
         except ValueError:
             raise ProfileError(f"{name}: spline key '{key}' must be a number, got {spline[key]!r}") from None
+        if not np.isfinite(v):
+            raise ProfileError(f"{name}: spline key '{key}' must be a finite number, got {spline[key]!r}")
+        return v
 
     a = np.array(pts)
     y, z = a[:, 0] + num("shift.y", 0.0), a[:, 1] + num("shift.z", 0.0)
     if num("rotate", 0.0) != 0.0:
         raise ProfileError(f"{name}: 'rotate' other than 0 is not supported; rotate the points, or use contact.inclination")
+    keep = np.ones(y.size, bool)  # both bounds on the shifted points, applied together
     for ax, coord in (("y", y), ("z", z)):
         lo, hi = num(f"bound.{ax}.min", 1.0), num(f"bound.{ax}.max", 0.0)
         if lo < hi:
-            keep = (coord >= lo) & (coord <= hi)
-            y, z = y[keep], z[keep]
+            keep &= (coord >= lo) & (coord <= hi)
+    y, z = y[keep], z[keep]
+    if y.size == 0:
+        raise ProfileError(f"{name}: no point is left inside bound.y/bound.z; widen the bounds or remove them")
     if num("mirror.y", 0.0) == 1.0:
         y = -y
     if num("mirror.z", 0.0) == 1.0:
