@@ -81,6 +81,7 @@ def check_work(loaded) -> None:
 def open_dir(loaded, out: Path | None, resume: bool, overwrite: bool = False) -> OutputFolder:
     """The design's folder, locked: a new one, or (``resume``) the earlier run's, checked to be
     this design's. A folder holding other output is refused unless ``overwrite``."""
+    from ..design.execute import JOURNAL, read_journal
     from ..design.schema import DesignError
 
     if resume:
@@ -97,6 +98,7 @@ def open_dir(loaded, out: Path | None, resume: bool, overwrite: bool = False) ->
                               f"{str(exc)[:120]}); start a new folder") from None
         if meta.get("spec_hash") != loaded.spec_hash():
             raise DesignError(f"--resume: {d} was run with a different design definition; start a new folder")
+        read_journal(d / JOURNAL)  # a corrupt journal is refused before anything is written
         return OutputFolder(d, loaded.name, "design", (), overwrite=False, resuming=True)
     try:
         return OutputFolder(out, loaded.name, "design", FILES, overwrite, root=ROOT)

@@ -166,7 +166,11 @@ def _main(args, work: kit.Work) -> int:
         if not args.no_rrd:
             from ..stability.recording import write_modes_rrd
 
-            out.write("modes.rrd", lambda tmp: write_modes_rrd(tmp, scene, modes, table, speed, engine), "modes_rrd")
+            try:
+                out.write("modes.rrd", lambda tmp: write_modes_rrd(tmp, scene, modes, table, speed, engine),
+                          "modes_rrd")
+            except RuntimeError as exc:  # rerun's file writer: its thread ends on a full disk
+                raise kit.RunFailed(f"could not write {out.file('modes.rrd')}: {exc}") from None
         stop.check()
     family = None
     crit: dict = {}

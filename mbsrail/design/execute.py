@@ -113,6 +113,30 @@ class DaskExecutor:
         self.eval_s = (time.perf_counter() - t0) * self.n_workers / n
 
 
+def read_journal(path: Path) -> dict[str, dict]:
+    """The journalled evaluations by key (none if there is no journal). A line cut short by a
+    hard kill is skipped (evaluated again), and so is an evaluation lost on the cluster; a line
+    that is JSON but no evaluation record is refused (:class:`DesignError`, naming the line)."""
+    rows: dict[str, dict] = {}
+    if not path.exists():
+        return rows
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as exc:
+        raise DesignError(f"--resume: cannot read {path}: {exc.strerror or exc}") from None
+    for n, line in enumerate(text.splitlines(), 1):
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:  # cut short by a hard kill: evaluated again
+            continue
+        if not isinstance(row, dict) or not isinstance(row.get("key"), str):
+            raise DesignError(f"--resume: {path} line {n}: not an evaluation record ({line[:60]!r}); "
+                              f"remove that line or start a new folder")
+        if row.get("status") != "failed" or not str(row.get("reason", "")).startswith("lost on the cluster"):
+            rows[row["key"]] = row
+    return rows
+
+
 @dataclass
 class Book:
     """Journal + cache + objectives/constraints bookkeeping + progress of one design run."""
@@ -131,17 +155,7 @@ class Book:
 
     def __post_init__(self):
         self.path = self.out_dir / JOURNAL
-        if self.path.exists():
-            for n, line in enumerate(self.path.read_text(errors="replace").splitlines(), 1):
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:  # cut short by a hard kill: evaluated again
-                    continue
-                if not isinstance(row, dict) or not isinstance(row.get("key"), str):
-                    raise DesignError(f"--resume: {self.path} line {n}: not an evaluation record "
-                                      f"({line[:60]!r}); remove that line or start a new folder")
-                if row.get("status") != "failed" or not str(row.get("reason", "")).startswith("lost on the cluster"):
-                    self.cache[row["key"]] = row
+        self.cache.update(read_journal(self.path))
         self._fh = open(self.path, "a")
 
     # -- per-record bookkeeping -------------------------------------------------------------

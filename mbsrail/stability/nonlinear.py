@@ -105,6 +105,10 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     sc = mbsrail.load_scene(sc, {"simulation.step": _step_for(sc, (v_to, v_from))})
     run = mbsrail.simulate(sc, progress=progress, should_stop=should_stop)
     t = run.t
+    if t.size < 2 or t[-1] < HOLD_S:  # interrupted (or failed) before the ramp began: nothing to analyse
+        return {"from_kmh": v_from, "to_kmh": v_to, "rate_kmh_per_s": rate_kmh_s, "status": str(run.status),
+                "step_s": sc.simulation.step, "simulated_s": float(t[-1]) if t.size else 0.0,
+                "state": f"the run ended before the ramp began: {run.message}", "critical_speed_kmh": None}
     v = SpeedProfile(profile).speed(t) * 3.6
     y = np.max(np.abs(np.stack([run[f"wheelset{j}/y_rel"] for j in range(1, 5)])), axis=0)
     fs = 1.0 / (t[1] - t[0])
