@@ -6,6 +6,8 @@ import importlib
 import inspect
 import sys
 
+from .errors import EXIT_INPUT
+
 COMMANDS = {
     "run": ("mbsrail.commands.run", "run one scene and write its run folder"),
     "crosscheck": ("mbsrail.commands.crosscheck", "compare the Exudyn and reference engines on a scene"),
@@ -33,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {name:<11} {text}")
         if argv and argv[0] not in {"-h", "--help"}:
             print(f"\nerror: unknown command '{argv[0]}'", file=sys.stderr)
-            return 2
+            return EXIT_INPUT
         return 0
     module = importlib.import_module(COMMANDS[argv[0]][0])
     accepts_prog = "prog" in inspect.signature(module.main).parameters

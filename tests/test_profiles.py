@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from mbsrail.errors import InputError
 from mbsrail.profiles import (
     ProfileError,
     incline,
@@ -19,7 +20,6 @@ from mbsrail.profiles import (
     s1002_F,
     standard,
 )
-from mbsrail.scene import SceneError
 
 # PROFILES.md sec. 1, "Computed test values of F(S)" (4 decimals)
 F_TABLE = [(-70, 9.5193), (-55, 28.0000), (-45, 23.5377), (-40, 16.2907), (-35, 6.8674), (-30, 3.9216),
@@ -173,7 +173,7 @@ def test_bad_profiles_raise_scene_errors_naming_the_file(tmp_path, case, match):
     with pytest.raises(ProfileError, match=match) as info:
         read_profile(p, "wheel")
     assert str(p) in str(info.value)
-    assert isinstance(info.value, SceneError)
+    assert isinstance(info.value, InputError)  # an input error of its own (exit 2), not a scene error
 
 
 def test_rail_reading_keeps_the_head_and_allows_an_undercut(tmp_path):

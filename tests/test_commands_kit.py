@@ -1,0 +1,120 @@
+"""The command kit (issue 18 item 3): one parser (defaults and an example in every ``--help``),
+one map from the error hierarchy to the exit codes, the signal flag, ``mbsrail --version``, and
+one definition of a mode's frequency (Im(lambda)/2pi) in ``stability`` and ``crosscheck``."""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbsrail import __version__
+from mbsrail.cli import COMMANDS
+from mbsrail.cli import main as cli_main
+from mbsrail.commands import kit
+from mbsrail.errors import InputError, Interrupted, RunFailed
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _cli(argv: list[str]) -> tuple[int, str]:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        try:
+            code = cli_main(argv)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 2
+    return code, out.getvalue()
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_every_help_shows_defaults_an_example_and_the_exit_codes(command):
+    code, text = _cli([command, "--help"])
+    assert code == 0
+    assert f"example:\n  mbsrail {command} " in text, text
+    assert "(default" in text and "exit codes: 0 done, 2 invalid input, 3 failed, 130 interrupted" in text
+
+
+@pytest.mark.parametrize("command", ["run", "stability", "geometry", "design", "compare", "crosscheck", "study"])
+def test_common_options_come_from_the_kit(command):
+    _, text = _cli([command, "--help"])
+    for option in ("--set", "--quiet"):
+        assert option in text, (command, option)
+
+
+def test_version():
+    assert _cli(["--version"]) == (0, f"mbsrail {__version__}\n")
+    code, text = _cli(["stability", "--version"])
+    assert code == 0 and text.strip() == f"mbsrail stability {__version__}"
+
+
+def test_exit_codes_from_the_hierarchy():
+    from mbsrail.output import RunFolderError
+    from mbsrail.profiles import ProfileError
+    from mbsrail.scene import SceneError
+
+    assert [kit.exit_code(e) for e in (InputError("x"), RunFailed("x"), Interrupted("x"), KeyboardInterrupt(),
+                                       ValueError("x"), OSError("x"))] == [2, 3, 130, 130, 3, 3]
+    # an error is an input error because it says so, not through the scene's error
+    assert issubclass(SceneError, InputError)
+    for cls in (RunFolderError, ProfileError):
+        assert issubclass(cls, InputError) and not issubclass(cls, SceneError), cls
+
+
+def test_execute_maps_and_says_one_line():
+    def failing(work):
+        raise RunFailed("the engine diverged")
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert kit.execute("x", failing) == 3
+    assert err.getvalue() == "error: the engine diverged\n"
+
+
+def test_stop_flag_polls_outside_and_raises_inside_interruptible():
+    before = signal.getsignal(signal.SIGTERM)
+    stop = kit.StopFlag()
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+        assert stop() and stop.name == "SIGTERM"
+        with pytest.raises(Interrupted, match="SIGTERM"):
+            stop.check()
+        stop.caught = 0
+        with pytest.raises(KeyboardInterrupt):
+            with stop.interruptible():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(1.0)  # a blocking call: the signal ends it at once
+    finally:
+        stop.restore()
+    assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_refuse_work_names_the_option():
+    kit.refuse_work("--speeds", 10, 400, "speeds", "hint")
+    with pytest.raises(InputError, match=r"--speeds: this asks for 1e\+05 speeds; at most 400"):
+        kit.refuse_work("--speeds", 1e5, 400, "speeds", "hint")
+    with pytest.raises(InputError):
+        kit.refuse_work("--step", float("nan"), 400, "speeds", "hint")
+
+
+def test_one_definition_of_a_mode_frequency():
+    """crosscheck's frequency of an eigenvalue is the one stability reports: Im(lambda)/2pi."""
+    import mbsrail
+    from mbsrail.commands.crosscheck import modal
+    from mbsrail.stability.modes import mode_table
+
+    lin = mbsrail.linearize(str(ROOT / "scenes" / "ref.yaml"), engine="reference", speed_kmh=200.0)
+    table = mode_table(lin)
+    lam = np.array([m.eigenvalue for m in table])
+    f, zeta = modal(lam)
+    np.testing.assert_allclose(f, [m.frequency_hz for m in table], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(f, np.abs(lam.imag) / (2 * np.pi), rtol=0, atol=0)
+    np.testing.assert_allclose(zeta, [m.damping_ratio for m in table], rtol=1e-9, atol=1e-12)
+    damped = np.abs(lam.imag) > 0
+    assert np.all(f[damped] < np.abs(lam[damped]) / (2 * np.pi))  # not the undamped |lambda|/2pi
