@@ -677,3 +677,34 @@ def test_two_studies_interrupted_between_them(tmp_path, monkeypatch):
     assert_clean(code, err, 130, "interrupted")
     for name in ("one", "two"):
         assert json.loads((out / name / "summary.json").read_text())["runs_total"] > 0
+
+
+# --------------------------------------------------------------------------------------------
+# 8. two processes on one folder: the second is refused, the first's journal holds each design once
+
+
+def test_two_designs_on_one_folder_at_once(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    body = dict(QUAD, name="sleepy", evaluator="synthetic.sleepy", optimiser={"population": 8, "generations": 8,
+                                                                            "seed": 4})
+    path = design_file(tmp_path, body)
+    out = tmp_path / "D"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    first = subprocess.Popen([sys.executable, "-m", "mbsrail.commands.design", str(path), "--out", str(out), "--serial",
+                              "--quiet", "--no-figures"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not (out / "journal.jsonl").exists() and first.poll() is None:
+            time.sleep(0.05)
+        code, _, err = run("design", [path, "--out", out, "--serial", "--quiet", "--no-figures"])
+        assert_clean(code, err, 2, f"another mbsrail run (pid {first.pid}) is writing")
+    finally:
+        _, first_err = first.communicate(timeout=120)
+    assert first.returncode == 0, first_err
+    assert_complete(out, "design")
+    keys = [json.loads(x)["key"] for x in (out / "journal.jsonl").read_text().splitlines()]
+    assert len(keys) == len(set(keys)) > 0  # every evaluation once
