@@ -11,7 +11,7 @@ import exudyn  # noqa: F401  (a pinned hard dependency: a broken install must fa
 import numpy as np
 import pytest
 
-from mbsrail import crosscheck  # noqa: E402
+from mbsrail.commands import crosscheck  # noqa: E402
 from mbsrail.engines import exudyn_engine as ee  # noqa: E402
 from mbsrail.engines import get_engine, reference  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402

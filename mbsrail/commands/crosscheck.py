@@ -65,8 +65,10 @@ def eigen_check(scene: Scene, speed_kmh: float) -> dict:
                                 np.linalg.eigvals(linearize(scene, engine="reference", speed_kmh=speed_kmh).A))
     fe, ze = modal(ex)
     fr, zr = modal(ref)
-    # relative to the reference frequency; a real (non-oscillating) pair compares its |lambda|
-    scale = np.where(fr > 0, fr, np.abs(ref) / (2 * np.pi))
+    # relative to the reference frequency; for an eigenvalue that is real up to rounding (its
+    # imaginary part below 1e-6 of its modulus) relative to |lambda|/2pi instead
+    oscillating = np.abs(ref.imag) > 1e-6 * np.abs(ref)
+    scale = np.where(oscillating, fr, np.abs(ref) / (2 * np.pi))
     df = np.abs(fe - fr) / np.maximum(scale, 1e-12)
     dz = np.abs(ze - zr)
     return {"speed_kmh": speed_kmh, "formulation": scene.simulation.exudyn_formulation, "exudyn": ex,
