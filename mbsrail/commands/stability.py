@@ -233,9 +233,14 @@ def _main(args, work: kit.Work) -> int:
                          if r.get("critical_speed_kmh") is not None else r["state"]))
         if args.bifurcation:
             t0 = time.perf_counter()
-            with stop.interruptible():  # Dask: the waits cannot poll the flag
-                bif = nl.bifurcation(scene, vc, n_speeds=args.speeds, scheduler=args.scheduler, workers=args.workers,
-                                     v_low=args.bif_from, v_high=args.bif_to)
+            bar = kit.progress(args.speeds + 1, "bifurcation", "runs", quiet=args.quiet)
+            try:
+                with stop.interruptible():  # Dask: the waits cannot poll the flag
+                    bif = nl.bifurcation(scene, vc, n_speeds=args.speeds, scheduler=args.scheduler,
+                                         workers=args.workers, v_low=args.bif_from, v_high=args.bif_to,
+                                         progress=lambda k: bar.update(k - bar.n))
+            finally:
+                bar.close()
             summary["timing_s"]["bifurcation"] = time.perf_counter() - t0
             from ..stability.figures import bifurcation_figure
 

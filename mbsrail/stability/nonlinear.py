@@ -197,11 +197,12 @@ def sweep(scene_data: dict, speeds: list[float], initial: dict, continue_from_en
 
 
 def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: str | None = None,
-                workers: int | None = None, v_low: float = 150.0, v_high: float = 350.0) -> dict:
+                workers: int | None = None, v_low: float = 150.0, v_high: float = 350.0, progress=None) -> dict:
     """Downward continuation from a limit cycle at ``v_high`` and an upward sweep from a small
     disturbance, ``n_speeds`` speeds each between ``v_low`` and ``v_high``. The continuation is
     sequential by nature; the upward sweep's speeds are independent (each from the same small
-    disturbance), so they run in parallel on Dask, next to the continuation."""
+    disturbance), so they run in parallel on Dask, next to the continuation. ``progress(k)`` after
+    the k-th of the ``n_speeds + 1`` tasks (the continuation is one) has finished."""
     from ..scene import scene_dict
 
     if n_speeds < 2:
@@ -218,6 +219,11 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     try:
         fut_down = client.submit(sweep, data, speeds, kick, True, pure=False)
         fut_up = [client.submit(steady_state, data, v, small, UP_SETTLE_S, pure=False) for v in speeds[::-1]]
+        if progress is not None:
+            from distributed import as_completed
+
+            for k, _ in enumerate(as_completed([fut_down, *fut_up]), 1):
+                progress(k)
         down = fut_down.result()
         up = [f.result() for f in fut_up]
     finally:
