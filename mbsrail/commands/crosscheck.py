@@ -25,9 +25,9 @@ from scipy.optimize import linear_sum_assignment
 
 from ..api import linearize, simulate
 from ..channels import FLOOR_POINTS
-from ..errors import Interrupted, RunFailed
+from ..errors import InputError, Interrupted, RunFailed
 from ..metrics import rms
-from ..scene import Scene, SceneError, apply_overrides, load_scene, scene_dict, scene_from_dict
+from ..scene import Scene, apply_overrides, load_scene, scene_dict, scene_from_dict
 from . import kit
 
 FREQ_TOL = 0.01
@@ -198,32 +198,32 @@ def _speed(text: str, option: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise SceneError(f"{option}: '{text}' is not a number; give speeds in km/h, e.g. {option} 200") from None
+        raise InputError(f"{option}: '{text}' is not a number; give speeds in km/h, e.g. {option} 200") from None
     try:
         Track(speed_kmh=v)
         if not np.isfinite(v):
             raise ValueError
     except (ValidationError, ValueError) as err:
         why = err.errors()[0]["msg"].lower() if isinstance(err, ValidationError) else "not finite"
-        raise SceneError(f"{option}: {text} km/h is not a valid speed (as track.speed_kmh: {why})") from None
+        raise InputError(f"{option}: {text} km/h is not a valid speed (as track.speed_kmh: {why})") from None
     return v
 
 
 def check_args(args) -> tuple[set[str], list[float]]:
-    """The checks and eigenvalue speeds asked for; :class:`SceneError` (exit 2) naming the option
+    """The checks and eigenvalue speeds asked for; :class:`InputError` (exit 2) naming the option
     and what it accepts (issue 9: an unknown check used to pass with nothing checked)."""
     checks = [c.strip() for c in args.checks.split(",") if c.strip()]
     unknown = [c for c in checks if c not in CHECKS]
     if unknown or not checks:
         what = f"unknown check '{unknown[0]}'" if unknown else "no check given"
-        raise SceneError(f"--checks: {what}; accepted: {', '.join(CHECKS)} (comma-separated, e.g. --checks eig,time)")
+        raise InputError(f"--checks: {what}; accepted: {', '.join(CHECKS)} (comma-separated, e.g. --checks eig,time)")
     parts = [x.strip() for x in args.speeds.split(",")]
     if "eig" in checks and not any(parts):
-        raise SceneError("--speeds: no speed given; give speeds in km/h, comma-separated, e.g. --speeds 100,200")
+        raise InputError("--speeds: no speed given; give speeds in km/h, comma-separated, e.g. --speeds 100,200")
     speeds = [_speed(x, "--speeds") for x in parts if x] if "eig" in checks else []
     _speed(str(args.hunting_speed), "--hunting-speed")
     if args.exudyn_step is not None and not (np.isfinite(args.exudyn_step) and args.exudyn_step > 0):
-        raise SceneError(f"--exudyn-step: {args.exudyn_step:g} s is not a valid step; give a step > 0 in seconds")
+        raise InputError(f"--exudyn-step: {args.exudyn_step:g} s is not a valid step; give a step > 0 in seconds")
     return set(checks), speeds
 
 

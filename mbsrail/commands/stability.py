@@ -99,18 +99,17 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail stability") -> int:
 
 def check_work(args, do_locus: bool, nonlinear: bool) -> None:
     """Every option checked, and the work it asks for bounded, before anything is computed."""
-    from ..scene import SceneError
     from ..stability.locus import speed_grid_size, validate_range
     from ..stability.nonlinear import HOLD_S, MAX_SPEED_KMH, MIN_SPEED_KMH, validate_ramp
 
     if args.speed is not None and not (MIN_SPEED_KMH <= args.speed <= MAX_SPEED_KMH):
-        raise SceneError(f"--speed: must be a speed of {MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h "
+        raise kit.InputError(f"--speed: must be a speed of {MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h "
                          f"(as track.speed_kmh), got {args.speed:g}")
     if do_locus or nonlinear:
         validate_range(args.v_from, args.v_to, args.step)
         for name, v in (("--from", args.v_from), ("--to", args.v_to)):
             if not MIN_SPEED_KMH <= v <= MAX_SPEED_KMH:
-                raise SceneError(f"{name}: {v:g} km/h is outside the speeds a scene accepts "
+                raise kit.InputError(f"{name}: {v:g} km/h is outside the speeds a scene accepts "
                                  f"({MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h, as track.speed_kmh)")
         if do_locus:
             kit.refuse_work("--step", speed_grid_size(args.v_from, args.v_to, args.step), MAX_LOCUS_SPEEDS,
@@ -123,7 +122,7 @@ def check_work(args, do_locus: bool, nonlinear: bool) -> None:
                         "or narrow the ramp")
     if args.bifurcation:
         if args.speeds < 2:
-            raise SceneError(f"--speeds {args.speeds}: need at least 2 speeds per branch")
+            raise kit.InputError(f"--speeds {args.speeds}: need at least 2 speeds per branch")
         kit.refuse_work("--speeds", args.speeds, MAX_BIFURCATION_SPEEDS, "speeds per bifurcation branch",
                         "each is a time-domain run of several seconds")
         validate_ramp(args.bif_to, args.bif_from, 1.0, ("--bif-to", "--bif-from", "rate"))

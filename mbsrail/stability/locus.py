@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..scene import Scene, SceneError
+from ..errors import InputError
+from ..scene import Scene
 
 FIT_SPEEDS_KMH = (60.0, 180.0, 360.0)
 CHECK_SPEED_KMH = 247.0
@@ -126,14 +127,14 @@ class Locus:
 def validate_range(v_from: float, v_to: float, step: float) -> None:
     for name, v in (("--from", v_from), ("--to", v_to), ("--step", step)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise SceneError(f"{name}: must be a speed in km/h (a number), got {v!r}")
+            raise InputError(f"{name}: must be a speed in km/h (a number), got {v!r}")
         if not math.isfinite(v) or v <= 0:
-            raise SceneError(f"{name}: must be a positive speed in km/h, got {v:g}")
+            raise InputError(f"{name}: must be a positive speed in km/h, got {v:g}")
     if v_to <= v_from:
-        raise SceneError(f"--from {v_from:g} --to {v_to:g}: the speed range is empty or reversed "
+        raise InputError(f"--from {v_from:g} --to {v_to:g}: the speed range is empty or reversed "
                          f"(--to must be above --from)")
     if step > v_to - v_from:
-        raise SceneError(f"--step {step:g}: larger than the range --from {v_from:g} --to {v_to:g}")
+        raise InputError(f"--step {step:g}: larger than the range --from {v_from:g} --to {v_to:g}")
 
 
 def speed_grid_size(v_from: float, v_to: float, step: float) -> float:

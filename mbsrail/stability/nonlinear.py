@@ -17,7 +17,8 @@ import math
 
 import numpy as np
 
-from ..scene import SceneError, Track
+from ..errors import InputError
+from ..scene import Track
 
 
 def _speed_range() -> tuple[float, float]:
@@ -44,13 +45,13 @@ def validate_ramp(v_from: float, v_to: float, rate: float,
     """``names``: the options the three values came from, as the messages name them."""
     for name, v in zip(names, (v_from, v_to, rate)):
         if not math.isfinite(v) or v <= 0:
-            raise SceneError(f"{name}: must be positive, got {v:g}")
+            raise InputError(f"{name}: must be positive, got {v:g}")
     for name, v in zip(names[:2], (v_from, v_to)):
         if not MIN_SPEED_KMH <= v <= MAX_SPEED_KMH:
-            raise SceneError(f"{name}: {v:g} km/h is outside the speeds a scene accepts "
+            raise InputError(f"{name}: {v:g} km/h is outside the speeds a scene accepts "
                              f"({MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h, as track.speed_kmh)")
     if v_to >= v_from:
-        raise SceneError(f"{names[1]} {v_to:g}: must be below {names[0]} {v_from:g} km/h")
+        raise InputError(f"{names[1]} {v_to:g}: must be below {names[0]} {v_from:g} km/h")
 
 
 def ideal_track(scene, **changes):
@@ -206,7 +207,7 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     from ..scene import scene_dict
 
     if n_speeds < 2:
-        raise SceneError(f"--speeds {n_speeds}: need at least 2 speeds per branch")
+        raise InputError(f"--speeds {n_speeds}: need at least 2 speeds per branch")
     validate_ramp(v_high, v_low, 1.0, ("--bif-to", "--bif-from", "rate"))
     sc = ideal_track(scene, **{"simulation.step": _step_for(ideal_track(scene), (v_low, v_high))})
     data = scene_dict(sc)
