@@ -708,3 +708,34 @@ def test_two_designs_on_one_folder_at_once(tmp_path):
     assert_complete(out, "design")
     keys = [json.loads(x)["key"] for x in (out / "journal.jsonl").read_text().splitlines()]
     assert len(keys) == len(set(keys)) > 0  # every evaluation once
+
+
+@pytest.mark.parametrize("target", ["best.yaml", "summary.json"])
+def test_scene_design_on_a_full_disk_leaves_no_empty_best_yaml(tmp_path, monkeypatch, target):
+    """The design of scenes/designs/lateral.yaml (frequency engine) used to leave a 0-byte best.yaml."""
+    text = (ROOT / "scenes" / "designs" / "lateral.yaml").read_text().replace("base: ../ref.yaml", f"base: {REF}")
+    path = tmp_path / "lateral.yaml"
+    path.write_text(text)
+    _fail_writes(monkeypatch, target)
+    out = tmp_path / "d"
+    code, _, err = run("design", [path, "--serial", "--no-verify", "--no-figures", "--quiet", "--out", out,
+                                  "--set", "optimiser.population=6", "--set", "optimiser.generations=2",
+                                  "--set", "stability.min_damping=0.01"])
+    assert_clean(code, err, 3, "No space left on device")
+    _no_debris(out)  # no 0-byte best.yaml, no temporary file, no summary.json
+    assert target == "summary.json" or not (out / "best.yaml").exists()
+    if target == "summary.json":  # written before summary.json, whole
+        assert yaml.safe_load((out / "best.yaml").read_text())["name"] == "lateral-best"
+
+
+def test_design_failing_says_why_even_quiet(tmp_path):
+    text = (ROOT / "scenes" / "designs" / "lateral.yaml").read_text().replace("base: ../ref.yaml", f"base: {REF}")
+    path = tmp_path / "lateral.yaml"
+    path.write_text(text)
+    out = tmp_path / "d"
+    code, _, err = run("design", [path, "--serial", "--no-verify", "--no-figures", "--quiet", "--out", out,
+                                  "--set", "optimiser.population=4", "--set", "optimiser.generations=1",
+                                  "--set", "stability.min_damping=0.9"])  # no design can be feasible
+    assert code in (2, 3) and "Traceback" not in err
+    assert "error:" in err and "min_damping" in err, err
+    assert_complete(out, "design")

@@ -456,7 +456,7 @@ def _main(args, work: kit.Work) -> int:
             stop_client(client, cluster)
     if not args.quiet:
         print_report(loaded, summary)
-    if code == kit.EXIT_INPUT and summary.get("error"):
+    if code in (kit.EXIT_INPUT, kit.EXIT_FAILED) and summary.get("error"):  # said with --quiet too
         print(f"error: {summary['error']}", file=sys.stderr)
     if code == kit.EXIT_INTERRUPTED:
         print(f"interrupted; continue with --resume --out {out_dir}", file=sys.stderr)
