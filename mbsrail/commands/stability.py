@@ -169,7 +169,8 @@ def _main(args, work: kit.Work) -> int:
                 out.write("modes.rrd", lambda tmp: write_modes_rrd(tmp, scene, modes, table, speed, engine),
                           "modes_rrd")
             except RuntimeError as exc:  # rerun's file writer: its thread ends on a full disk
-                raise kit.RunFailed(f"could not write {out.file('modes.rrd')}: {exc}") from None
+                raise kit.RunFailed(f"could not write {out.file('modes.rrd')}: {exc} (rerun's writer stopped: "
+                                    f"is the disk full or read-only?)") from None
         stop.check()
     family = None
     crit: dict = {}
