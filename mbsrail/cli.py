@@ -1,4 +1,4 @@
-"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study|geometry|stability|compare|design ...``
+"""The ``mbsrail`` console script: ``mbsrail run|crosscheck|replay|study|geometry|stability|compare|design|examples ...``
 (each command in :mod:`mbsrail.commands`), and ``mbsrail --version``."""
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ COMMANDS = {
     "compare": ("mbsrail.commands.compare", "frequency engine (tangent, statistical) vs the time-domain mean of N realisations"),
     "stability": ("mbsrail.commands.stability", "modes, root locus, linear and non-linear critical speed"),
     "design": ("mbsrail.commands.design", "optimise, trade off or screen suspension designs on Dask"),
+    "examples": ("mbsrail.commands.examples", "list the example scenes that ship with mbsrail, or copy them to a folder"),
 }
 
 

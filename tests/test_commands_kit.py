@@ -34,10 +34,18 @@ def _cli(argv: list[str]) -> tuple[int, str]:
 
 @pytest.mark.parametrize("command", list(COMMANDS))
 def test_every_help_shows_defaults_an_example_and_the_exit_codes(command):
+    import argparse
+    import importlib
+
     code, text = _cli([command, "--help"])
     assert code == 0
     assert f"example:\n  mbsrail {command} " in text, text
-    assert "(default" in text and "exit codes: 0 done, 2 invalid input, 3 failed, 130 interrupted" in text
+    assert "exit codes: 0 done, 2 invalid input, 3 failed, 130 interrupted" in text
+    parser = importlib.import_module(COMMANDS[command][0]).build_parser(f"mbsrail {command}")
+    formatter = parser.formatter_class(prog=parser.prog)
+    for action in parser._actions:  # every option with a default says it
+        if action.default not in (None, False, [], argparse.SUPPRESS) and action.help != argparse.SUPPRESS:
+            assert "default" in formatter._get_help_string(action), (command, action.dest)
 
 
 @pytest.mark.parametrize("command", ["run", "stability", "geometry", "design", "compare", "crosscheck", "study"])

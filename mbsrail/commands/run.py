@@ -18,7 +18,8 @@ from . import kit
 
 def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser:
     p = kit.parser(prog, "Run one mbsrail scene.", "scenes/ref.yaml --set track.speed_kmh=160 --out logs/ref-160",
-                   out="run folder (default logs/<name>-<UTC time>)")
+                   scene="scene file (YAML), e.g. scenes/ref.yaml, or the name of an example (mbsrail examples), "
+                         "e.g. ref", out="run folder (default logs/<name>-<UTC time>)")
     p.add_argument("--live", action="store_true", help="stream to the rerun viewer while simulating")
     return p
 
@@ -84,10 +85,11 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 def _run(args, stop: kit.StopFlag, figure) -> int:
+    from ..examples import resolve_scene
     from ..output import finish_run, open_run_dir, release_run_dir, write_run
     from ..scene import load_scene
 
-    scene = load_scene(args.scene, args.overrides)
+    scene = load_scene(resolve_scene(args.scene), args.overrides)
     if scene.simulation.engine == "frequency" or not scene.output.figure:
         figure.stop()
         figure = None
