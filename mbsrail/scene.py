@@ -480,7 +480,7 @@ def cap_lines(lines: list[str], n: int = 20) -> str:
     return "\n".join(lines[:n] + ([f"... and {more} more errors"] if more > 0 else []))
 
 
-def parse_override(text: str, error: type[SceneError] | None = None,
+def parse_override(text: str, error: type[InputError] | None = None,
                    example: str = "track.speed_kmh=120") -> tuple[list[str], Any]:
     """``'track.speed_kmh=120'`` -> (['track', 'speed_kmh'], 120); the value is read as YAML
     (safely: :mod:`mbsrail.yamlio`). The one ``--set`` parser of scenes, studies and designs;

@@ -70,7 +70,10 @@ def test_exit_codes_from_the_hierarchy():
                                        ValueError("x"), OSError("x"))] == [2, 3, 130, 130, 3, 3]
     # an error is an input error because it says so, not through the scene's error
     assert issubclass(SceneError, InputError)
-    for cls in (RunFolderError, ProfileError):
+    from mbsrail.design.schema import DesignError
+    from mbsrail.studies.schema import StudyError
+
+    for cls in (RunFolderError, ProfileError, DesignError, StudyError):
         assert issubclass(cls, InputError) and not issubclass(cls, SceneError), cls
 
 

@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
+from ..errors import InputError
 from ..scene import (
     SceneError,
     Strict,  # the scenes' strict base: extra keys forbidden, frozen
@@ -31,8 +32,8 @@ from ..studies.schema import StudyError, _check_key
 ENGINES = ("frequency", "reference", "exudyn")
 
 
-class DesignError(SceneError):
-    """Invalid design input (exit code 2). The message names the file and the key."""
+class DesignError(InputError):
+    """Invalid design input (an input error: exit code 2). The message names the file and the key."""
 
 
 class Variable(Strict):

@@ -22,6 +22,7 @@ from typing import Annotated, Any, Literal, cast
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from ..channels import FLOOR_POINTS
+from ..errors import InputError
 from ..scene import (
     Int,
     Pos,
@@ -44,8 +45,8 @@ from ..yamlio import clip, clip_repr
 SEED_KEY = "track.irregularity.seed"
 
 
-class StudyError(SceneError):
-    """Invalid study input (exit code 2). The message names the file and the key."""
+class StudyError(InputError):
+    """Invalid study input (an input error: exit code 2). The message names the file and the key."""
 
 
 
