@@ -18,6 +18,7 @@ COMMANDS = {
     "stability": ("mbsrail.commands.stability", "modes, root locus, linear and non-linear critical speed"),
     "design": ("mbsrail.commands.design", "optimise, trade off or screen suspension designs on Dask"),
     "examples": ("mbsrail.commands.examples", "list the example scenes that ship with mbsrail, or copy them to a folder"),
+    "explore": ("mbsrail.explore.cli", "interactive design explorer in the browser (127.0.0.1)"),
 }
 
 

@@ -32,7 +32,16 @@ def _cli(argv: list[str]) -> tuple[int, str]:
     return code, out.getvalue()
 
 
-@pytest.mark.parametrize("command", list(COMMANDS))
+KIT_COMMANDS = [name for name, (module, _) in COMMANDS.items() if module.startswith("mbsrail.commands.")]
+
+
+def test_the_commands_are_in_the_commands_package():
+    # every command but 'explore' (a browser app of its own, added after the kit) is built from it
+    assert set(COMMANDS) - set(KIT_COMMANDS) <= {"explore"}
+    assert {"run", "study", "design", "stability", "geometry", "compare", "crosscheck", "replay"} <= set(KIT_COMMANDS)
+
+
+@pytest.mark.parametrize("command", KIT_COMMANDS)
 def test_every_help_shows_defaults_an_example_and_the_exit_codes(command):
     import argparse
     import importlib

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from mbsrail import replay, run, study
+from mbsrail import run
+from mbsrail.commands import replay, study
 
 ROOT = Path(__file__).resolve().parent.parent
 H = Path(__file__).resolve().parent / "hostile"

@@ -6,5 +6,5 @@
 - :mod:`.stats`    per-point means with 95 % confidence intervals, critical point, minima
 - :mod:`.figures`  PNG figures in the style of the seed paper
 
-The command line is :mod:`mbsrail.study`.
+The command line is :mod:`mbsrail.commands.study` (``mbsrail study``).
 """
