@@ -10,6 +10,7 @@ import pytest
 from _cli import invoke_module
 
 from mbsrail import examples
+from mbsrail.commands import examples as examples_cmd
 from mbsrail.scene import load_scene, scene_hash
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -18,7 +19,7 @@ SHIPPED = sorted(p.relative_to(SCENES).as_posix() for p in SCENES.rglob("*.yaml"
 
 
 def run_examples(*args: str) -> tuple[int | str, str, str]:
-    code, out, err = invoke_module("mbsrail.examples", list(args))
+    code, out, err = invoke_module("mbsrail.commands.examples", list(args))
     assert "Traceback" not in out + err
     return code, out, err
 
@@ -154,7 +155,7 @@ def test_interrupted_copy_leaves_nothing(tmp_path, monkeypatch):
         (Path(dst) / "half.yaml").write_text("x")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(examples.shutil, "copytree", interrupted)
+    monkeypatch.setattr(examples_cmd.shutil, "copytree", interrupted)
     target = tmp_path / "t"
     code, out, err = run_examples("--copy", str(target))
     assert code == 130 and "interrupted" in err
@@ -166,7 +167,7 @@ def test_failed_copy_leaves_nothing(tmp_path, monkeypatch):
         Path(dst).mkdir(parents=True)
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(examples.shutil, "copytree", disk_full)
+    monkeypatch.setattr(examples_cmd.shutil, "copytree", disk_full)
     code, out, err = run_examples("--copy", str(tmp_path / "t"))
     assert code == 3 and "No space left on device" in err
     assert os.listdir(tmp_path) == []

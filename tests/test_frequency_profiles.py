@@ -94,7 +94,7 @@ def test_profiles_match_the_time_domain_at_the_critical_points():
     which carry the largest r.m.s., within 9.4 %, the largest gap README's Verification states for
     the statistical linearisation (c_yb = 1e5). Measured: -2.8 / -5.0 %; the centre (not asserted)
     is under-predicted by 16 %: README's Verification."""
-    from mbsrail.compare import time_domain
+    from mbsrail.commands.compare import time_domain
 
     td = time_domain(mbsrail.load_scene(PROFILES, {"simulation.engine": "reference", "output.mcap": False}), 6,
                      duration=65.0)

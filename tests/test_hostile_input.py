@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from mbsrail import replay, run, study
+from mbsrail import run
+from mbsrail.commands import replay, study
 
 ROOT = Path(__file__).resolve().parent.parent
 H = Path(__file__).resolve().parent / "hostile"
@@ -266,7 +267,7 @@ def _argv(case: Case, t: Path) -> list[str]:
 
 def _call(case: Case, argv: list[str], capsys) -> tuple[int, str, str]:
     if case.sub:
-        mod = {"run": "mbsrail.run", "study": "mbsrail.study", "replay": "mbsrail.cli"}[case.tool]
+        mod = {"run": "mbsrail.run", "study": "mbsrail.commands.study", "replay": "mbsrail.cli"}[case.tool]
         pre = ["replay"] if case.tool == "replay" else []
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         p = subprocess.run([sys.executable, "-m", mod, *pre, *argv], capture_output=True, text=True, check=False,
