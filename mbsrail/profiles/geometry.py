@@ -235,12 +235,6 @@ class _Sol:
     sR: float
 
 
-def default_cache() -> Path:
-    """The folder of cached geometry tables: ``$MBSRAIL_CACHE/geometry``, else ``~/.cache/mbsrail/geometry``."""
-    root = os.environ.get("MBSRAIL_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "mbsrail") / "geometry"
-
-
 class GeometryError(ProfileError):
     """The wheels do not run on the rails (no solution, or contact beyond a profile's end)."""
 
