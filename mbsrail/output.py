@@ -28,14 +28,16 @@ import pyarrow.parquet as pq
 
 from .channels import unit_of
 from .errors import InputError
+from .recording.html_report import page_for_folder
 from .results import RunResult
 from .scene import Scene, dump_scene, provenance
 
 TIMESERIES = "timeseries.parquet"
 SUMMARY, SCENE_FILE, FIGURE = "summary.json", "scene.yaml", "floor_acceleration.png"
+REPORT = "report.html"
 MCAP_FINAL, MCAP_PARTIAL = "run.mcap", "run.mcap.partial"
 LOCK_NAME = ".mbsrail.lock"
-RUN_FILES = (SUMMARY, TIMESERIES, SCENE_FILE, FIGURE, MCAP_FINAL, MCAP_PARTIAL)
+RUN_FILES = (SUMMARY, TIMESERIES, SCENE_FILE, FIGURE, MCAP_FINAL, MCAP_PARTIAL, REPORT)
 _TMP = re.compile(r"^\.tmp-\d+-(?P<name>.+)$")
 
 
@@ -233,14 +235,28 @@ def _summary_dict(summary) -> dict:
     return summary.to_dict() if hasattr(summary, "to_dict") else dict(summary)
 
 
-def write_summary(run_dir: Path, summary, files: dict[str, str] | None = None) -> Path:
-    """summary.json, atomically, with the list of files this run wrote (default: those of the
-    summary.json already there)."""
+def write_report(folder: Path, summary: dict, files: dict[str, str], kind: str) -> None:
+    """report.html (issue 20): the folder's summary, figures, warnings, scene and provenance as one
+    self-contained page, written atomically like every other file and recorded in ``files`` under
+    ``report``; the caller writes summary.json next, so the page never stands without it."""
+    folder = Path(folder)
+    files["report"] = REPORT
+    log = files.get("log")
+    replay = f"mbsrail replay {folder / log}" if isinstance(log, str) else None
+    page = page_for_folder(folder, json_safe({**summary, "files": files}), kind=kind, replay=replay)
+    atomic_write_text(folder / REPORT, page)
+
+
+def write_summary(run_dir: Path, summary, files: dict[str, str] | None = None, kind: str = "run") -> Path:
+    """report.html, then summary.json, atomically, with the list of files this run wrote (default:
+    those of the summary.json already there)."""
     path = Path(run_dir) / SUMMARY
     d = _summary_dict(summary)
     if files is None:
         old = json.loads(path.read_text()) if path.is_file() else {}
         files = old.get("files", {})
+    files = dict(files)
+    write_report(Path(run_dir), d, files, kind)
     d["files"] = files
     atomic_write_text(path, json.dumps(json_safe(d), indent=2))
     return path

@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parent.parent
 REF = str(ROOT / "scenes" / "ref.yaml")
 SHORT = ["--set", "simulation.duration=1.0", "--set", "simulation.transient=0.5", "--quiet"]
 RUN_FILES = {"summary.json", "timeseries.parquet", "scene.yaml", "floor_acceleration.png", "run.mcap",
-             "run.mcap.partial"}
+             "run.mcap.partial", "report.html"}
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -97,6 +97,8 @@ def assert_run_complete(d: Path) -> dict:
     if "log_partial" in files:
         log = read_log(d / files["log_partial"])  # salvaged: whatever was complete
         assert not log.salvage.complete
+    page = (d / files["report"]).read_text()  # the report page: this summary's status and scene
+    assert page.rstrip().endswith("</html>") and f'id="status">{summary["status"]}<' in page
     return summary
 
 
@@ -463,7 +465,7 @@ def test_repeated_overwrite_lists_only_its_own_files(base_run, tmp_path):
                                   "--set", "output.figure=false", "--set", "track.irregularity.seed=7"])
     assert code == 0, err
     summary = assert_run_complete(d)
-    assert set(summary["files"]) == {"scene", "timeseries", "summary"} and summary["scene_hash"] != old_hash
+    assert set(summary["files"]) == {"scene", "timeseries", "summary", "report"} and summary["scene_hash"] != old_hash
     # and back: the log and the figure are this run's again, from the scene it ran
     code, _, err = invoke("run", [REF, *SHORT, "--out", str(d), "--overwrite"])
     assert code == 0, err

@@ -6,6 +6,7 @@ decoded (natural size > 0), and every internal link pointing at an element of th
 """
 from __future__ import annotations
 
+import json
 import struct
 from pathlib import Path
 
@@ -96,3 +97,37 @@ def test_report_opens_in_a_browser_without_a_server(tmp_path):
 def test_page_for_folder_needs_no_figures(tmp_path):
     page = page_for_folder(Path(tmp_path), {"status": "ok"}, kind="geometry")
     assert "<h2 id=\"s-figures\">" not in page and "mbsrail geometry" in page
+
+
+# every command's folder holds its report.html, written before summary.json and listed in it
+ROOT = Path(__file__).resolve().parent.parent
+REF = str(ROOT / "scenes" / "ref.yaml")
+SHORT = ["--set", "simulation.duration=2", "--set", "simulation.transient=0.5"]
+COMMANDS = {
+    "run": ("mbsrail.run", [REF, "--set", "simulation.engine=reference", *SHORT]),
+    "run-frequency": ("mbsrail.run", [REF, "--set", "simulation.engine=frequency"]),
+    "stability": ("mbsrail.commands.stability", [REF, "--modes"]),
+    "study": ("mbsrail.commands.study", [str(ROOT / "scenes" / "studies" / "tiny.yaml"), "--set", "engine=frequency"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(COMMANDS))
+def test_every_command_folder_has_its_report(case, tmp_path):
+    from _cli import invoke_module
+
+    module, args = COMMANDS[case]
+    out = tmp_path / "out"
+    code, _, err = invoke_module(module, [*args, "--out", str(out), "--quiet"])
+    assert code == 0 and "Traceback" not in err, err[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    page = (out / "report.html").read_text()
+    listed = summary.get("files", {}).get("report") or summary.get("report")
+    assert listed == "report.html"
+    assert (out / "report.html").stat().st_mtime_ns <= (out / "summary.json").stat().st_mtime_ns
+    assert page.startswith("<!DOCTYPE html>") and "</html>" in page
+    assert f'<span class="status-ok" id="status">{summary["status"]}</span>' in page
+    if case.startswith("run"):  # the headline numbers of the summary on the page, as printed there
+        assert f"{summary['rms_lateral_acceleration']['front']:.6g}" in page
+        assert page.count("data:image/png;base64,") >= 1
+    if case == "run":
+        assert "mbsrail replay" in page

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..output import atomic_write, atomic_write_text
+from ..output import atomic_write, atomic_write_text, write_report
 from . import kit
 from .folder import OutputFolder
 
@@ -311,6 +311,7 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
             files[f"{key}_png"] = Path(path).name
     _write_meta(out_dir, loaded, status)
     summary.update(command="design", files=files)  # summary.json last: the folder is complete
+    write_report(out_dir, summary, files, "design")
     atomic_write_text(out_dir / "summary.json", json.dumps(json_safe(summary), indent=2, default=str))
     return code, summary
 

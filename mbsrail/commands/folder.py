@@ -29,6 +29,7 @@ from ..output import (
     new_run_dir,
     release_run_dir,
     sync_dir,
+    write_report,
 )
 
 
@@ -110,8 +111,9 @@ class OutputFolder:
         return self.write_text(name, json.dumps(json_safe(data), indent=2, default=str), key)
 
     def finish(self, summary: dict) -> Path:
-        """summary.json last (with the command and the files), then the lock released."""
+        """report.html, summary.json last (with the command and the files), then the lock released."""
         try:
+            write_report(self.path, {**summary, "command": self.command}, self.files, self.command)
             path = atomic_write(self.path / SUMMARY, lambda tmp: tmp.write_text(json.dumps(
                 json_safe({**summary, "command": self.command, "files": dict(self.files)}), indent=2, default=str)))
             sync_dir(self.path)

@@ -20,7 +20,8 @@ from typing import Any
 PROVENANCE = ("status", "message", "kind", "scene_name", "scene_hash", "seed", "mbsrail_version", "engine",
               "method", "speed_kmh", "duration_s", "simulated_s", "wall_time_s", "real_time_factor")
 HEADLINE = ("results", "rms_lateral_acceleration")  # sections shown before the figures, the rest after
-MAX_LIST = 12  # a longer list of numbers is summarised (length, min, max), not printed whole
+MAX_LIST = 12
+GOOD = ("ok", "done", "complete", "completed", "finished")  # the commands' words for a finished result  # a longer list of numbers is summarised (length, min, max), not printed whole
 
 _STYLE = """
 body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;margin:2em auto;max-width:70em;color:#222;
@@ -97,7 +98,7 @@ def render_report(summary: Mapping[str, Any], *, kind: str, folder_name: str, sc
     """
     figures = figures or {}
     status = str(summary.get("status", ""))
-    title = f"mbsrail {kind}: {summary.get('scene_name') or folder_name}"
+    title = f"mbsrail {kind}: {summary.get('scene_name') or summary.get('name') or folder_name}"
     prov = [(k, summary[k]) for k in PROVENANCE if k in summary]
     warnings = [str(w) for w in summary.get("warnings", []) or []]
     sections: list[tuple[str, list[tuple[str, Any]]]] = []
@@ -115,7 +116,7 @@ def render_report(summary: Mapping[str, Any], *, kind: str, folder_name: str, sc
     out = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>",
            f"<meta name=\"viewport\" content=\"width=device-width\"><style>{_STYLE}</style></head><body>",
            f"<h1>{html.escape(title)}</h1>"]
-    cls = "status-ok" if status == "ok" else "status-bad"
+    cls = "status-ok" if status in GOOD else "status-bad"
     out.append(f"<p>folder <code>{html.escape(folder_name)}</code> · status "
                f"<span class=\"{cls}\" id=\"status\">{html.escape(status or 'unknown')}</span></p>")
     nav = ["provenance"] + (["warnings"] if warnings else []) + [n for n, _ in sections if n in HEADLINE]

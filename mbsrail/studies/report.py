@@ -9,11 +9,13 @@ import sys
 import pandas as pd
 
 from ..output import (
+    REPORT,
     atomic_write,
     atomic_write_text,
     json_safe,
     release_run_dir,
     temporary_name,
+    write_report,
 )
 from .journal import META, POINTS_CSV, POINTS_PQ, SUMMARY, TABLE_CSV, TABLE_PQ, StudyRun
 from .schema import LoadedStudy
@@ -133,6 +135,10 @@ def _write_summary_and_meta(run: StudyRun, status: str, errors: list[str]) -> No
     def attempt(what: str, fn) -> None:
         _attempt(errors, what, fn)
 
+    report: dict[str, str] = {}
+    attempt(REPORT, lambda: write_report(d, summary, report, "study"))
+    if report:
+        summary["report"] = report["report"]
     if errors:
         summary["write_errors"] = list(errors)
     attempt(SUMMARY, lambda: atomic_write_text(d / SUMMARY, json.dumps(json_safe(summary), indent=2)))
