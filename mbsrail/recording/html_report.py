@@ -20,8 +20,8 @@ from typing import Any
 PROVENANCE = ("status", "message", "kind", "scene_name", "scene_hash", "seed", "mbsrail_version", "engine",
               "method", "speed_kmh", "duration_s", "simulated_s", "wall_time_s", "real_time_factor")
 HEADLINE = ("results", "rms_lateral_acceleration")  # sections shown before the figures, the rest after
-MAX_LIST = 12
-GOOD = ("ok", "done", "complete", "completed", "finished")  # the commands' words for a finished result  # a longer list of numbers is summarised (length, min, max), not printed whole
+MAX_LIST = 12  # a longer list of numbers is summarised (length, min, max), not printed whole
+GOOD = ("ok", "done", "complete", "completed", "finished")  # the commands' words for a finished result
 
 _STYLE = """
 body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;margin:2em auto;max-width:70em;color:#222;
