@@ -46,6 +46,8 @@ class FrequencyRun(Run):
     @property
     def spectra(self):
         """One-sided PSDs [unit^2/Hz] of every output, indexed by frequency f [Hz]."""
+        if self.response is None:
+            raise ValueError("this run has no response (it failed before its spectra were computed)")
         return self.response.spectra()
 
     def save(self, run_dir: str | Path, overwrite: bool = False) -> dict[str, Path]:

@@ -162,8 +162,9 @@ class ExudynVehicle:
         def f(q, v):
             mbs.systemData.SetODE2Coordinates(list(q), cur)
             mbs.systemData.SetODE2Coordinates_t(list(v), cur)
-            solver.ComputeODE2RHS(mbs)
-            return np.array(solver.GetSystemResidual())[idx]
+            # Exudyn's bundled stub lacks the binding's mbs argument and types the residual as an attribute
+            solver.ComputeODE2RHS(mbs)  # type: ignore[call-arg]
+            return np.array(solver.GetSystemResidual())[idx]  # type: ignore[misc]
 
         n = idx.size
         K = np.empty((n, n))

@@ -176,7 +176,7 @@ class RigidVehicle(ExudynVehicle):
     def _states(self):
         out = []
         for sensors in (self.s_q, self.s_qt):
-            data = [self.mbs.GetSensorStoredData(s) for s in sensors]
+            data = [np.asarray(self.mbs.GetSensorStoredData(s)) for s in sensors]
             x = np.empty((data[0].shape[0], N_TREE + 1))
             x[:, 0] = data[0][:, 0]
             for name, (node, c) in self.node_coord.items():
