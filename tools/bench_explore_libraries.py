@@ -8,8 +8,8 @@ frame, until the page shows the new text.
 
 Panel is not a dependency of mbsrail; install it beside the venv, not into it:
 
-    pip install --target /tmp/pnlib panel==1.9.6
-    PYTHONPATH=. python tools/bench_explore_libraries.py --panel-lib /tmp/pnlib --eigs 0
+    pip install --target <scratch folder> panel==1.9.6
+    PYTHONPATH=. python tools/bench_explore_libraries.py --panel-lib <scratch folder> --eigs 0
 
 Measured 2026-12-21 on the session's 2-core machine (load average about 7, shared with other jobs),
 bokeh 3.9.2, panel 1.9.6, Chromium headless, medians of each pass (two alternating passes a run):

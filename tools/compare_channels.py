@@ -2,9 +2,9 @@
 """Channel-by-channel comparison of two versions of mbsrail (a refactor's "same numbers" check).
 
     # with the old code first on the path, save its channels
-    PYTHONPATH=/work/main python tools/compare_channels.py save /work/notes/baseline
+    PYTHONPATH=<old checkout> python tools/compare_channels.py save <folder outside the repo>
     # with the new code, run the same cases and compare
-    PYTHONPATH=. python tools/compare_channels.py diff /work/notes/baseline [--tol 1e-9]
+    PYTHONPATH=. python tools/compare_channels.py diff <that folder> [--tol 1e-9]
 
 Each case is a scene, an engine and overrides (CASES). ``save`` writes ``<case>.npz`` (t and every
 channel). ``diff`` runs the case again and reports, per channel group (the channel name without
