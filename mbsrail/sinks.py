@@ -114,12 +114,22 @@ class McapSink:
         os.replace(self.partial, self.path)
 
 
-def make_sinks(scene, run_dir: Path, live: bool = False) -> list:
+def make_sinks(scene, run_dir: Path, live: bool = False, pace: float | None = None, should_stop=None) -> list:
+    """The run's sinks. ``live`` adds the live view paced to ``pace`` (None: unpaced), which keeps
+    serving after the run until :func:`serve_after_run`; ``should_stop`` ends its waiting (Ctrl-C)."""
     sinks: list = []
     if scene.output.mcap:
         sinks.append(McapSink(scene, Path(run_dir) / MCAP_NAME))
     if live:
         from .recording.live import LiveSink
 
-        sinks.append(LiveSink(scene))
+        sinks.append(LiveSink(scene, pace=pace, should_stop=should_stop, keep_serving=True))
     return sinks
+
+
+def serve_after_run(sinks: list, should_stop) -> None:
+    """Keep the live view of a finished run up until ``should_stop()`` (Ctrl-C), then end it."""
+    for s in sinks:
+        s = getattr(s, "sink", s)  # the stress test's wrapper
+        if hasattr(s, "serve_until"):
+            s.serve_until(should_stop)

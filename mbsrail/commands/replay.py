@@ -8,6 +8,9 @@ rerun's own MCAP import of the file, with lenses that turn the logged fields int
 - ``--web``: serve rerun's embedded web viewer on 127.0.0.1, print its URL, run until Ctrl-C
   (or ``--serve-seconds``)
 - ``--rrd FILE``: write a .rrd (with the layout) instead of viewing; with ``--web`` both
+- ``--pace X``: play the log back to the viewer at X simulated seconds per wall second (1 real
+  time, 0.25 slow motion) with the live view's plots (:func:`..recording.live.play_paced`), then
+  serve until Ctrl-C (exit 0); not with ``--rrd``, and it needs the log's scene
 
 A log whose writer was killed is salvaged: every complete chunk is read, and what was lost is
 said on stderr (given a run folder without ``run.mcap``, the ``run.mcap.partial`` a killed run
@@ -27,6 +30,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..output import temporary_name
+from ..recording.pace import pace_value
 from . import kit
 
 
@@ -38,6 +42,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="write a .rrd with the layout")
     p.add_argument("--magnify", type=float, default=None, help="magnification of lateral motion in the 3D view")
     p.add_argument("--port", type=int, default=None, help="web viewer port (default: a free one)")
+    p.add_argument("--pace", type=pace_value, default=None, metavar="X",
+                   help="play back at X simulated seconds per wall second (1 real time, 0.25 slow motion)")
     p.add_argument("--serve-seconds", type=float, default=None, help=argparse.SUPPRESS)
     return p
 
@@ -125,6 +131,18 @@ def _check_paths(log: Path, rrd: Path | None) -> Path:
     return path
 
 
+def _play_paced(args, log, scene, magnify: float, stop: kit.StopFlag) -> int:
+    from ..recording.live import play_paced
+
+    if scene is None or log.t.size == 0:
+        raise InputError(f"--pace: '{args.log}' holds no {'scene' if scene is None else 'samples'} to play back; "
+                         "replay it without --pace")
+    note = "replay" if log.salvage.complete else "**Salvaged log:** " + log.salvage.describe(log)
+    play_paced(scene, log.t, log.channels, args.pace, stop, magnify, web=args.web or None, web_port=args.port,
+               note=note, serve_seconds=args.serve_seconds)
+    return kit.EXIT_OK  # as below: Ctrl-C is the way to end the viewing
+
+
 def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
     args = build_parser(prog).parse_args(argv)
     return kit.execute("replay", lambda work: _main(args, work.stop))
@@ -133,6 +151,8 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
 def _main(args, stop: kit.StopFlag) -> int:
     if args.magnify is not None and not (math.isfinite(args.magnify) and 0 < args.magnify <= 1e6):
         raise InputError(f"--magnify must be a finite number > 0 and <= 1e6 (got {args.magnify})")
+    if args.pace is not None and args.rrd is not None:
+        raise InputError("--pace plays the log back in the viewer, --rrd writes a file: give one of them")
     try:
         path = _check_paths(args.log, args.rrd)
     except OSError as exc:  # a path the file system refuses (too long, no permission ...)
@@ -154,6 +174,8 @@ def _main(args, stop: kit.StopFlag) -> int:
     if scene is None:
         print("warning: the log holds no scene: plots only, no 3D view", file=sys.stderr)
     magnify = DEFAULT_MAGNIFY if args.magnify is None else args.magnify
+    if args.pace is not None:
+        return _play_paced(args, log, scene, magnify, stop)
 
     view = args.web or args.rrd is None
     web = args.web or not has_display()

@@ -1,4 +1,4 @@
-"""The run command: ``python -m mbsrail.run SCENE [--set key.path=value ...] [--out DIR] [--live]``
+"""The run command: ``python -m mbsrail.run SCENE [--set key.path=value ...] [--out DIR] [--live [--pace X]]``
 (entry point :mod:`mbsrail.run`, and ``mbsrail run``).
 
 Runs one scene and writes its run folder under ``logs/`` (:mod:`mbsrail.output`: locked, each
@@ -13,6 +13,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..recording.pace import pace_value
 from . import kit
 
 
@@ -20,7 +21,10 @@ def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser
     p = kit.parser(prog, "Run one mbsrail scene.", "scenes/ref.yaml --set track.speed_kmh=160 --out logs/ref-160",
                    scene="scene file (YAML), e.g. scenes/ref.yaml, or the name of an example (mbsrail examples), "
                          "e.g. ref", out="run folder (default logs/<name>-<UTC time>)")
-    p.add_argument("--live", action="store_true", help="stream to the rerun viewer while simulating")
+    p.add_argument("--live", action="store_true", help="stream to the rerun viewer while simulating, paced to "
+                   "real time (see --pace), and keep serving after the run until Ctrl-C")
+    p.add_argument("--pace", type=pace_value, default=None, metavar="X",
+                   help="with --live (implies it): simulated seconds per wall second, 1 if not given; 0.25 slow motion")
     return p
 
 
@@ -68,6 +72,7 @@ def print_table(summary: dict, run_dir: Path) -> None:
 
 def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> int:
     args = build_parser(prog).parse_args(argv)
+    args.live = args.live or args.pace is not None  # --pace implies --live
     return kit.execute("run", lambda work: _main(args, work.stop))
 
 
@@ -99,7 +104,7 @@ def _run(args, stop: kit.StopFlag, figure) -> int:
         return run_command(scene, args.out, args.quiet, overwrite=args.overwrite, live=args.live, figure=figure,
                            overrides=args.overrides)
     from ..runner import prepare, run_model
-    from ..sinks import make_sinks
+    from ..sinks import make_sinks, serve_after_run
 
     if not args.quiet and not _compiled_cache_present():
         print("first run in this checkout: compiling the model (about 10-20 s, cached afterwards) ...",
@@ -113,7 +118,7 @@ def _run(args, stop: kit.StopFlag, figure) -> int:
     # created, locked against a second writer, refused if it holds another run (issue 9)
     run_dir = open_run_dir(args.out, scene.name, overwrite=args.overwrite)
     try:
-        sinks = make_sinks(scene, run_dir, live=args.live)
+        sinks = make_sinks(scene, run_dir, live=args.live, pace=args.pace or 1.0, should_stop=stop)
     except BaseException:
         release_run_dir(run_dir)
         raise
@@ -155,7 +160,9 @@ def _run(args, stop: kit.StopFlag, figure) -> int:
         finish_run(run_dir, figure, finalize)
     except OSError as exc:
         raise kit.RunFailed(f"could not write the run folder {run_dir}: {exc}") from None
-    if result.status == "interrupted" or stop():
+    interrupted = result.status == "interrupted" or stop()
+    serve_after_run(sinks, stop)  # --live: until Ctrl-C, which then leaves the exit code as it is
+    if interrupted:
         why = result.message if result.status == "interrupted" else "interrupted while the results were written"
         print(f"interrupted: {why}; the results are in {run_dir}", file=sys.stderr)
         return kit.EXIT_INTERRUPTED

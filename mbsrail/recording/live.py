@@ -8,7 +8,9 @@ group; it is also registered with :mod:`atexit`.
 
 :class:`LiveSink` hands each chunk of output samples, decimated to ``output.log_rate``, to a child
 process that logs it with one ``send_columns`` per entity, so the simulation does not wait for
-the SDK or the viewer.
+the SDK or the viewer. Given a ``pace`` it hands each chunk over in pieces, each when the wall
+clock has caught up with its simulated time (:mod:`.pace`), and with ``keep_serving`` the viewer
+stays up after the run until :meth:`LiveSink.serve_until` returns (the command line: Ctrl-C).
 """
 from __future__ import annotations
 
@@ -20,10 +22,13 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
+
+from .pace import Pacer
 
 HOST = "127.0.0.1"
 
@@ -85,6 +90,12 @@ class ViewerServer:
             self.stop()
             raise
 
+    def serve_until(self, should_stop: Callable[[], bool], seconds: float | None = None) -> None:
+        """Keep serving until ``should_stop()``, ``seconds`` have passed or the viewer exits."""
+        end = None if seconds is None else time.monotonic() + seconds
+        while (end is None or time.monotonic() < end) and self.proc.poll() is None and not should_stop():
+            time.sleep(0.2)
+
     @property
     def proxy_url(self) -> str:
         return f"rerun+http://{HOST}:{self.grpc_port}/proxy"
@@ -125,10 +136,16 @@ class LiveSink:
     process fed through a queue, so the simulation only pays for putting each chunk on the queue:
     its speed is unaffected. If the viewer side falls far behind, chunks are dropped (and
     counted) rather than slowing the run. The child is started with multiprocessing's 'spawn', so
-    a script that creates a LiveSink needs the usual ``if __name__ == "__main__":`` guard."""
+    a script that creates a LiveSink needs the usual ``if __name__ == "__main__":`` guard.
+
+    ``pace`` (simulated seconds per wall second, None: as fast as it computes) holds each chunk
+    back until a person can watch it; ``should_stop`` ends the waiting at once (Ctrl-C). With
+    ``keep_serving`` the viewer outlives :meth:`close` (unless the run was interrupted) until
+    :meth:`serve_until`. ``note`` is shown in the viewer's note panel."""
 
     def __init__(self, scene, magnify: float | None = None, web: bool | None = None,
-                 announce=print) -> None:
+                 announce=print, pace: float | None = None, should_stop: Callable[[], bool] | None = None,
+                 keep_serving: bool = False, note: str = "live run", web_port: int | None = None) -> None:
         import multiprocessing as mp
 
         from ..scene import scene_dict
@@ -137,12 +154,15 @@ class LiveSink:
         self.scene = scene
         self.magnify = DEFAULT_MAGNIFY if magnify is None else magnify
         self.dropped = 0
-        self.server = ViewerServer(web=web)
+        self.pacer = None if pace is None else Pacer(pace, should_stop)
+        self.keep_serving = keep_serving
+        self.announce = announce
+        self.server = ViewerServer(web=web, web_port=web_port)
         try:
             ctx = mp.get_context("spawn")  # no inherited numba/Exudyn state in the child
             self.queue = ctx.Queue(maxsize=256)
             self.proc = ctx.Process(target=_live_logger, name="mbsrail-live", daemon=True,
-                                    args=(scene_dict(scene), self.server.proxy_url, self.magnify, self.queue))
+                                    args=(scene_dict(scene), self.server.proxy_url, self.magnify, self.queue, note))
             self.proc.start()
         except Exception:
             self.server.stop()
@@ -162,11 +182,13 @@ class LiveSink:
             return
         names = tuple(channels)
         # one matrix per chunk: pickling 88 small arrays would cost the run more than the matrix
-        item = (np.asarray(t)[m], names, np.stack([np.asarray(channels[k])[m] for k in names], axis=1))
-        try:
-            self.queue.put_nowait(item)
-        except queue.Full:
-            self.dropped += 1
+        tm = np.asarray(t)[m]
+        mat = np.stack([np.asarray(channels[k])[m] for k in names], axis=1)
+        for piece in (self.pacer.pieces(tm) if self.pacer is not None else [slice(None)]):
+            try:
+                self.queue.put_nowait((tm[piece], names, mat[piece]))
+            except queue.Full:
+                self.dropped += 1
 
     def close(self, summary: dict) -> None:
         try:
@@ -186,10 +208,46 @@ class LiveSink:
             if self.dropped and self.proc.exitcode == 0:
                 print(f"live view: {self.dropped} chunks were dropped (the viewer fell behind)", file=sys.stderr)
         finally:
+            if not self.keep_serving or summary.get("status") == "interrupted":
+                self.server.stop()
+
+    def serve_until(self, should_stop: Callable[[], bool], seconds: float | None = None,
+                    done: str = "live view: the run is over") -> None:
+        """After the run (``keep_serving``): say so, serve until ``should_stop()`` (or ``seconds``
+        or the viewer exits), then stop the viewer."""
+        try:
+            if self.server.proc.poll() is None and not should_stop():
+                where = f"open {self.server.viewer_url}" if self.server.web else "native rerun viewer"
+                self.announce(f"{done}; still serving, {where}  (Ctrl-C to stop)", file=sys.stderr, flush=True)
+                self.server.serve_until(should_stop, seconds)
+        finally:
             self.server.stop()
 
 
-def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
+def play_paced(scene, t: np.ndarray, channels: dict, pace: float, should_stop: Callable[[], bool],
+               magnify: float | None = None, web: bool | None = None, web_port: int | None = None,
+               note: str = "replay", serve_seconds: float | None = None) -> None:
+    """``mbsrail replay --pace``: stream a logged run to a viewer as the live view does, paced,
+    then keep serving until ``should_stop()`` (Ctrl-C), ``serve_seconds`` or the viewer exits."""
+    sink = LiveSink(scene, magnify, web, pace=pace, should_stop=should_stop, keep_serving=True, note=note,
+                    web_port=web_port)
+    status = "interrupted"
+    try:
+        # one-second chunks of simulated time, as a run hands them over
+        bounds = np.searchsorted(t, np.arange(t[0], t[-1], 1.0)[1:]) if t.size else np.zeros(0, dtype=np.intp)
+        for part in np.split(np.arange(t.size), bounds):
+            if should_stop():
+                break
+            if part.size:
+                sink.write(t[part], {k: v[part] for k, v in channels.items()})
+        else:
+            status = "ok"
+    finally:
+        sink.close({"status": status})
+    sink.serve_until(should_stop, serve_seconds, done="replay: played to the end")
+
+
+def _live_logger(scene_data: dict, url: str, magnify: float, q, note: str = "live run") -> None:
     """The child process of :class:`LiveSink`: log queued chunks to the viewer until ``None``."""
     import queue
 
@@ -204,7 +262,7 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
     track, _ = build_alignment(scene)  # the rails follow the alignment
     rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
     rec.set_sinks(rr.GrpcSink(url=url), default_blueprint=blueprint(magnify))
-    log_static(rec, scene, magnify, note="live run")
+    log_static(rec, scene, magnify, note=note)
     parent = os.getppid()
 
     def watchdog() -> None:  # a parent killed mid-put leaves us blocked in the pipe: leave too
