@@ -16,6 +16,7 @@ import time
 import urllib.request
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 
 WIDTH, HEIGHT = 1600, 1000
@@ -139,3 +140,25 @@ def open_page(dt: DevTools, url: str, timeout_s: float = 30.0) -> None:
             return
         time.sleep(0.1)
     raise AssertionError(f"{url} did not finish loading in {timeout_s} s")
+
+
+def png_pixels(png: bytes) -> np.ndarray:
+    """A screenshot as an (h, w, 3) int16 RGB array."""
+    import io
+
+    from matplotlib import image
+
+    rgb = image.imread(io.BytesIO(png), format="png")[..., :3]
+    return (rgb * 255).round().astype(np.int16)
+
+
+def hue_mask(img: np.ndarray, colour, min_sat: int = 60) -> np.ndarray:
+    """Pixels whose dominant-channel pattern matches a (shaded) colour: the 3D view lights
+    surfaces, so compare the normalised colour, not the exact value."""
+    c = np.asarray(colour, dtype=np.float64)
+    c = c / np.linalg.norm(c)
+    v = img.astype(np.float64)
+    norm = np.linalg.norm(v, axis=-1)
+    sat = v.max(axis=-1) - v.min(axis=-1)
+    cos = (v @ c) / np.maximum(norm, 1e-9)
+    return (cos > 0.985) & (sat >= min_sat) & (norm > 60)

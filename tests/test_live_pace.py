@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from _cli import invoke_module
 
 from mbsrail.recording.pace import POLL_S, SLICE_WALL_S, Pacer
 
@@ -124,6 +125,13 @@ def test_live_run_is_paced_serves_after_the_run_and_ctrl_c_exits_0(tmp_path):
     assert main([*SHORT, "scenes/ref.yaml", "--out", str(plain)]) == 0
     a, b = pq.read_table(paced / "timeseries.parquet"), pq.read_table(plain / "timeseries.parquet")
     assert a.num_rows > 100 and a.equals(b)  # bit-identical with and without pacing
+
+    # replay --pace plays the log back the same way: paced, then served (here for 0.5 s)
+    t0 = time.monotonic()
+    code, out, err = invoke_module("mbsrail.commands.replay", [str(paced), "--web", "--pace", "4",
+                                                               "--serve-seconds", "0.5"])
+    assert code == 0 and "played to the end; still serving" in err, (code, out, err)
+    assert time.monotonic() - t0 >= 0.95 * summary["simulated_s"] / 4 + 0.5
 
 
 def test_ctrl_c_during_a_paced_run_stops_it_at_once(tmp_path):

@@ -10,7 +10,6 @@ elsewhere it skips.
 """
 from __future__ import annotations
 
-import io
 import os
 import re
 import shutil
@@ -21,16 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import HEIGHT, WIDTH, browser, free_port, kill_group, require_chromium
+from browser import HEIGHT, WIDTH, browser, free_port, hue_mask, kill_group, png_pixels, require_chromium
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def _pixels(png: bytes) -> np.ndarray:
-    from matplotlib import image
-
-    rgb = image.imread(io.BytesIO(png), format="png")[..., :3]
-    return (rgb * 255).round().astype(np.int16)
 
 
 def screenshot_until(url: str, ready, timeout_s: float, out: Path) -> np.ndarray:
@@ -43,7 +35,7 @@ def screenshot_until(url: str, ready, timeout_s: float, out: Path) -> np.ndarray
         end = time.monotonic() + timeout_s
         while True:
             time.sleep(3.0)
-            img = _pixels(png := dt.screenshot())
+            img = png_pixels(png := dt.screenshot())
             if ready(img) or time.monotonic() > end:
                 break
     out.write_bytes(png)
@@ -56,15 +48,7 @@ def colour_pixels(img: np.ndarray, colour, tol: int = 40) -> int:
 
 
 def saturated_hue_pixels(img: np.ndarray, colour, min_sat: int = 60) -> int:
-    """Pixels whose dominant-channel pattern matches a (shaded) colour: the 3D view lights
-    surfaces, so compare the normalised colour, not the exact value."""
-    c = np.asarray(colour, dtype=np.float64)
-    c = c / np.linalg.norm(c)
-    v = img.astype(np.float64)
-    norm = np.linalg.norm(v, axis=-1)
-    sat = v.max(axis=-1) - v.min(axis=-1)
-    cos = (v @ c) / np.maximum(norm, 1e-9)
-    return int(((cos > 0.985) & (sat >= min_sat) & (norm > 60)).sum())
+    return int(hue_mask(img, colour, min_sat).sum())
 
 
 @pytest.mark.slow
