@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import HEIGHT, WIDTH, browser, hue_mask, kill_group, png_pixels, require_chromium
+from browser import browser, hue_mask, kill_group, png_pixels, require_chromium
 
 ROOT = Path(__file__).resolve().parent.parent
 MOVED_PIXELS = 400  # body pixels that must change between the two moments (a still view changes none)
@@ -62,7 +62,7 @@ def test_live_view_shows_the_vehicle_moving(tmp_path):
         line = proc.stderr.readline()  # the first line the run prints: the viewer's URL
         m = re.search(r"live view: open (http://127\.0\.0\.1:\d+/\S+)", line)
         assert m, f"no viewer URL: {line!r}"
-        with browser(WIDTH, HEIGHT) as dt:
+        with browser(1200, 750) as dt:  # a smaller canvas renders faster in software
             dt.call("Page.navigate", url=m.group(1))
             end = time.monotonic() + timeout
             first = None
