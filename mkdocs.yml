@@ -67,6 +67,9 @@ nav:
       - Profiles and contact geometry: guide/profiles.md
       - Crosscheck and verification: guide/verification.md
       - Speed: guide/speed.md
+      - The design explorer: guide/explore.md
+      - Result folders and report.html: guide/folders.md
+      - Install and examples: guide/install.md
   - Examples:
       - A run and its channels: notebooks/run_channels.md
       - Modes, root locus, critical speed: notebooks/stability.md

@@ -1,5 +1,5 @@
-"""The public API (issue 8): the README's "Python API" snippet runs as printed, and the API
-gives what the command line gives."""
+"""The public API (issue 8): the "Python API" snippet of the documentation (docs/reference/api.md,
+which the README links to) runs as printed, and the API gives what the command line gives."""
 from __future__ import annotations
 
 import json
@@ -15,9 +15,12 @@ ROOT = Path(__file__).resolve().parent.parent
 REF = ROOT / "scenes" / "ref.yaml"
 
 
+API_PAGE = ROOT / "docs" / "reference" / "api.md"
+
+
 def _readme_snippet() -> str:
-    text = (ROOT / "README.md").read_text()
-    section = text.split("## Python API", 1)[1]
+    text = API_PAGE.read_text()
+    section = text.split("# Python API", 1)[1]
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
@@ -25,7 +28,7 @@ def test_readme_snippet_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(ROOT)
     code = _readme_snippet().replace('"logs/notebook-run"', repr(str(tmp_path / "nb")))
     ns: dict = {}
-    exec(compile(code, "README.md (Python API)", "exec"), ns)  # noqa: S102 - the documented snippet itself
+    exec(compile(code, "docs/reference/api.md (Python API)", "exec"), ns)  # noqa: S102 - the documented snippet itself
     run, lin = ns["run"], ns["lin"]
     assert run.status == "ok" and run.t[-1] == pytest.approx(6.0)
     assert set(run.summary.rms_lateral_acceleration) == {"centre", "front", "rear"}
