@@ -104,8 +104,9 @@ class Run:
         return pd.DataFrame(self.result.channels, index=pd.Index(self.result.t, name="t"))
 
     def save(self, run_dir: str | Path, overwrite: bool = False) -> dict[str, Path]:
-        """Write the run folder exactly as the command line does (summary.json, timeseries,
-        resolved scene, figure; locked, each file atomically). A folder that holds another run is
+        """Write the run folder as the command line does (summary.json, timeseries, resolved scene,
+        figure, report.html; locked, each file atomically), but without ``run.mcap``: the command
+        writes its log while the run goes, and a finished Run holds no log. A folder that holds another run is
         refused (:class:`~mbsrail.output.RunFolderError`, an input error) unless ``overwrite``.
         Returns the paths."""
         from .output import open_run_dir, write_run

@@ -193,6 +193,23 @@ def test_the_run_tables_of_readme_and_getting_started_list_what_a_run_writes(tmp
         assert listed == written, (page.name, listed ^ written)
 
 
+def test_run_save_writes_the_cli_folder_without_its_log(tmp_path):
+    """docs/reference/api.md: "the run folder as the CLI writes it, without run.mcap"."""
+    import mbsrail
+
+    api = (ROOT / "docs" / "reference" / "api.md").read_text()
+    assert "the run folder as the CLI writes it, without run.mcap" in api
+    scene = mbsrail.load_scene(REF, {"simulation.engine": "reference", "simulation.duration": 2.0,
+                                     "simulation.transient": 0.5})
+    mbsrail.simulate(scene).save(tmp_path / "api")
+    saved = {p.name for p in (tmp_path / "api").iterdir() if not p.name.startswith(".")}
+    code, _, err = invoke_module("mbsrail.run", [REF, "--set", "simulation.engine=reference", *SHORT, "--out",
+                                                 str(tmp_path / "cli"), "--quiet"])
+    assert code == 0, err[-2000:]
+    cli = {p.name for p in (tmp_path / "cli").iterdir() if not p.name.startswith(".")}
+    assert "run.mcap" not in saved and cli - saved == {"run.mcap"}
+
+
 # ---------------------------------------------------------------------------------------------
 # counts
 
