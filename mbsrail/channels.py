@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .layout import AC, DOF_NAMES, LOAD, PC, SPIN_NAMES, WHEELSET_Y, WHEELSETS, YC
+from .layout import LOAD, SEED_LAYOUT, Layout
 
 FLOOR_POINTS = ("centre", "front", "rear")
 WHEEL_QUANTITIES = ("X", "Y", "Q", "N", "flange", "Y_Q")
@@ -23,22 +23,24 @@ def unit_of(channel: str) -> str:
 
 
 def floor_points(scene) -> dict[str, float]:
-    """Longitudinal position x_p of the three floor points (front bogie at +a_c) [m]."""
+    """Longitudinal position x_p of the three floor points [m]: the carbody centre and +-a_c,
+    above the bogie centres of the seed's vehicle, above the axles of a two-axle vehicle (whose
+    a_c is the half wheelbase)."""
     a_c = scene.vehicle.a_c
     return {"centre": 0.0, "front": a_c, "rear": -a_c}
 
 
-def floor_acceleration(qdd: np.ndarray, x_p: float, h_floor: float) -> np.ndarray:
+def floor_acceleration(qdd: np.ndarray, x_p: float, h_floor: float, lay: Layout = SEED_LAYOUT) -> np.ndarray:
     """Lateral acceleration of a carbody point at x_p ahead of, h_floor above the CoM:
     y'' + x_p alpha'' - h_floor phi'' (seed sign convention; DOMAIN.md sec. 6.3), in the track
     frame. Like the seed, it leaves out the g phi_c that a carbody-fixed accelerometer would add."""
-    return qdd[:, YC] + x_p * qdd[:, AC] - h_floor * qdd[:, PC]
+    return qdd[:, lay.yc] + x_p * qdd[:, lay.ac] - h_floor * qdd[:, lay.pc]
 
 
-def channel_names() -> list[str]:
-    names = list(DOF_NAMES) + list(SPIN_NAMES)
+def channel_names(lay: Layout = SEED_LAYOUT) -> list[str]:
+    names = list(lay.dof_names) + list(lay.spin_names)
     names += [f"floor/{p}/a_y" for p in FLOOR_POINTS]
-    for w in WHEELSETS:
+    for w in lay.wheelsets:
         names += [f"{w}/zeta", f"{w}/y_rel", f"{w}/Y_sigma", f"{w}/iterations", f"{w}/not_converged"]
         for k in (1, 2):
             names += [f"{w}/wheel{k}/{q}" for q in WHEEL_QUANTITIES]
@@ -46,21 +48,22 @@ def channel_names() -> list[str]:
 
 
 def build_channels(
-    q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray
+    q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray,
+    lay: Layout = SEED_LAYOUT,
 ) -> dict[str, np.ndarray]:
-    """Named channels from engine arrays: q (n, N_DOF), omega (n, wheelsets), floor accelerations
+    """Named channels from engine arrays: q (n, n_dof), omega (n, wheelsets), floor accelerations
     by point, loads (n, wheelsets, N_LOAD) as :data:`LOAD_COLUMNS`, zeta (n, wheelsets)."""
     ch: dict[str, np.ndarray] = {}
-    for i, name in enumerate(DOF_NAMES):
+    for i, name in enumerate(lay.dof_names):
         ch[name] = q[:, i]
-    for j, name in enumerate(SPIN_NAMES):
+    for j, name in enumerate(lay.spin_names):
         ch[name] = omega[:, j]
     for p in FLOOR_POINTS:
         ch[f"floor/{p}/a_y"] = floor[p]
-    for j, w in enumerate(WHEELSETS):
+    for j, w in enumerate(lay.wheelsets):
         ysig = loads[:, j, L["Y_sigma"]]
         ch[f"{w}/zeta"] = zeta[:, j]
-        ch[f"{w}/y_rel"] = q[:, WHEELSET_Y[j]] - zeta[:, j]
+        ch[f"{w}/y_rel"] = q[:, lay.wheelset_y[j]] - zeta[:, j]
         ch[f"{w}/Y_sigma"] = ysig
         # the normal-force iteration (eq. 3.21): creep-force evaluations, 1.0 if cut at max_iter
         ch[f"{w}/iterations"] = loads[:, j, L["iterations"]]

@@ -30,12 +30,11 @@ def statistics(result: RunResult, transient: float) -> dict:
         fs = 1.0 / (result.t[1] - result.t[0])
         out["comfort"] = {p: comfort_indices(ch[f"floor/{p}/a_y"][m], fs) for p in FLOOR_POINTS}
     out["max_abs_lateral_acceleration"] = {p: float(np.max(np.abs(ch[f"floor/{p}/a_y"][m]))) for p in FLOOR_POINTS}
-    out["max_abs_y_rel"] = {f"wheelset{j}": float(np.max(np.abs(ch[f"wheelset{j}/y_rel"][m]))) for j in range(1, 5)}
-    yq = np.concatenate([ch[f"wheelset{j}/wheel{k}/Y_Q"][m] for j in range(1, 5) for k in (1, 2)])
+    ws = [c[: -len("/y_rel")] for c in ch if c.endswith("/y_rel")]  # the vehicle's wheelsets, in order
+    out["max_abs_y_rel"] = {w: float(np.max(np.abs(ch[f"{w}/y_rel"][m]))) for w in ws}
+    yq = np.concatenate([ch[f"{w}/wheel{k}/Y_Q"][m] for w in ws for k in (1, 2)])
     out["max_abs_Y_Q"] = float(np.nanmax(np.abs(yq))) if np.isfinite(yq).any() else None
-    out["max_flange_force_N"] = float(max(np.max(ch[f"wheelset{j}/wheel{k}/flange"][m]) for j in range(1, 5) for k in (1, 2)))
-    out["max_abs_guidance_force_N"] = float(
-        max(np.max(np.abs(ch[f"wheelset{j}/wheel{k}/Y"][m])) for j in range(1, 5) for k in (1, 2))
-    )
-    out["min_wheel_load_N"] = float(min(np.min(ch[f"wheelset{j}/wheel{k}/Q"][m]) for j in range(1, 5) for k in (1, 2)))
+    out["max_flange_force_N"] = float(max(np.max(ch[f"{w}/wheel{k}/flange"][m]) for w in ws for k in (1, 2)))
+    out["max_abs_guidance_force_N"] = float(max(np.max(np.abs(ch[f"{w}/wheel{k}/Y"][m])) for w in ws for k in (1, 2)))
+    out["min_wheel_load_N"] = float(min(np.min(ch[f"{w}/wheel{k}/Q"][m]) for w in ws for k in (1, 2)))
     return out

@@ -86,6 +86,10 @@ class Strict(BaseModel):
 class Vehicle(Strict):
     """Seed Table 1, per element. Defaults are the seed's reference vehicle."""
 
+    type: Literal["bogie_coach", "two_axle"] = Field(
+        "bogie_coach", description="'bogie_coach': the seed's carbody on two bogies, four wheelsets; 'two_axle': a "
+        "carbody on two wheelsets through the primary suspension, no bogies (a_c is then the half wheelbase, "
+        "h_c the carbody CoM above the axles; the bogie and secondary keys are not used)")
     m_c: Pos = Field(34000.0, ge=1, le=1e6, description="carbody mass [kg]")
     m_b: Pos = Field(3200.0, ge=1, le=1e6, description="bogie frame (suspended) mass [kg]")
     m_w: Pos = Field(1650.0, ge=1, le=1e6, description="wheelset mass [kg]")

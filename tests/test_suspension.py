@@ -17,11 +17,12 @@ import scipy.linalg as sl
 from _seed_suspension import mass_diagonal as seed_mass_diagonal
 from _seed_suspension import stiffness_damping as seed_stiffness_damping
 
+from mbsrail import layout
 from mbsrail.physics import suspension
 from mbsrail.scene import Vehicle
 
-N = suspension.N_DOF
-IDX = {name: i for i, name in enumerate(suspension.DOF)}
+N = layout.N_DOF
+IDX = {name: i for i, name in enumerate(layout.DOF)}
 
 
 def _body(name: str) -> dict[str, int | None]:
@@ -91,8 +92,9 @@ def _random_vehicle(seed: int) -> Vehicle:
     Table 1 values (b_b = b_c, k_xc = k_yc, c_xc = c_xb, ...) can no longer hide a swapped symbol."""
     rng = np.random.default_rng(seed)
     base = Vehicle().model_dump()
-    # the flange-back distance is profile geometry, not a suspension parameter (and range-checked)
-    return Vehicle(**{k: val * rng.uniform(0.5, 2.0) for k, val in base.items() if k != "flangeback"})
+    # the flange-back distance is profile geometry, not a suspension parameter (and range-checked);
+    # the vehicle type is not a number
+    return Vehicle(**{k: val * rng.uniform(0.5, 2.0) for k, val in base.items() if k not in ("flangeback", "type")})
 
 
 VEHICLES = [pytest.param(Vehicle(), id="table1")] + [
@@ -133,7 +135,7 @@ def test_elements_carry_the_weight(vehicle):
     """The preloads are the weight above each level: the secondary elements carry the carbody,
     the primary ones the carbody and the bogies (what Exudyn's vertical springs are preset to)."""
     vd = suspension.seed_vehicle(vehicle)
-    kinds = [b.kind for b in suspension.BODY_TABLE]
+    kinds = [b.kind for b in layout.BODY_TABLE]
     sec = sum(e.preload for e in vd.elements if kinds[e.b0] == "bogie")
     pri = sum(e.preload for e in vd.elements if kinds[e.b0] == "wheelset")
     g = vehicle.g
@@ -149,7 +151,7 @@ def test_element_assembly_is_positive_without_gravity(vehicle):
     assert w.min() > -1e-9 * w.max()
     # rigid lateral translation of the whole vehicle deflects nothing
     u = np.zeros(N)
-    u[[IDX[n] for n in suspension.DOF if n.endswith("/y")]] = 1.0
+    u[[IDX[n] for n in layout.DOF if n.endswith("/y")]] = 1.0
     assert np.linalg.norm(K_ref @ u) < 1e-9 * w.max()
 
 

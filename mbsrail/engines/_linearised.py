@@ -13,6 +13,7 @@ import numpy as np
 from .._jit import njit
 from ..channels import floor_points
 from ..layout import AC, DOF_NAMES, LOAD, N_DOF, N_LOAD, N_STATE, PC, SPIN_NAMES, WHEELSET_Y, YC, bogie_index
+from ..model.rhs import REFERENCE_TABLE
 from ..physics.profile_contact import NPT, PT_R, ProfileContact
 from ..physics.wheelrail import ContactConstants, creepages
 from .reference import rhs_at
@@ -47,7 +48,7 @@ def _jacobians(V, minv, K, C, cc, cn, eps, J, LJ, NJ):
             zeta = z[0:4].copy()
             zetad = z[4:8].copy()
             zetadd = z[8:12].copy()
-            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads)
+            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads, REFERENCE_TABLE)
             for i in range(N_STATE):
                 J[i, col] += w * xd[i]
             for j in range(4):

@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 
 from ..channels import FLOOR_POINTS, build_channels
-from ..layout import N_DOF, N_LOAD, N_WHEELSETS, WHEELSET_Y
+from ..layout import N_LOAD, SEED_LAYOUT, Layout
 from ..results import RunResult, Status
 
 ProgressFn = Callable[[float], None]
@@ -36,40 +36,42 @@ class Samples:
     """Output samples of a run or a chunk: what :func:`mbsrail.channels.build_channels` takes."""
 
     t: np.ndarray  # (n,)
-    q: np.ndarray  # (n, N_DOF)
+    q: np.ndarray  # (n, n_dof)
     omega: np.ndarray  # (n, wheelsets)
     floor: dict[str, np.ndarray]  # point -> (n,)
     loads: np.ndarray  # (n, wheelsets, N_LOAD)
     zeta: np.ndarray  # (n, wheelsets)
+    layout: Layout = SEED_LAYOUT  # the vehicle's body table (the channels' names)
 
     def __len__(self) -> int:
         return int(self.t.size)
 
     def head(self, n: int) -> Samples:
         return Samples(self.t[:n], self.q[:n], self.omega[:n], {p: a[:n] for p, a in self.floor.items()},
-                       self.loads[:n], self.zeta[:n])
+                       self.loads[:n], self.zeta[:n], self.layout)
 
     @staticmethod
-    def empty() -> Samples:
-        nw = N_WHEELSETS
-        return Samples(np.zeros(0), np.zeros((0, N_DOF)), np.zeros((0, nw)), {p: np.zeros(0) for p in FLOOR_POINTS},
-                       np.zeros((0, nw, N_LOAD)), np.zeros((0, nw)))
+    def empty(lay: Layout = SEED_LAYOUT) -> Samples:
+        nw = lay.n_wheelsets
+        return Samples(np.zeros(0), np.zeros((0, lay.n_dof)), np.zeros((0, nw)),
+                       {p: np.zeros(0) for p in FLOOR_POINTS}, np.zeros((0, nw, N_LOAD)), np.zeros((0, nw)), lay)
 
     @staticmethod
-    def concat(parts: list[Samples]) -> Samples:
+    def concat(parts: list[Samples], lay: Layout = SEED_LAYOUT) -> Samples:
         parts = [p for p in parts if len(p)]
         if not parts:
-            return Samples.empty()
+            return Samples.empty(lay)
         if len(parts) == 1:
             return parts[0]
         return Samples(np.concatenate([p.t for p in parts]), np.concatenate([p.q for p in parts]),
                        np.concatenate([p.omega for p in parts]),
                        {k: np.concatenate([p.floor[k] for p in parts]) for k in parts[0].floor},
-                       np.concatenate([p.loads for p in parts]), np.concatenate([p.zeta for p in parts]))
+                       np.concatenate([p.loads for p in parts]), np.concatenate([p.zeta for p in parts]),
+                       parts[0].layout)
 
     def channels(self, _unused_scene: object = None) -> dict[str, np.ndarray]:
         """The named channels (the argument is ignored: frequency_run.py still passes its scene)."""
-        return build_channels(self.q, self.omega, self.floor, self.loads, self.zeta)
+        return build_channels(self.q, self.omega, self.floor, self.loads, self.zeta, self.layout)
 
 
 @dataclass(frozen=True)
@@ -162,7 +164,7 @@ def first_failure(model, s: Samples) -> tuple[int, Failure | None]:
     for a in s.floor.values():
         bad |= ~np.isfinite(a)
     with np.errstate(invalid="ignore"):
-        excess = np.abs(s.q[:, list(WHEELSET_Y)] - s.zeta) > derail_bound(model)
+        excess = np.abs(s.q[:, list(model.layout.wheelset_y)] - s.zeta) > derail_bound(model)
     rows = np.flatnonzero(bad | excess.any(axis=1))
     if rows.size == 0:
         return -1, None
@@ -224,7 +226,7 @@ def drive(
     except KeyboardInterrupt:
         status, message = Status.INTERRUPTED, f"interrupted by the user at t = {done * h:.2f} s"
     wall = time.perf_counter() - t_wall
-    out = Samples.concat(parts)
+    out = Samples.concat(parts, model.layout)
     info = dict(getattr(stepper, "info", {}) or {})
     info.setdefault("steps", done)
     return RunResult(t=out.t, channels=out.channels(), status=status, message=message,

@@ -14,28 +14,27 @@ import numpy as np
 
 from .._jit import njit
 from ..channels import floor_acceleration
-from ..layout import N_DOF, N_LOAD, N_STATE, N_WHEELSETS, WHEELSET_Y
+from ..layout import N_LOAD
 from ..linear import LinearModel, second_order_form
 from ..model import Model
-from ..model.rhs import Work, rhs, rhs_at, system, work
+from ..model.rhs import R_Y, Work, reference_table, rhs, rhs_at, system, work
 from ..results import Status
 from .base import EngineFunctions, Failure, Samples, derail_bound, rk4_stability_limit, steps_of
 
 NAME = "reference"
-NW = N_WHEELSETS
 # kernel status codes (numba returns ints): 0 fine, 1 non-finite state, 2 + j wheelset j derailed
 STATUS_OK, STATUS_NAN, STATUS_DERAIL = 0, 1, 2
-WHEELSET_Y_ARRAY = np.array(WHEELSET_Y, dtype=np.int64)
 
 
 @njit
-def _check(x, loads, zeta, bound):
-    """0 if fine, 1 for a non-finite state, 2 + j if wheelset j is beyond the derailment bound."""
+def _check(x, tab, zeta, bound):
+    """0 if fine, 1 for a non-finite state, 2 + j if wheelset j is beyond the derailment bound
+    (``tab``: the state's index table)."""
     for i in range(x.size):
         if not math.isfinite(x[i]):
             return STATUS_NAN
     for j in range(zeta.size):
-        if abs(x[WHEELSET_Y_ARRAY[j]] - zeta[j]) > bound:
+        if abs(x[tab[j, R_Y]] - zeta[j]) > bound:
             return STATUS_DERAIL + j
     return STATUS_OK
 
@@ -51,9 +50,10 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
     k3 = np.empty(n)
     k4 = np.empty(n)
     xs = np.empty(n)
-    w = Work(np.empty(N_STATE), np.empty(NW), np.empty(NW), np.empty(NW))
-    loads_s = np.empty((NW, N_LOAD))
-    zeta_s = np.empty(NW)
+    nw = sy.tab.shape[0]
+    w = Work(np.empty(n), np.empty(nw), np.empty(nw), np.empty(nw))
+    loads_s = np.empty((nw, N_LOAD))
+    zeta_s = np.empty(nw)
     row = out_start
     for s in range(n_steps):
         t = t0 + s * h
@@ -67,7 +67,7 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
             for i in range(n):
                 out_x[row, i] = x[i]
             row += 1
-        st = _check(x, loads, zeta, bound)
+        st = _check(x, sy.tab, zeta, bound)
         if st != STATUS_OK:
             return st, s, row
         for i in range(n):
@@ -86,19 +86,21 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
 
 def evaluate(model: Model, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(x', loads (wheelsets, N_LOAD), zeta (wheelsets,)) at one state: for linearisation, tests and the Exudyn check."""
-    xd = np.empty(N_STATE)
-    loads = np.empty((NW, N_LOAD))
-    zeta = np.empty(NW)
-    rhs(float(t), np.ascontiguousarray(x, dtype=float), system(model), xd, loads, zeta, work())
+    lay = model.layout
+    xd = np.empty(lay.n_state)
+    loads = np.empty((lay.n_wheelsets, N_LOAD))
+    zeta = np.empty(lay.n_wheelsets)
+    rhs(float(t), np.ascontiguousarray(x, dtype=float), system(model), xd, loads, zeta, work(lay))
     return xd, loads, zeta
 
 
 def _rhs_given(model: Model, x: np.ndarray, zeta: np.ndarray, zetad: np.ndarray, zetadd: np.ndarray) -> np.ndarray:
-    xd = np.empty(N_STATE)
-    loads = np.empty((NW, N_LOAD))
+    lay = model.layout
+    xd = np.empty(lay.n_state)
+    loads = np.empty((lay.n_wheelsets, N_LOAD))
     rhs_at(np.ascontiguousarray(x, dtype=float), model.V, model.minv, model.K, model.C, model.contact,
            np.ascontiguousarray(zeta, dtype=float), np.ascontiguousarray(zetad, dtype=float),
-           np.ascontiguousarray(zetadd, dtype=float), xd, loads)
+           np.ascontiguousarray(zetadd, dtype=float), xd, loads, reference_table(lay))
     return xd
 
 
@@ -106,8 +108,9 @@ def jacobian(model: Model, x: np.ndarray | None = None, t: float = -1.0, eps: fl
     """Central-difference Jacobian of the right-hand side at ``x`` (default: centred running).
     ``t < 0`` keeps every wheelset before the track's start, i.e. on the design alignment, at
     the speed law's first speed."""
-    x = np.zeros(N_STATE) if x is None else np.ascontiguousarray(x, dtype=float)
-    J = np.empty((N_STATE, N_STATE))
+    n = model.layout.n_state
+    x = np.zeros(n) if x is None else np.ascontiguousarray(x, dtype=float)
+    J = np.empty((n, n))
     _fd_jacobian(float(t), x, float(eps), system(model), J)
     return J
 
@@ -119,9 +122,10 @@ def _fd_jacobian(t, x, eps, sy, J):
     n = x.size
     xp, xm = x.copy(), x.copy()
     fp, fm = np.empty(n), np.empty(n)
-    loads = np.empty((NW, N_LOAD))
-    zeta = np.empty(NW)
-    w = Work(np.empty(N_STATE), np.empty(NW), np.empty(NW), np.empty(NW))
+    nw = sy.tab.shape[0]
+    loads = np.empty((nw, N_LOAD))
+    zeta = np.empty(nw)
+    w = Work(np.empty(n), np.empty(nw), np.empty(nw), np.empty(nw))
     for i in range(n):
         step = eps * max(1.0, abs(x[i]))
         xp[i] = x[i] + step
@@ -135,14 +139,15 @@ def _fd_jacobian(t, x, eps, sy, J):
 
 
 def input_matrices(model: Model, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """d x'/d zeta_j, d x'/d zeta_j', d x'/d zeta_j'' (N_STATE, wheelsets) each, about centred
+    """d x'/d zeta_j, d x'/d zeta_j', d x'/d zeta_j'' (n_state, wheelsets) each, about centred
     running: central differences of the right-hand side with the alignment under each wheelset given."""
-    x0 = np.zeros(N_STATE)
+    n, nw = model.layout.n_state, model.layout.n_wheelsets
+    x0 = np.zeros(n)
     out = []
     for which in range(3):
-        E = np.empty((N_STATE, NW))
-        for j in range(NW):
-            args = [np.zeros(NW), np.zeros(NW), np.zeros(NW)]
+        E = np.empty((n, nw))
+        for j in range(nw):
+            args = [np.zeros(nw), np.zeros(nw), np.zeros(nw)]
             args[which][j] = eps
             plus = _rhs_given(model, x0, *args)
             args[which][j] = -eps
@@ -180,10 +185,12 @@ def check_supported(model: Model) -> None:
 
 
 def _samples(model: Model, t, xs, xds, loads, zeta) -> Samples:
-    qdd = xds[:, N_DOF:2 * N_DOF]
+    lay = model.layout
+    n = lay.n_dof
+    qdd = xds[:, n:2 * n]
     h_floor = model.run.floor_height
-    floor = {p: floor_acceleration(qdd, xp, h_floor) for p, xp in model.floor.items()}
-    return Samples(t=t, q=xs[:, :N_DOF], omega=xs[:, 2 * N_DOF:], floor=floor, loads=loads, zeta=zeta)
+    floor = {p: floor_acceleration(qdd, xp, h_floor, lay) for p, xp in model.floor.items()}
+    return Samples(t=t, q=xs[:, :n], omega=xs[:, 2 * n:], floor=floor, loads=loads, zeta=zeta, layout=lay)
 
 
 def _kernel_failure(model: Model, status: int, t: float) -> Failure:
@@ -207,10 +214,11 @@ class RK4Stepper:
     def advance(self, n_steps: int) -> tuple[Samples, Failure | None]:
         h, every = self.h, self.every
         n_out = n_steps // every + 2
-        out_x = np.zeros((n_out, N_STATE))
-        out_xd = np.zeros((n_out, N_STATE))
-        out_loads = np.zeros((n_out, NW, N_LOAD))
-        out_zeta = np.zeros((n_out, NW))
+        lay = self.model.layout
+        out_x = np.zeros((n_out, lay.n_state))
+        out_xd = np.zeros((n_out, lay.n_state))
+        out_loads = np.zeros((n_out, lay.n_wheelsets, N_LOAD))
+        out_zeta = np.zeros((n_out, lay.n_wheelsets))
         first = self.done
         st, steps, row = rk4_chunk(self.x, first * h, h, n_steps, every, self.sy, self.bound,
                                    out_x, out_xd, out_loads, out_zeta, 0)
@@ -239,14 +247,16 @@ class ScipyStepper:
         self.dt_out = self.every * self.h
         self.x = model.x0.copy()
         self.sy = system(model)
-        self.w = work()
+        lay = model.layout
+        self.w = work(lay)
+        self.wheelset_y = list(lay.wheelset_y)
         self.bound = derail_bound(model)
         self.done = 0
         self.sim = sim
         self.info: dict = {"nfev": 0}
-        self._xd = np.empty(N_STATE)
-        self._loads = np.empty((NW, N_LOAD))
-        self._zeta = np.empty(NW)
+        self._xd = np.empty(lay.n_state)
+        self._loads = np.empty((lay.n_wheelsets, N_LOAD))
+        self._zeta = np.empty(lay.n_wheelsets)
 
     def _f(self, t, x):
         rhs(t, x, self.sy, self._xd, self._loads, self._zeta, self.w)
@@ -254,7 +264,7 @@ class ScipyStepper:
 
     def _derail(self, t, x):
         rhs(t, x, self.sy, self._xd, self._loads, self._zeta, self.w)
-        return self.bound - float(np.max(np.abs(x[list(WHEELSET_Y)] - self._zeta)))
+        return self.bound - float(np.max(np.abs(x[self.wheelset_y] - self._zeta)))
 
     _derail.terminal = True  # type: ignore[attr-defined]
 
@@ -278,7 +288,7 @@ class ScipyStepper:
             if sol.status == 1:  # derailed: name the wheelset by its displacement relative to the rail
                 t_ev, x_ev = sol.t_events[0][0], sol.y_events[0][0]
                 rhs(t_ev, x_ev, self.sy, self._xd, self._loads, self._zeta, self.w)
-                j = int(np.argmax(np.abs(x_ev[list(WHEELSET_Y)] - self._zeta)))
+                j = int(np.argmax(np.abs(x_ev[self.wheelset_y] - self._zeta)))
                 failure = Failure(Status.DERAILED, float(t_ev), j + 1)
             elif sol.status < 0:
                 failure = Failure(Status.DIVERGED, float(k0 * self.dt_out), detail=f"solve_ivp: {sol.message}")
@@ -286,18 +296,19 @@ class ScipyStepper:
                 self.x = sol.y[:, -1].copy()
         self.done += n_steps
         t = np.concatenate(ts) if ts else np.zeros(0)
-        rows = np.concatenate(xs) if xs else np.zeros((0, N_STATE))
+        rows = np.concatenate(xs) if xs else np.zeros((0, self.model.layout.n_state))
         return rows_to_samples(self.model, t, rows), failure
 
 
 def rows_to_samples(model: Model, t: np.ndarray, xs: np.ndarray) -> Samples:
     """Outputs (accelerations, loads, alignment) re-evaluated at stored states."""
-    sy, w = system(model), work()
+    lay = model.layout
+    sy, w = system(model), work(lay)
     n = t.size
     xs = np.ascontiguousarray(xs)
-    out_xd = np.empty((n, N_STATE))
-    out_loads = np.empty((n, NW, N_LOAD))
-    out_zeta = np.empty((n, NW))
+    out_xd = np.empty((n, lay.n_state))
+    out_loads = np.empty((n, lay.n_wheelsets, N_LOAD))
+    out_zeta = np.empty((n, lay.n_wheelsets))
     for r in range(n):
         if np.all(np.isfinite(xs[r])):
             rhs(t[r], xs[r], sy, out_xd[r], out_loads[r], out_zeta[r], w)

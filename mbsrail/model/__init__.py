@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..channels import floor_points
-from ..layout import DOF_NAMES, N_DOF, N_STATE, SPIN_NAMES
+from ..layout import LAYOUTS, Layout
 from ..physics import suspension
 from ..physics.contact_constants import contact_constants as _contact_constants
 from ..physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
@@ -26,7 +26,6 @@ from ..physics.track import (
     grid_from_harmonics,
     grid_from_samples,
     harmonics,
-    wheelset_offsets,
 )
 from ..physics.wheelrail import ContactConstants
 from ..scene import Scene, SceneError
@@ -84,11 +83,16 @@ class Model:
         if self.law is None:
             object.__setattr__(self, "law", constant_speed(self.V))
         if self.vehicle is None:
-            object.__setattr__(self, "vehicle", suspension.seed_vehicle(self.scene.vehicle, self.contact.r0))
+            object.__setattr__(self, "vehicle", suspension.vehicle_data(self.scene.vehicle, self.contact.r0))
         if self.run is None:
             object.__setattr__(self, "run", run_settings(self.scene))
         if self.floor is None:
             object.__setattr__(self, "floor", floor_points(self.scene))
+
+    @property
+    def layout(self) -> Layout:
+        """The vehicle's body table and everything derived from it (DOF names, indices, sizes)."""
+        return self.vehicle.layout
 
     @property
     def minv(self) -> np.ndarray:
@@ -188,16 +192,17 @@ def build_alignment(scene: Scene) -> tuple[AlignmentGrid, dict]:
     return grid, info
 
 
-def initial_state(scene: Scene) -> np.ndarray:
-    x0 = np.zeros(N_STATE)
-    names = DOF_NAMES + SPIN_NAMES
+def initial_state(scene: Scene, lay: Layout | None = None) -> np.ndarray:
+    lay = LAYOUTS[scene.vehicle.type] if lay is None else lay
+    x0 = np.zeros(lay.n_state)
+    names = lay.dof_names + lay.spin_names
     for key, value in scene.simulation.initial.items():
         if key not in names:
             raise SceneError(
                 f"simulation.initial: unknown DOF '{clip(key)}'; accepted: {', '.join(names)}"
             )
         idx = names.index(key)
-        x0[idx if idx < N_DOF else 2 * N_DOF + idx - N_DOF] = value
+        x0[idx if idx < lay.n_dof else lay.n_dof + idx] = value
     return x0
 
 
@@ -265,11 +270,12 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
     else:
         z = np.zeros(4)  # the smallest grid the Hermite look-up accepts
         grid = AlignmentGrid(z, z, z, 1.0)
-    vehicle = suspension.seed_vehicle(v, cc.r0)
+    vehicle = suspension.vehicle_data(v, cc.r0)
     K, C = suspension.assemble(vehicle)
     return Model(
         scene=scene, V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile), vehicle=vehicle,
         run=run_settings(scene), floor=floor_points(scene),
         mass=suspension.mass_matrix(vehicle), K=K, C=C, contact=cc, track=grid,
-        offsets=wheelset_offsets(v.a_c, v.a_b), x0=initial_state(scene), derived=derived,
+        offsets=np.array(vehicle.layout.wheelset_offsets(v.a_c, v.a_b)), x0=initial_state(scene, vehicle.layout),
+        derived=derived,
     )

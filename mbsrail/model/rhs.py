@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from .._jit import njit
-from ..layout import BODY, DOF, DOF_NAMES, N_DOF, N_LOAD, N_STATE, N_WHEELSETS, WHEELSETS
+from ..layout import N_LOAD, SEED_LAYOUT, Layout
 from ..physics.profile_contact import contact_loads
 from ..physics.speed import SpeedLaw, kinematics
 from ..physics.track import AlignmentGrid, track_under
@@ -35,33 +35,34 @@ N_TAB = 10
 
 
 def index_table(coord: Mapping[str, int], rate: Mapping[str, int] | None = None,
-                force: Mapping[str, int] | None = None) -> np.ndarray:
+                force: Mapping[str, int] | None = None, lay: Layout = SEED_LAYOUT) -> np.ndarray:
     """The (wheelsets, N_TAB) index table of an engine whose coordinate of "<body>/<dof>" is
     ``coord[name]`` (the wheelset spin angle: "<wheelset>/theta"), its rates at ``rate[name]``
     (default: the same index, in the rate array) and its forces at ``force[name]`` (default:
-    ``coord``). The bogie is each wheelset's parent in :data:`mbsrail.layout.BODY_TABLE`."""
+    ``coord``). The "bogie" is each wheelset's parent in the body table ``lay`` (the carbody of a
+    two-axle vehicle)."""
     rate = coord if rate is None else rate
     force = coord if force is None else force
-    tab = np.empty((N_WHEELSETS, N_TAB), dtype=np.int64)
-    for j, w in enumerate(WHEELSETS):
-        b = BODY[w].parent
+    tab = np.empty((lay.n_wheelsets, N_TAB), dtype=np.int64)
+    for j, w in enumerate(lay.wheelsets):
+        b = lay.body[w].parent
         tab[j] = (coord[f"{w}/y"], rate[f"{w}/y"], coord[f"{w}/alpha"], rate[f"{w}/alpha"],
                   coord[f"{b}/phi"], rate[f"{b}/phi"], rate[f"{w}/theta"],
                   force[f"{w}/y"], force[f"{w}/alpha"], force[f"{w}/theta"])
     return tab
 
 
-def _reference_table() -> np.ndarray:
+def reference_table(lay: Layout) -> np.ndarray:
     """The index table of the state x = [q, q', omega] (read) and of the generalised force
-    vector F (N_STATE: q rows, then the spin moments at the omega rows)."""
-    coord = dict(DOF)
-    rate = {k: N_DOF + i for k, i in DOF.items()}
-    for j, w in enumerate(WHEELSETS):
-        coord[f"{w}/theta"] = rate[f"{w}/theta"] = 2 * N_DOF + j
-    return index_table(coord, rate, coord)
+    vector F (n_state: q rows, then the spin moments at the omega rows)."""
+    coord = dict(lay.dof)
+    rate = {k: lay.n_dof + i for k, i in lay.dof.items()}
+    for j, w in enumerate(lay.wheelsets):
+        coord[f"{w}/theta"] = rate[f"{w}/theta"] = lay.spin_state(j)
+    return index_table(coord, rate, coord, lay)
 
 
-REFERENCE_TABLE = _reference_table()
+REFERENCE_TABLE = reference_table(SEED_LAYOUT)  # the seed's
 
 
 class PrimaryRows(NamedTuple):
@@ -76,16 +77,16 @@ class PrimaryRows(NamedTuple):
 
 
 def primary_rows(K: np.ndarray, C: np.ndarray, coord: Mapping[str, int],
-                 rate: Mapping[str, int] | None = None) -> PrimaryRows:
+                 rate: Mapping[str, int] | None = None, lay: Layout = SEED_LAYOUT) -> PrimaryRows:
     """The nonzero entries of each wheelset's lateral row of K and C, columns mapped to an
     engine's coordinates (see :func:`index_table`). Their columns are the wheelset's and its
     bogie's DOFs only (the primary suspension)."""
     rate = coord if rate is None else rate
     start, qcol, rcol, kv, cv = [0], [], [], [], []
-    for w in WHEELSETS:
-        i = DOF[f"{w}/y"]
+    for w in lay.wheelsets:
+        i = lay.dof[f"{w}/y"]
         for k in np.flatnonzero((K[i] != 0.0) | (C[i] != 0.0)):
-            name = DOF_NAMES[k]
+            name = lay.dof_names[k]
             qcol.append(coord[name])
             rcol.append(rate[name])
             kv.append(K[i, k])
@@ -131,7 +132,7 @@ def wheelrail(V, A, q, qr, spin, spin_absolute, tab, f_other, cc, zeta, zetad, z
 class System(NamedTuple):
     """What the reference right-hand side reads of an assembled model (see :func:`system`)."""
 
-    minv: np.ndarray  # (N_DOF,)
+    minv: np.ndarray  # (n_dof,)
     K: np.ndarray
     C: np.ndarray
     start: np.ndarray  # nonzero pattern of K, C (:func:`suspension_pattern`)
@@ -140,24 +141,27 @@ class System(NamedTuple):
     law: SpeedLaw
     track: AlignmentGrid
     s_body: np.ndarray  # (wheelsets,) arc length of each wheelset relative to the leading one
+    tab: np.ndarray  # the index table of the state (:func:`reference_table`)
 
 
 def system(model) -> System:
     start, cols = suspension_pattern(model.K, model.C)
-    return System(model.minv, model.K, model.C, start, cols, model.contact, model.law, model.track, model.s_body)
+    return System(model.minv, model.K, model.C, start, cols, model.contact, model.law, model.track, model.s_body,
+                  reference_table(model.layout))
 
 
 class Work(NamedTuple):
     """Scratch arrays of one right-hand side evaluation (allocated once per caller)."""
 
-    F: np.ndarray  # (N_STATE,) generalised forces, the spin moments at the omega rows
+    F: np.ndarray  # (n_state,) generalised forces, the spin moments at the omega rows
     f_other: np.ndarray  # (wheelsets,)
     zetad: np.ndarray
     zetadd: np.ndarray
 
 
-def work() -> Work:
-    return Work(np.empty(N_STATE), np.empty(N_WHEELSETS), np.empty(N_WHEELSETS), np.empty(N_WHEELSETS))
+def work(lay: Layout = SEED_LAYOUT) -> Work:
+    nw = lay.n_wheelsets
+    return Work(np.empty(lay.n_state), np.empty(nw), np.empty(nw), np.empty(nw))
 
 
 @njit
@@ -180,18 +184,20 @@ def suspension_pattern(K, C):
 if numba.config.DISABLE_JIT:
     # plain-Python import (the benchmark's baseline): the vectorised numpy a user would write
     def suspension_forces_into(K, C, x, start, cols, F):
-        F[:N_DOF] = -(K @ x[:N_DOF]) - (C @ x[N_DOF:2 * N_DOF])
+        n = K.shape[0]
+        F[:n] = -(K @ x[:n]) - (C @ x[n:2 * n])
 else:
     @njit(inline="always")
     def suspension_forces_into(K, C, x, start, cols, F):
-        """-K q - C q' (q = x[:N_DOF], q' = x[N_DOF:2 N_DOF]) into F[:N_DOF], over the nonzero
+        """-K q - C q' (q = x[:n], q' = x[n:2 n], n = K's size) into F[:n], over the nonzero
         entries only: bit for bit the dense sums (a skipped term is 0 q + 0 q' = 0, the state
         being finite), 5x less work (K and C are 19 % nonzero), no allocation."""
-        for i in range(N_DOF):
+        n = K.shape[0]
+        for i in range(n):
             acc = 0.0
             for m in range(start[i], start[i + 1]):
                 k = cols[m]
-                acc -= K[i, k] * x[k] + C[i, k] * x[N_DOF + k]
+                acc -= K[i, k] * x[k] + C[i, k] * x[n + k]
             F[i] = acc
 
 
@@ -200,14 +206,15 @@ def rhs_given(V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
     """dx/dt with the alignment under each wheelset given; fills ``loads`` as a by-product."""
     F = w.F
     suspension_forces_into(sy.K, sy.C, x, sy.start, sy.cols, F)
-    tab = REFERENCE_TABLE
+    tab = sy.tab
+    n = sy.minv.size
     for j in range(tab.shape[0]):
         F[tab[j, W_SPIN]] = 0.0
         w.f_other[j] = F[tab[j, W_FY]]
     wheelrail(V, A, x, x, x, False, tab, w.f_other, sy.cc, zeta, zetad, zetadd, F, loads)
-    for i in range(N_DOF):
-        xdot[i] = x[N_DOF + i]
-        xdot[N_DOF + i] = F[i] * sy.minv[i]
+    for i in range(n):
+        xdot[i] = x[n + i]
+        xdot[n + i] = F[i] * sy.minv[i]
     for j in range(tab.shape[0]):
         xdot[tab[j, W_SPIN]] = F[tab[j, W_SPIN]] / sy.cc.J_yw
 
@@ -221,12 +228,13 @@ def rhs(t, x, sy, xdot, loads, zeta, w):
 
 
 @njit
-def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads):
+def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
     """dx/dt at speed V (no acceleration) with the alignment under each wheelset given:
     ``zeta`` and its time derivatives ``zetad``, ``zetadd`` (linearisation with respect to
-    the track). Only what :func:`rhs_given` reads of a :class:`System` is needed."""
+    the track); ``tab`` the state's index table (:func:`reference_table`). Only what
+    :func:`rhs_given` reads of a :class:`System` is needed."""
     start, cols = suspension_pattern(K, C)
     z1 = np.zeros(1)
-    sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1)
-    w = Work(np.empty(N_STATE), np.empty(zeta.size), np.empty(zeta.size), np.empty(zeta.size))
+    sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1, tab)
+    w = Work(np.empty(x.size), np.empty(zeta.size), np.empty(zeta.size), np.empty(zeta.size))
     rhs_given(V, 0.0, x, sy, zeta, zetad, zetadd, xdot, loads, w)

@@ -23,7 +23,10 @@ def equivalent_conicity(r_0: float, e_0: float, gamma_0: float, rho_w: float, rh
 
 
 def static_wheel_load(v) -> float:
-    """Q0 = (m_c + 2 m_b + 4 m_w) g / 8 (DOMAIN.md sec. 7: 57.63 kN for Table 1)."""
+    """Q0 = (m_c + 2 m_b + 4 m_w) g / 8 (DOMAIN.md sec. 7: 57.63 kN for Table 1); a two-axle
+    vehicle (``v.type``): (m_c + 2 m_w) g / 4."""
+    if getattr(v, "type", "bogie_coach") == "two_axle":
+        return (v.m_c + 2 * v.m_w) * v.g / 4.0
     return (v.m_c + 2 * v.m_b + 4 * v.m_w) * v.g / 8.0
 
 

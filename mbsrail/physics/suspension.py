@@ -4,8 +4,8 @@ the suspension's K and C are assembled.
 A :class:`Element` is a Kelvin-Voigt spring-damper in x, y, z between a point of a lower body
 and a point of an upper body (positions relative to the bodies' CoMs, body axes: x forward,
 y lateral, z up), a :class:`RollBar` a torsion spring on the relative roll of two bodies. Body
-numbers index :data:`mbsrail.layout.BODY_TABLE`. The Exudyn engine builds its connectors from the
-same elements.
+numbers index the vehicle's body table (:class:`mbsrail.layout.Layout`, ``VehicleData.layout``).
+The Exudyn engine builds its connectors from the same elements.
 
 Assembly (small rotations): a body point r = (x_p, y_p, z_p) moves by u + theta x r with
 u = (0, y, 0), theta = (phi, 0, alpha) in the body's DOFs (a DOF the body table does not list,
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..layout import BODY_TABLE, DOF, N_DOF, body_x, relative_x
+from ..layout import LAYOUTS, SEED_LAYOUT, TWO_AXLE_LAYOUT, Layout
 
 AXES = ("x", "y", "z")
 
@@ -60,8 +60,8 @@ class RollBar:
 
 @dataclass(frozen=True)
 class VehicleData:
-    """The bodies (in :data:`mbsrail.layout.BODY_TABLE` order: CoM positions, x forward and z
-    above the rail, masses, principal inertias (J_x, J_y, J_z)) and the suspension."""
+    """The bodies (in ``layout.table`` order: CoM positions, x forward and z above the rail,
+    masses, principal inertias (J_x, J_y, J_z)) and the suspension."""
 
     com: tuple[tuple[float, float, float], ...]
     mass: tuple[float, ...]
@@ -69,6 +69,7 @@ class VehicleData:
     elements: tuple[Element, ...]
     roll_bars: tuple[RollBar, ...]
     g: float  # gravitational acceleration [m/s2]
+    layout: Layout = SEED_LAYOUT
 
 
 def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
@@ -82,49 +83,84 @@ def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
       vertical damper c_zc, preload m_c g / 4;
     - the secondary lateral damper c_yc, one per bogie on the centre line;
     - the anti-roll bar k_phic on the relative roll of each bogie and the carbody."""
-    x = body_x(v.a_c, v.a_b)
-    names = [b.name for b in BODY_TABLE]
+    lay = SEED_LAYOUT
+    x = lay.body_x(v.a_c, v.a_b)
+    names = list(lay.bodies)
     z_bogie = z_axle + v.h_b1
     height = {"wheelset": z_axle, "bogie": z_bogie, "carbody": z_bogie + v.h_b2 + v.h_c}
-    com = tuple((x[b.name], 0.0, height[b.kind]) for b in BODY_TABLE)
+    com = tuple((x[b.name], 0.0, height[b.kind]) for b in lay.table)
     props = {"carbody": (v.m_c, (v.J_xc, v.J_zc, v.J_zc)), "bogie": (v.m_b, (v.J_xb, v.J_zb, v.J_zb)),
              "wheelset": (v.m_w, (v.J_xw, v.J_yw, v.J_zw))}
-    mass = tuple(props[b.kind][0] for b in BODY_TABLE)
-    inertia = tuple(props[b.kind][1] for b in BODY_TABLE)
+    mass = tuple(props[b.kind][0] for b in lay.table)
+    inertia = tuple(props[b.kind][1] for b in lay.table)
     q_sec = v.m_c * v.g / 4.0
     q_pri = (v.m_c / 2.0 + v.m_b) * v.g / 4.0
     el: list[Element] = []
     bars: list[RollBar] = []
-    for b, body in enumerate(BODY_TABLE):
+    for b, body in enumerate(lay.table):
         if body.kind != "bogie":
             continue
         car = names.index(body.parent or "")
-        dx = relative_x(body.name, names[car], v.a_c, v.a_b)
+        dx = lay.relative_x(body.name, names[car], v.a_c, v.a_b)
         for side in (1.0, -1.0):
             el.append(Element(b, (0.0, side * v.b_c, v.h_b2), car, (dx, side * v.b_c, -v.h_c),
                               (v.k_xc, v.k_yc, v.k_zc), (v.c_xc, 0.0, v.c_zc), q_sec))
         el.append(Element(b, (0.0, 0.0, v.h_b2), car, (dx, 0.0, -v.h_c), (0.0, 0.0, 0.0), (0.0, v.c_yc, 0.0)))
-        for w, ws in enumerate(BODY_TABLE):
+        for w, ws in enumerate(lay.table):
             if ws.parent != body.name:
                 continue
-            dxw = relative_x(ws.name, body.name, v.a_c, v.a_b)
+            dxw = lay.relative_x(ws.name, body.name, v.a_c, v.a_b)
             for side in (1.0, -1.0):
                 el.append(Element(w, (0.0, side * v.b_b, 0.0), b, (dxw, side * v.b_b, -v.h_b1),
                                   (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), q_pri))
         if v.k_phic > 0.0:
             bars.append(RollBar(b, car, v.k_phic))
-    return VehicleData(com, mass, inertia, tuple(el), tuple(bars), v.g)
+    return VehicleData(com, mass, inertia, tuple(el), tuple(bars), v.g, lay)
 
 
-def _dof(b: int, name: str) -> int | None:
-    return DOF.get(f"{BODY_TABLE[b].name}/{name}")
+def two_axle_vehicle(v, z_axle: float = 0.0) -> VehicleData:
+    """A two-axle vehicle (:data:`mbsrail.layout.TWO_AXLE_TABLE`): the carbody (m_c, J_xc, J_zc,
+    its CoM h_c above the axles) on two wheelsets at +-a_c (a_c the half wheelbase) through
+    the primary suspension only, per axle box as the seed's: at axle height, +-b_b, on the
+    wheelset's axis; k_xb, k_yb, k_zb, c_xb, c_yb, c_zb, preload m_c g / 4. The bogie and
+    secondary parameters of ``v`` are not used."""
+    lay = TWO_AXLE_LAYOUT
+    x = lay.body_x(v.a_c, 0.0)
+    height = {"wheelset": z_axle, "carbody": z_axle + v.h_c}
+    com = tuple((x[b.name], 0.0, height[b.kind]) for b in lay.table)
+    props = {"carbody": (v.m_c, (v.J_xc, v.J_zc, v.J_zc)), "wheelset": (v.m_w, (v.J_xw, v.J_yw, v.J_zw))}
+    mass = tuple(props[b.kind][0] for b in lay.table)
+    inertia = tuple(props[b.kind][1] for b in lay.table)
+    car = lay.bodies.index("carbody")
+    el: list[Element] = []
+    for w, ws in enumerate(lay.table):
+        if ws.kind != "wheelset":
+            continue
+        dx = lay.relative_x(ws.name, "carbody", v.a_c, 0.0)
+        for side in (1.0, -1.0):
+            el.append(Element(w, (0.0, side * v.b_b, 0.0), car, (dx, side * v.b_b, -v.h_c),
+                              (v.k_xb, v.k_yb, v.k_zb), (v.c_xb, v.c_yb, v.c_zb), v.m_c * v.g / 4.0))
+    return VehicleData(com, mass, inertia, tuple(el), (), v.g, lay)
 
 
-def point_rows(b: int, r: tuple[float, float, float]) -> np.ndarray:
-    """(3, N_DOF): the displacement (x, y, z) of the point r of body b per unit q."""
+VEHICLES = {"bogie_coach": seed_vehicle, "two_axle": two_axle_vehicle}  # by scene key vehicle.type
+assert VEHICLES.keys() == LAYOUTS.keys()
+
+
+def vehicle_data(v, z_axle: float = 0.0) -> VehicleData:
+    """The bodies and elements of the vehicle type ``v.type`` (default: the seed's)."""
+    return VEHICLES[getattr(v, "type", "bogie_coach")](v, z_axle)
+
+
+def _dof(lay: Layout, b: int, name: str) -> int | None:
+    return lay.dof.get(f"{lay.table[b].name}/{name}")
+
+
+def point_rows(b: int, r: tuple[float, float, float], lay: Layout = SEED_LAYOUT) -> np.ndarray:
+    """(3, n_dof): the displacement (x, y, z) of the point r of body b per unit q."""
     x_p, y_p, z_p = r
-    rows = np.zeros((3, N_DOF))
-    iy, iphi, ialpha = _dof(b, "y"), _dof(b, "phi"), _dof(b, "alpha")
+    rows = np.zeros((3, lay.n_dof))
+    iy, iphi, ialpha = _dof(lay, b, "y"), _dof(lay, b, "phi"), _dof(lay, b, "alpha")
     if iy is not None:
         rows[1, iy] += 1.0
     if iphi is not None:  # theta_x = phi: (0, -phi z_p, phi y_p)
@@ -137,11 +173,12 @@ def point_rows(b: int, r: tuple[float, float, float]) -> np.ndarray:
 
 
 def assemble(vd: VehicleData) -> tuple[np.ndarray, np.ndarray]:
-    """(K, C) with M q'' + C q' + K q = contact loads (q as :data:`mbsrail.layout.DOF_NAMES`)."""
-    K = np.zeros((N_DOF, N_DOF))
-    C = np.zeros((N_DOF, N_DOF))
+    """(K, C) with M q'' + C q' + K q = contact loads (q as ``vd.layout.dof_names``)."""
+    lay = vd.layout
+    K = np.zeros((lay.n_dof, lay.n_dof))
+    C = np.zeros((lay.n_dof, lay.n_dof))
     for e in vd.elements:
-        B = point_rows(e.b1, e.local1) - point_rows(e.b0, e.local0)
+        B = point_rows(e.b1, e.local1, lay) - point_rows(e.b0, e.local0, lay)
         for d in range(3):
             if e.k[d] != 0.0:
                 K += e.k[d] * np.outer(B[d], B[d])
@@ -149,12 +186,12 @@ def assemble(vd: VehicleData) -> tuple[np.ndarray, np.ndarray]:
                 C += e.c[d] * np.outer(B[d], B[d])
         # the carried weight's roll moment: +P up at z1 on b1, -P down at z0 on b0
         for b, z, f_z in ((e.b1, e.local1[2], e.preload), (e.b0, e.local0[2], -e.preload)):
-            i = _dof(b, "phi")
+            i = _dof(lay, b, "phi")
             if i is not None and f_z != 0.0:
                 K[i, i] += z * f_z
     for bar in vd.roll_bars:
-        Bt = np.zeros(N_DOF)
-        i0, i1 = _dof(bar.b0, "phi"), _dof(bar.b1, "phi")
+        Bt = np.zeros(lay.n_dof)
+        i0, i1 = _dof(lay, bar.b0, "phi"), _dof(lay, bar.b1, "phi")
         if i0 is not None:
             Bt[i0] += 1.0
         if i1 is not None:
@@ -164,11 +201,12 @@ def assemble(vd: VehicleData) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mass_matrix(vd: VehicleData) -> np.ndarray:
-    """The diagonal mass matrix (N_DOF,): each body's mass on y, J_x on phi, J_z on alpha."""
-    m = np.empty(N_DOF)
-    for b, body in enumerate(BODY_TABLE):
+    """The diagonal mass matrix (n_dof,): each body's mass on y, J_x on phi, J_z on alpha."""
+    lay = vd.layout
+    m = np.empty(lay.n_dof)
+    for b, body in enumerate(lay.table):
         for dof in body.dofs:
-            m[DOF[f"{body.name}/{dof}"]] = {"y": vd.mass[b], "phi": vd.inertia[b][0], "alpha": vd.inertia[b][2]}[dof]
+            m[lay.dof[f"{body.name}/{dof}"]] = {"y": vd.mass[b], "phi": vd.inertia[b][0], "alpha": vd.inertia[b][2]}[dof]
     return m
 
 
