@@ -16,6 +16,7 @@ Pure functions of arrays; :func:`assess` applies them to a run's channels.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,12 @@ def prudhomme_rms_limit_N(Q0: float) -> float:
 def bogie_acc_rms_limit(m_plus_kg: float) -> float:
     """(12 - m+/5) / 2 [m/s^2], m+ in t."""
     return 0.5 * (12.0 - m_plus_kg / 1000.0 / 5.0)
+
+
+def _numbers(channels: dict, kind: str, suffix: str) -> list[int]:
+    """The numbers j of the channels "<kind><j><suffix>" present (the vehicle's wheelsets or bogies)."""
+    pat = re.compile(rf"{kind}(\d+){re.escape(suffix)}")
+    return [int(m.group(1)) for m in map(pat.fullmatch, channels) if m]
 
 
 def sum_y(channels: dict, j: int) -> np.ndarray:
@@ -103,7 +110,7 @@ def hunting_frequency(scene, lin=None) -> float:
         lin = mbsrail.linearize(scene, engine="reference", speed_kmh=scene.track.speed_kmh)
     modes = lin.eigen()
     fast = modes.frequency_hz > 0.5  # only these are candidates: the others are not named at all
-    modes = Modes(eigenvalues=modes.eigenvalues[fast], vectors=modes.vectors[:, fast])
+    modes = Modes(eigenvalues=modes.eigenvalues[fast], vectors=modes.vectors[:, fast], n_dof=modes.n_dof)
     table = [m for m in mode_table(lin, modes) if "(real)" not in m.name]
     bogie = [m for m in table if m.name.startswith("bogie")] or table
     return float(min(bogie, key=lambda m: m.damping_ratio).frequency_hz)
@@ -139,14 +146,14 @@ def assess(scene, t: np.ndarray, channels: dict, distance: np.ndarray, derived: 
         return out
     first: list[tuple[float, str]] = []
     sy: dict[str, dict[str, Any]] = {}  # max_sliding_rms_N: float, first_exceeded_at_m: float | None
-    for j in range(1, 5):
+    for j in _numbers(channels, "wheelset", "/Y_sigma"):
         starts, r = sliding_rms(band_pass(sum_y(channels, j)[keep], fs, f0), s, cfg.window_m, cfg.step_m)
         x_first = first_exceedance(starts, r, sy_lim)
         sy[f"wheelset{j}"] = {"max_sliding_rms_N": float(r.max()), "first_exceeded_at_m": x_first}
         if x_first is not None:
             first.append((x_first, f"Sigma Y of wheelset {j}"))
     acc: dict[str, dict[str, Any]] = {}
-    for i in (1, 2):
+    for i in _numbers(channels, "bogie", "/y"):  # none on a two-axle vehicle: the criterion is Sigma Y alone
         a = second_derivative(channels[f"bogie{i}/y"][keep], tt)
         starts, r = sliding_rms(band_pass(a, fs, f0), s, cfg.window_m, cfg.step_m)
         x_first = first_exceedance(starts, r, acc_lim)
@@ -155,7 +162,8 @@ def assess(scene, t: np.ndarray, channels: dict, distance: np.ndarray, derived: 
             first.append((x_first, f"bogie {i} frame acceleration"))
     out.update(evaluated=True, sum_y=sy, bogie_acceleration=acc, stable=not first)
     worst_sy = max(d["max_sliding_rms_N"] for d in sy.values())
-    worst_acc = max(d["max_sliding_rms_m_s2"] for d in acc.values())
+    worst_acc = max((d["max_sliding_rms_m_s2"] for d in acc.values()), default=0.0)
+    frame = f"bogie frame {worst_acc:.2f} <= {acc_lim:.2f} m/s²" if acc else "no bogie frames"
     if first:
         x, what = min(first)
         out["unstable_from_m"] = x
@@ -163,8 +171,7 @@ def assess(scene, t: np.ndarray, channels: dict, distance: np.ndarray, derived: 
                           f"{cfg.window_m:g} m, band {f0:.2f} +- 2 Hz, above its limit)")
     else:
         out["message"] = (f"running stability: below the EN 14363 limits (Sigma Y sliding r.m.s. max "
-                          f"{worst_sy / 1e3:.2f} kN <= {sy_lim / 1e3:.1f} kN; bogie frame {worst_acc:.2f} <= "
-                          f"{acc_lim:.2f} m/s²; f0 = {f0:.2f} Hz)")
+                          f"{worst_sy / 1e3:.2f} kN <= {sy_lim / 1e3:.1f} kN; {frame}; f0 = {f0:.2f} Hz)")
     return out
 
 

@@ -1,9 +1,10 @@
 """The vehicle linearised about centred running on the design alignment: what every engine's
 ``linearize`` returns (:func:`mbsrail.linearize`), and its modes.
 
-Coordinates (21, the seed's DOFs): the 17 displacements of :data:`mbsrail.layout.DOF_NAMES`
-followed by the 4 wheelset spin angles theta_j (theta_j' = omega_j, the spin-rate perturbation
-of eq. 3.3c). Nothing depends on theta itself, so the last 4 columns of K are zero.
+Coordinates (21 for the seed's vehicle; any body table's, ``LinearModel.layout``): the 17
+displacements of :data:`mbsrail.layout.DOF_NAMES` followed by the 4 wheelset spin angles theta_j
+(theta_j' = omega_j, the spin-rate perturbation of eq. 3.3c). Nothing depends on theta itself,
+so the last 4 columns of K are zero.
 
     M p'' + C p' + K p = B0 zeta + B1 zeta' + B2 zeta''        p = [q (17), theta (4)]
 
@@ -18,10 +19,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .layout import DOF_NAMES, N_DOF, N_STATE, SPIN_NAMES
+from .layout import SEED_LAYOUT, Layout
 
-COORD_NAMES: tuple[str, ...] = DOF_NAMES + tuple(n.replace("/omega", "/theta") for n in SPIN_NAMES)
-STATE_NAMES: tuple[str, ...] = DOF_NAMES + tuple(f"{n}'" for n in DOF_NAMES) + SPIN_NAMES
+
+def coord_names(lay: Layout) -> tuple[str, ...]:
+    """[q, theta]: the displacements, then each wheelset's spin angle."""
+    return lay.dof_names + tuple(n.replace("/omega", "/theta") for n in lay.spin_names)
+
+
+def state_names(lay: Layout) -> tuple[str, ...]:
+    """[q, q', omega], the reference engine's state."""
+    return lay.dof_names + tuple(f"{n}'" for n in lay.dof_names) + lay.spin_names
+
+
+COORD_NAMES = coord_names(SEED_LAYOUT)  # the seed's
+STATE_NAMES = state_names(SEED_LAYOUT)
 
 
 @dataclass(frozen=True)
@@ -33,6 +45,7 @@ class Modes:
 
     eigenvalues: np.ndarray
     vectors: np.ndarray
+    n_dof: int = SEED_LAYOUT.n_dof  # the displacements lead each vector
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -52,8 +65,8 @@ class Modes:
 
     @property
     def shapes(self) -> np.ndarray:
-        """Displacement part (17, n) of the eigenvectors."""
-        return self.vectors[:N_DOF]
+        """Displacement part (n_dof, n) of the eigenvectors."""
+        return self.vectors[:self.n_dof]
 
     def __len__(self) -> int:
         return int(self.eigenvalues.size)
@@ -68,9 +81,16 @@ class LinearModel:
     K: np.ndarray  # (21, 21)
     A: np.ndarray  # (38, 38)
     E: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (38, 4) each: zeta, zeta', zeta''
-    coord_names: tuple[str, ...] = COORD_NAMES
-    state_names: tuple[str, ...] = STATE_NAMES
+    coord_names: tuple[str, ...] = None  # type: ignore[assignment]  # default: the layout's
+    state_names: tuple[str, ...] = None  # type: ignore[assignment]
     info: dict = field(default_factory=dict)
+    layout: Layout = SEED_LAYOUT
+
+    def __post_init__(self) -> None:
+        if self.coord_names is None:
+            object.__setattr__(self, "coord_names", coord_names(self.layout))
+        if self.state_names is None:
+            object.__setattr__(self, "state_names", state_names(self.layout))
 
     @property
     def dof_names(self) -> tuple[str, ...]:
@@ -84,30 +104,32 @@ class LinearModel:
         lam = np.where(np.abs(lam.imag) <= 1e-9 * np.maximum(1.0, np.abs(lam)), lam.real + 0j, lam)
         order = np.lexsort((np.abs(lam), np.abs(lam.imag)))
         lam, vec = lam[order], vec[:, order]
-        disp = vec[:N_DOF]
+        n = self.layout.n_dof
+        disp = vec[:n]
         big = np.argmax(np.abs(disp), axis=0)
         scale = disp[big, np.arange(disp.shape[1])]
         scale = np.where(np.abs(scale) > 0, scale, 1.0)
-        return Modes(eigenvalues=lam, vectors=vec / scale)
+        return Modes(eigenvalues=lam, vectors=vec / scale, n_dof=n)
 
 
 def second_order_form(A: np.ndarray, mass: np.ndarray, J_yw: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(M, C, K) in the 21 coordinates [q, theta] from the 38-state matrix A of [q, q', omega]:
-    p'' = [q''; omega'] = -M^-1 (C p' + K p), with theta's K columns zero."""
-    nq = N_DOF
-    M = np.diag(np.concatenate([mass, np.full(4, J_yw)]))
-    rows = A[nq:N_STATE]  # [q''; omega'] as functions of [q, q', omega]
-    K = np.zeros((nq + 4, nq + 4))
+    """(M, C, K) in the coordinates [q, theta] (21 for the seed) from the state matrix A of
+    [q, q', omega] (38): p'' = [q''; omega'] = -M^-1 (C p' + K p), with theta's K columns zero."""
+    nq = mass.size
+    nw = A.shape[0] - 2 * nq
+    M = np.diag(np.concatenate([mass, np.full(nw, J_yw)]))
+    rows = A[nq:]  # [q''; omega'] as functions of [q, q', omega]
+    K = np.zeros((nq + nw, nq + nw))
     K[:, :nq] = -M @ rows[:, :nq]
     C = -M @ rows[:, nq:]
     return M, C, K
 
 
-def state_matrix(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """The 38-state A of [q, q', omega] from (M, C, K) in [q, theta] (theta dropped)."""
-    nq = N_DOF
+def state_matrix(M: np.ndarray, C: np.ndarray, K: np.ndarray, lay: Layout = SEED_LAYOUT) -> np.ndarray:
+    """The state matrix A of [q, q', omega] from (M, C, K) in [q, theta] (theta dropped)."""
+    nq = lay.n_dof
     Minv = np.linalg.inv(M)
-    A = np.zeros((N_STATE, N_STATE))
+    A = np.zeros((lay.n_state, lay.n_state))
     A[:nq, nq:2 * nq] = np.eye(nq)
     A[nq:, :nq] = -(Minv @ K)[:, :nq]
     A[nq:, nq:] = -(Minv @ C)

@@ -101,3 +101,93 @@ def test_weight_and_wheel_load(scene):
     # the scene's m_c makes the static wheel load the seed's (DOMAIN.md sec. 7: 57.63 kN)
     assert static_wheel_load(v) == pytest.approx(57.63e3, abs=5.0)
     assert build_model(scene, alignment=False).derived["Q_0_N"] == static_wheel_load(v)
+
+
+# --- the reference engine, the linearisation, the modes and the critical speed --------------------
+
+FREE = ["vehicle.k_xb=0", "vehicle.k_yb=0", "vehicle.k_zb=0", "vehicle.c_xb=0", "vehicle.c_yb=0", "vehicle.c_zb=0"]
+RIGID = ["vehicle.k_xb=1e10", "vehicle.k_yb=1e10"]
+
+
+def _kinematic_hz(model, V: float) -> float:
+    """The lowest oscillating eigenfrequency of the reference engine's Jacobian at V [Hz]."""
+    from mbsrail.engines import reference
+
+    ev = np.linalg.eigvals(reference.jacobian(model.at_speed(V)))
+    return float(min(e.imag for e in ev if e.imag > 1e-6) / (2 * np.pi))
+
+
+@pytest.mark.parametrize("V", [1.0, 5.0])
+def test_free_wheelsets_have_the_kinematic_frequency(V):
+    """Primaries removed: each wheelset rolls free, and at low speed (creep forces >> inertia) it
+    oscillates at Klingel's f = V/(2 pi) sqrt(gamma_e / (r0 e0 (1 + lambda))): the pure-rolling
+    conditions nu_x = 0, nu_y = (1 + lambda) y'/V - alpha = 0 with lambda of seed eq. 3.9."""
+    model = build_model(load_scene(SCENE, FREE), alignment=False)
+    c = model.contact
+    f = V / (2 * np.pi) * np.sqrt(c.gamma_e / (c.r0 * c.e0 * (1 + c.lam)))
+    assert _kinematic_hz(model, V) == pytest.approx(f, rel=1e-4)
+
+
+@pytest.mark.parametrize("V", [1.0, 5.0])
+def test_rigid_two_axle_vehicle_has_the_rigid_truck_frequency(V):
+    """Primaries made rigid: the vehicle is a rigid two-axle truck of wheelbase 2a, whose
+    pure-rolling kinematic frequency (force and yaw-moment balance of the creep forces, f11 =
+    G ab C11, f22 = G ab C22) is f_ws / sqrt(1 + (1 + lambda) (C22/C11) (a/e0)^2), f_ws the free
+    wheelset's. The closed form leaves out the spin creepage and the contact-angle (gravitational)
+    terms the model has; they shift it by 0.5 % here, so 1 % is the tolerance."""
+    scene = load_scene(SCENE, RIGID)
+    model = build_model(scene, alignment=False)
+    c, a = model.contact, scene.vehicle.a_c
+    f_ws = V / (2 * np.pi) * np.sqrt(c.gamma_e / (c.r0 * c.e0 * (1 + c.lam)))
+    f = f_ws / np.sqrt(1 + (1 + c.lam) * c.C22 / c.C11 * (a / c.e0) ** 2)
+    assert _kinematic_hz(model, V) == pytest.approx(f, rel=1e-2)
+    # and it is far from the free wheelset's: the test tells the two apart
+    assert abs(_kinematic_hz(model, V) - f_ws) > 0.5 * f_ws
+
+
+def test_mirrored_alignment_mirrors_the_run():
+    """The vehicle and the contact are symmetric about the track's centre line: a mirrored
+    alignment (track.irregularity.scale = -1) gives every lateral channel with its sign flipped."""
+    from mbsrail.engines import reference
+
+    over = ["simulation.duration=3", "simulation.transient=1"]
+    runs = [reference.simulate(build_model(load_scene(SCENE, over + [f"track.irregularity.scale={s}"])))
+            for s in (1, -1)]
+    for r in runs:
+        assert r.status == "ok"
+    a, b = (r.channels for r in runs)
+    assert "bogie1/y" not in a and "wheelset3/y" not in a
+    for name in ("carbody/y", "carbody/phi", "carbody/alpha", "wheelset1/y", "wheelset2/alpha", "floor/front/a_y",
+                 "wheelset2/y_rel"):
+        scale = np.sqrt(np.mean(a[name] ** 2))
+        assert scale > 0
+        np.testing.assert_allclose(b[name], -a[name], rtol=0, atol=1e-9 * scale)
+    # wheel 1 of one run is wheel 2 of the other
+    np.testing.assert_allclose(b["wheelset1/wheel1/Q"], a["wheelset1/wheel2/Q"], rtol=1e-9)
+
+
+def test_floor_points_are_the_centre_and_above_the_axles(scene):
+    model = build_model(scene, alignment=False)
+    assert model.floor == {"centre": 0.0, "front": scene.vehicle.a_c, "rear": -scene.vehicle.a_c}
+
+
+def test_modes_and_linear_critical_speed(scene):
+    """The linearisation's modes are named from the two-axle table, and the critical speed the
+    speed family finds is where the directly linearised vehicle's largest real part crosses zero."""
+    import mbsrail
+    from mbsrail.stability.locus import SpeedFamily, critical_speed
+    from mbsrail.stability.modes import mode_table
+
+    lin = mbsrail.linearize(scene, engine="reference", speed_kmh=100.0)
+    assert lin.A.shape == (16, 16) and lin.M.shape == (9, 9)
+    names = [m.name for m in mode_table(lin)]
+    assert {"carbody yaw", "carbody upper sway", "wheelset 1 spin", "wheelset 2 spin"} <= set(names)
+    assert not any("bogie" in n for n in names)
+    fam = SpeedFamily(scene, engine="reference")
+    assert fam.fitted
+    res = critical_speed(fam, 20.0, 600.0, 10.0)
+    assert res["state"] == "critical speed found"
+    vc = res["critical_speed_kmh"]
+    below = mbsrail.linearize(scene, engine="reference", speed_kmh=vc - 2.0).eigen().eigenvalues.real.max()
+    above = mbsrail.linearize(scene, engine="reference", speed_kmh=vc + 2.0).eigen().eigenvalues.real.max()
+    assert below < 0 < above

@@ -162,7 +162,7 @@ def linearize(model: Model) -> LinearModel:
     A = jacobian(model)
     M, C, K = second_order_form(A, model.mass, model.contact.J_yw)
     return LinearModel(speed_kmh=model.run.speed_kmh, engine=NAME, M=M, C=C, K=K, A=A,
-                       E=input_matrices(model))
+                       E=input_matrices(model), layout=model.layout)
 
 
 def stability(model: Model) -> dict:

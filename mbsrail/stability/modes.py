@@ -14,10 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..layout import BODIES, DOF_NAMES, N_DOF
+from ..layout import SEED_LAYOUT, Layout
 from ..linear import LinearModel, Modes
 
-BODY_DOFS = {b: [i for i, n in enumerate(DOF_NAMES) if n.split("/")[0] == b] for b in BODIES}
+
+def body_dofs(lay: Layout) -> dict[str, list[int]]:
+    """Each body's DOF indices in q."""
+    return {b: [i for i, n in enumerate(lay.dof_names) if n.split("/")[0] == b] for b in lay.bodies}
+
+
+BODY_DOFS = body_dofs(SEED_LAYOUT)  # the seed's
 
 
 @dataclass(frozen=True)
@@ -28,7 +34,7 @@ class ModeInfo:
     damping_ratio: float
     name: str
     body_share: dict[str, float]
-    dof_share: dict[str, float]  # the 17 DOFs and the 4 spin rates
+    dof_share: dict[str, float]  # the DOFs (17 for the seed) and the spin rates (4)
 
     def dominant_bodies(self, threshold: float = 0.15) -> list[str]:
         return [b for b, s in sorted(self.body_share.items(), key=lambda kv: -kv[1]) if s >= threshold]
@@ -44,12 +50,13 @@ class ModeInfo:
 
 
 def energy_shares(lin: LinearModel, modes: Modes) -> np.ndarray:
-    """(21, n) kinetic-energy shares: the 17 DOFs then the 4 spin rates; columns sum to 1."""
-    m = np.diag(lin.M)  # 17 masses/inertias then 4 J_yw
+    """(n_dof + wheelsets, n) kinetic-energy shares: the DOFs then the spin rates; columns sum to 1."""
+    m = np.diag(lin.M)  # masses/inertias then J_yw per wheelset
+    n, nw = lin.layout.n_dof, lin.layout.n_wheelsets
     vec = modes.vectors
     lam2 = np.abs(modes.eigenvalues) ** 2  # velocity = lambda * displacement
-    e = np.vstack([m[:N_DOF, None] * np.abs(vec[:N_DOF]) ** 2 * lam2[None, :],
-                   m[N_DOF:, None] * np.abs(vec[2 * N_DOF:2 * N_DOF + 4]) ** 2])
+    e = np.vstack([m[:n, None] * np.abs(vec[:n]) ** 2 * lam2[None, :],
+                   m[n:, None] * np.abs(vec[2 * n:2 * n + nw]) ** 2])
     return e / np.maximum(e.sum(axis=0, keepdims=True), 1e-300)
 
 
@@ -62,21 +69,23 @@ def _list(js: list[int]) -> str:
     return "/".join(map(str, js))
 
 
-def name_mode(lam: complex, v: np.ndarray, share: np.ndarray) -> str:
-    """A plain name from the energy shares (17 DOFs + 4 spins) and the phases of shape v (38,)."""
-    dof = dict(zip(list(DOF_NAMES) + [f"wheelset{j}/omega" for j in range(1, 5)], share))
-    body = {b: sum(dof[DOF_NAMES[i]] for i in BODY_DOFS[b]) for b in BODIES}
-    for j in range(1, 5):
+def name_mode(lam: complex, v: np.ndarray, share: np.ndarray, lay: Layout = SEED_LAYOUT) -> str:
+    """A plain name from the energy shares (DOFs + spins) and the phases of shape v (the state's)."""
+    dof = dict(zip(list(lay.dof_names) + list(lay.spin_names), share))
+    bd = BODY_DOFS if lay == SEED_LAYOUT else body_dofs(lay)
+    body = {b: sum(dof[lay.dof_names[i]] for i in bd[b]) for b in lay.bodies}
+    nums = range(1, lay.n_wheelsets + 1)  # wheelset j is "wheelset<j>"
+    for j in nums:
         body[f"wheelset{j}"] += dof[f"wheelset{j}/omega"]
     # a (nearly) critically damped pair is named like a real mode
     oscillating = abs(lam.imag) > 1e-3 * max(1e-12, abs(lam))
-    spin_total = sum(dof[f"wheelset{j}/omega"] for j in range(1, 5))
+    spin_total = sum(dof[f"wheelset{j}/omega"] for j in nums)
     top = max(body, key=body.__getitem__)
-    bogies = body["bogie1"] + body["bogie2"]
-    wheelsets = sum(body[f"wheelset{j}"] for j in range(1, 5))
+    bogies = sum(body[b] for b in lay.bogies)
+    wheelsets = sum(body[f"wheelset{j}"] for j in nums)
 
     if spin_total > 0.5:
-        js = [j for j in range(1, 5) if dof[f"wheelset{j}/omega"] > 0.15]
+        js = [j for j in nums if dof[f"wheelset{j}/omega"] > 0.15]
         return f"wheelset {_list(js)} spin" + (" (oscillating)" if oscillating else "")
     if body["carbody"] > 0.4:
         y, phi, alpha = (dof[f"carbody/{k}"] for k in ("y", "phi", "alpha"))
@@ -91,16 +100,17 @@ def name_mode(lam: complex, v: np.ndarray, share: np.ndarray) -> str:
         # top more); upper sway: roll centre above it.
         h_r = (v[0] / v[1]).real
         return "carbody lower sway" if h_r < 0 else "carbody upper sway"
-    if wheelsets > 0.6 and bogies < 0.2 * wheelsets or top.startswith("wheelset") and bogies < 0.35:
-        js = [j for j in range(1, 5) if body[f"wheelset{j}"] > 0.15 * wheelsets]
+    if (wheelsets > 0.6 and bogies < 0.2 * wheelsets or top.startswith("wheelset") and bogies < 0.35
+            or not lay.bogies):  # without bogies, what the carbody does not dominate is the wheelsets'
+        js = [j for j in nums if body[f"wheelset{j}"] > 0.15 * wheelsets]
         what = "wheelset" if len(js) == 1 else "wheelsets"
         return f"{what} {_list(js)} {'kinematic' if oscillating else 'creep (real)'}"
-    # a bogie with its wheelsets
+    # a bogie with its wheelsets (the seed's: bogie i carries wheelsets 2i - 1 and 2i)
     group = {i: body[f"bogie{i}"] + body[f"wheelset{2 * i - 1}"] + body[f"wheelset{2 * i}"] for i in (1, 2)}
     which = [i for i in (1, 2) if group[i] > 0.25 * (group[1] + group[2])]
     rel = ""
     if len(which) == 2:
-        b1, b2 = v[3:6], v[6:9]
+        b1, b2 = v[list(lay.bogie_index(0))], v[list(lay.bogie_index(1))]
         k = int(np.argmax(np.abs(b1) + np.abs(b2)))
         rel = " in phase" if _phase_sign(b1[k], b2[k]) > 0 else " in antiphase"
         who = "bogies"
@@ -125,7 +135,9 @@ def mode_table(lin: LinearModel, modes: Modes | None = None) -> list[ModeInfo]:
     """Every mode of ``lin`` (one of each conjugate pair), sorted by frequency, with its shares and name."""
     modes = modes if modes is not None else lin.eigen()
     shares = energy_shares(lin, modes)
-    keys = list(DOF_NAMES) + [f"wheelset{j}/omega" for j in range(1, 5)]
+    lay = lin.layout
+    bd = BODY_DOFS if lay == SEED_LAYOUT else body_dofs(lay)
+    keys = list(lay.dof_names) + list(lay.spin_names)
     # the per-mode arrays once (the Modes properties recompute over all modes at every access)
     freq, zeta = modes.frequency_hz.tolist(), modes.damping_ratio.tolist()
     out = []
@@ -133,10 +145,10 @@ def mode_table(lin: LinearModel, modes: Modes | None = None) -> list[ModeInfo]:
         s = shares[:, k]
         sl = s.tolist()
         dof = dict(zip(keys, sl))
-        body = {b: sum(sl[i] for i in BODY_DOFS[b]) for b in BODIES}
-        for j in range(1, 5):
+        body = {b: sum(sl[i] for i in bd[b]) for b in lay.bodies}
+        for j in range(1, lay.n_wheelsets + 1):
             body[f"wheelset{j}"] += dof[f"wheelset{j}/omega"]
         lam = complex(modes.eigenvalues[k])
         out.append(ModeInfo(index=k, eigenvalue=lam, frequency_hz=freq[k], damping_ratio=zeta[k],
-                            name=name_mode(lam, modes.vectors[:, k], s), body_share=body, dof_share=dof))
+                            name=name_mode(lam, modes.vectors[:, k], s, lay), body_share=body, dof_share=dof))
     return out
