@@ -197,17 +197,18 @@ def assess_spectrum(scene, f: np.ndarray, psd: dict, weights: np.ndarray, derive
     def band_rms(name: str) -> float:
         return float(np.sqrt(max(float(w @ psd[name]), 0.0)))
 
-    sy = {f"wheelset{j}": {"band_rms_N": band_rms(f"wheelset{j}/sum_Y")} for j in range(1, 5)}
-    acc = {f"bogie{i}": {"band_rms_m_s2": band_rms(f"bogie{i}/a_y")} for i in (1, 2)}
+    sy = {f"wheelset{j}": {"band_rms_N": band_rms(f"wheelset{j}/sum_Y")} for j in _numbers(psd, "wheelset", "/sum_Y")}
+    acc = {f"bogie{i}": {"band_rms_m_s2": band_rms(f"bogie{i}/a_y")} for i in _numbers(psd, "bogie", "/a_y")}
     worst_sy = max(d["band_rms_N"] for d in sy.values())
-    worst_acc = max(d["band_rms_m_s2"] for d in acc.values())
+    worst_acc = max((d["band_rms_m_s2"] for d in acc.values()), default=0.0)
+    frame = f"bogie frame {worst_acc:.2f} vs {acc_lim:.2f} m/s²" if acc else "no bogie frames"
     stable = worst_sy <= sy_lim and worst_acc <= acc_lim
     return {"evaluated": True, "method": "stationary band r.m.s. from the spectra", "f0_hz": f0,
             "sum_y_rms_limit_N": sy_lim, "bogie_acc_rms_limit_m_s2": acc_lim, "sum_y": sy,
             "bogie_acceleration": acc, "stable": stable,
             "message": (f"running stability ({'below' if stable else 'ABOVE'} the EN 14363 limits, stationary "
-                        f"band r.m.s.): Sigma Y {worst_sy / 1e3:.2f} kN vs {sy_lim / 1e3:.1f} kN; bogie frame "
-                        f"{worst_acc:.2f} vs {acc_lim:.2f} m/s²; f0 = {f0:.2f} Hz")}
+                        f"band r.m.s.): Sigma Y {worst_sy / 1e3:.2f} kN vs {sy_lim / 1e3:.1f} kN; {frame}; "
+                        f"f0 = {f0:.2f} Hz")}
 
 
 def assess_run(scene, model, result, warnings: list[str]) -> dict:

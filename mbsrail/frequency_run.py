@@ -64,10 +64,10 @@ def _max_entries(resp, T: float, cc) -> dict:
         return expected_max(s, rate, T)
 
     out: dict[str, Any] = {"max_abs_lateral_acceleration": {p: emax(f"floor/{p}/a_y") for p in FLOOR_POINTS},
-                           "max_abs_y_rel": {f"wheelset{j}": emax(f"wheelset{j}/y_rel") for j in range(1, 5)}}
+                           "max_abs_y_rel": {w: emax(f"{w}/y_rel") for w in resp.wheelsets}}
     Q0, half = cc.Q0, cc.half_sigma
-    ymax = max(emax(f"wheelset{j}/wheel{k}/Y") for j in range(1, 5) for k in (1, 2))
-    qmax = max(emax(f"wheelset{j}/wheel{k}/Q") for j in range(1, 5) for k in (1, 2))
+    ymax = max(emax(f"{w}/wheel{k}/Y") for w in resp.wheelsets for k in (1, 2))
+    qmax = max(emax(f"{w}/wheel{k}/Q") for w in resp.wheelsets for k in (1, 2))
     out["max_abs_guidance_force_N"] = ymax
     out["max_abs_Y_Q"] = ymax / max(Q0 - qmax, 1e-9)
     out["min_wheel_load_N"] = Q0 - qmax
@@ -75,9 +75,8 @@ def _max_entries(resp, T: float, cc) -> dict:
     # null here, and the contact probability instead (flange_contact_probability)
     out["max_flange_force_N"] = math.nan
     out["flange_contact_probability"] = {
-        f"wheelset{j}": (math.erfc(half / (math.sqrt(2) * resp.rms[f"wheelset{j}/y_rel"]))
-                         if resp.rms[f"wheelset{j}/y_rel"] > 0 else 0.0)
-        for j in range(1, 5)}
+        w: (math.erfc(half / (math.sqrt(2) * resp.rms[f"{w}/y_rel"])) if resp.rms[f"{w}/y_rel"] > 0 else 0.0)
+        for w in resp.wheelsets}
     return out
 
 
@@ -86,9 +85,11 @@ def _hunting_f0(scene: Scene, resp) -> float | None:
     as :func:`mbsrail.criteria.hunting_frequency` finds it), without linearising again."""
     if resp.A is None or scene.output.stability.hunting_frequency_hz is not None:
         return None
-    M = np.diag(np.concatenate([suspension.mass_diagonal(scene.vehicle), np.full(4, scene.vehicle.J_yw)]))
+    vd = suspension.vehicle_data(scene.vehicle)
+    M = np.diag(np.concatenate([suspension.mass_matrix(vd), np.full(vd.layout.n_wheelsets, scene.vehicle.J_yw)]))
     zero = np.zeros_like(M)
-    lin = LinearModel(speed_kmh=scene.track.speed_kmh, engine="frequency", M=M, C=zero, K=zero, A=resp.A)
+    lin = LinearModel(speed_kmh=scene.track.speed_kmh, engine="frequency", M=M, C=zero, K=zero, A=resp.A,
+                      layout=vd.layout)
     return hunting_frequency(scene, lin)
 
 
@@ -159,7 +160,7 @@ def simulate_frequency(scene: Scene, raise_unstable: bool = False) -> FrequencyR
     vehicle unstable at the scene's speed gives status ``failed`` with the unstable mode and the
     linear critical speed in the message (or raises :class:`UnstableError`, ``raise_unstable``)."""
     model = model_of(scene)
-    empty = Samples.empty()
+    empty = Samples.empty(model.layout)
     try:
         resp = respond(model)
     except UnstableError as exc:
@@ -195,7 +196,8 @@ def psd_figure_data(scene: Scene, resp) -> tuple[SimpleNamespace, SimpleNamespac
     """Plain stand-ins for (scene, resp) with what :func:`mbsrail.plots.psd_figure` draws: the
     figure worker gets them (pickled) and needs neither the scene's schema nor the engine."""
     keys = [f"floor/{p}/a_y" for p in FLOOR_POINTS] + ["bogie1/a_y", "bogie2/a_y", "wheelset1/zeta"] + [
-        f"wheelset{j}/y_rel" for j in range(1, 5)]
+        f"{w}/y_rel" for w in resp.wheelsets]
+    keys = [k for k in keys if k in resp.psd]  # a two-axle vehicle has no bogie frames
     sc = SimpleNamespace(name=scene.name, track=SimpleNamespace(
         speed_kmh=scene.track.speed_kmh, irregularity=SimpleNamespace(spectrum=scene.track.irregularity.spectrum)))
     r = SimpleNamespace(f=resp.f, method=resp.method, psd={k: resp.psd[k] for k in keys},

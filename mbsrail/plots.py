@@ -147,12 +147,12 @@ def psd_figure(path: Path, scene, resp) -> None:
     ax.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]",
            title=f"{scene.name}: {scene.track.speed_kmh:g} km/h, frequency engine ({resp.method} linearisation), "
                  f"{scene.track.irregularity.spectrum} alignment")
-    for i, ls in ((1, "-"), (2, (0, (4, 2)))):
+    for i, ls in ((i, ls) for i, ls in ((1, "-"), (2, (0, (4, 2)))) if f"bogie{i}/a_y" in resp.psd):
         ax3.semilogy(resp.f, resp.psd[f"bogie{i}/a_y"], lw=1.6 if i == 1 else 1.1, ls=ls,
                      color="tab:blue" if i == 1 else "tab:orange",
                      label=f"bogie {i} frame (r.m.s. {resp.rms[f'bogie{i}/a_y']:.3f} m/s²)")
     ax3.set(xlabel="frequency [Hz]", ylabel="PSD [(m/s²)²/Hz]", title="bogie-frame lateral accelerations")
-    for j in range(1, 5):
+    for j in range(1, 1 + sum(k.endswith("/y_rel") for k in resp.psd)):
         colour, ls = WHEELSET_STYLES[j - 1]
         ax2.semilogy(resp.f, np.sqrt(resp.psd[f"wheelset{j}/y_rel"]) * 1e3, color=colour, ls=ls,
                      lw=2.2 if j <= 2 else 1.2, label=f"wheelset {j} y − ζ (r.m.s. "

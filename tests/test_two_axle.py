@@ -191,3 +191,60 @@ def test_modes_and_linear_critical_speed(scene):
     below = mbsrail.linearize(scene, engine="reference", speed_kmh=vc - 2.0).eigen().eigenvalues.real.max()
     above = mbsrail.linearize(scene, engine="reference", speed_kmh=vc + 2.0).eigen().eigenvalues.real.max()
     assert below < 0 < above
+
+
+# --- the frequency engine ---------------------------------------------------------------------------
+
+
+def test_frequency_engine_transfer_matches_the_reference_engines_pulse_response(tmp_path):
+    """A smooth 10-micrometre pulse in a measured alignment, run by the (non-linear) reference
+    engine with linear creep and the flange out of reach: |FT(response)| / |FT(pulse)| of the
+    carbody and of the rear wheelset against |H| of the frequency engine's outputs (which carry
+    the rear wheelset's delay 2a/V)."""
+    import mbsrail
+    from mbsrail.engines import _linearised as fl
+    from mbsrail.engines import frequency as fr
+
+    V_kmh, a, s, x0, T = 100.0, 1e-5, 0.7, 10.0, 30.0
+    V = V_kmh / 3.6
+    x = np.arange(0.0, V * T + 40.0, 0.05)
+    z = a * np.exp(-0.5 * ((x - x0) / s) ** 2)
+    f_csv = tmp_path / "pulse.csv"
+    np.savetxt(f_csv, np.column_stack([x, z]), delimiter=",")
+    linear = {"contact.creep_law": "linear", "contact.sigma": 1.0, "track.speed_kmh": V_kmh}
+    td = load_scene(SCENE, {**linear, "track.irregularity.file": str(f_csv), "simulation.duration": T,
+                            "simulation.transient": 1.0, "simulation.output_rate": 1000.0,
+                            "simulation.step": 0.001, "output.mcap": False})
+    run = mbsrail.simulate(td)
+    assert run.ok, run.message
+    m = fr.model_of(load_scene(SCENE, linear))
+    J, LJ, NJ = fl.jacobians(m)
+    A, E = fl.input_matrices_of(J)
+    out = fl.output_matrices(m.scene, LJ, NJ, m.layout)
+    f = np.linspace(0.5, 15.0, 60)
+    w = 2 * np.pi * f
+    Hs = fl.responses(A, E, out, w, m.offsets, m.V)
+    t = run.t
+    dt = t[1] - t[0]
+    Z = a * (s / V) * np.sqrt(2 * np.pi) * np.exp(-0.5 * (w * s / V) ** 2)  # |FT| of zeta(V t) at wheelset 1
+    for name in ("wheelset2/y", "carbody/y", "carbody/alpha"):
+        Y = np.exp(-1j * np.outer(w, t)) @ run[name] * dt
+        H = Hs[:, out.index(name)]
+        err = np.abs(np.abs(Y) / Z / np.abs(H) - 1)
+        assert err.max() < 0.02, (name, f[np.argmax(err)], err.max())
+
+
+def test_frequency_engine_runs_the_two_axle_scene():
+    """The stationary response has the two-axle outputs only, and its floor r.m.s. is the
+    integral of its PSD; the run's summary keys name the two wheelsets."""
+    import mbsrail
+
+    run = mbsrail.simulate(load_scene(SCENE, ["simulation.engine=frequency", "output.mcap=false"]))
+    assert run.ok, run.message
+    resp = run.response
+    assert resp.wheelsets == ["wheelset1", "wheelset2"]
+    assert not any(n.startswith("bogie") for n in resp.names)
+    for p in ("centre", "front", "rear"):
+        var = float(resp.weights @ resp.psd[f"floor/{p}/a_y"])
+        assert np.sqrt(var) == pytest.approx(run.summary.rms_lateral_acceleration[p], rel=1e-12)
+    assert set(run.summary.to_dict()["max_abs_y_rel"]) == {"wheelset1", "wheelset2"}

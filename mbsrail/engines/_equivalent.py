@@ -81,11 +81,11 @@ def polach_gains(sigma_x: float, sigma_y: float, cc) -> tuple[float, float]:
 
 
 def _sigmas(var: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
-    """(4, 3): per wheelset the std of nu_x (mean square over both wheels), nu_y, y - zeta."""
+    """(wheelsets, 3): per wheelset the std of nu_x (mean square over both wheels), nu_y, y - zeta."""
     idx = {n: i for i, n in enumerate(names)}
-    out = np.empty((4, 3))
-    for j in range(4):
-        w = f"wheelset{j + 1}"
+    ws = [n[: -len("/y_rel")] for n in names if n.endswith("/y_rel")]
+    out = np.empty((len(ws), 3))
+    for j, w in enumerate(ws):
         out[j, 0] = math.sqrt(0.5 * (var[idx[f"{w}/nu_x1"]] + var[idx[f"{w}/nu_x2"]]))
         out[j, 1] = math.sqrt(var[idx[f"{w}/nu_y"]])
         out[j, 2] = math.sqrt(var[idx[f"{w}/y_rel"]])
@@ -113,7 +113,8 @@ def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_i
     polach = cc.linear == 0.0
     # a table has no flange spring: its flange is a contact point (physics/profile_contact.py)
     k_flange = 0.0 if isinstance(cc, ProfileContact) else cc.k_yr
-    gains = np.tile([1.0, 1.0, 0.0], (4, 1))  # g_x, g_y, k_flange_eq per wheelset
+    nw = model.layout.n_wheelsets
+    gains = np.tile([1.0, 1.0, 0.0], (nw, 1))  # g_x, g_y, k_flange_eq per wheelset
     prev = None
     iterations = []
     relax = 1.0
@@ -121,7 +122,7 @@ def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_i
         ccs = [equivalent_contact(cc, *g) for g in gains]
         J, LJ, NJ = assemble(model, ccs)
         A, E = input_matrices_of(J)
-        out = output_matrices(scene, LJ, NJ)
+        out = output_matrices(scene, LJ, NJ, model.layout)
         eig = np.linalg.eig(A)
         stable_or_raise(model, eig[0], ccs)
         f, wf, H, G, var, lam = spectral(scene, A, E, out, model.offsets, psd_fn, level, eig)
@@ -136,7 +137,7 @@ def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_i
         if it > 8 and change is not None and change > 0.5 * iterations[-2]["max_relative_change"]:
             relax = 0.5  # slow or oscillating fixed point: under-relax the gains
         new = np.empty_like(gains)
-        for j in range(4):
+        for j in range(nw):
             gx, gy = polach_gains(sig[j, 0], sig[j, 1], cc) if polach else (1.0, 1.0)
             new[j] = gx, gy, deadzone_gain(sig[j, 2], k_flange, cc.half_sigma)
         gains = relax * new + (1 - relax) * gains
@@ -146,7 +147,7 @@ def statistical_solution(model, psd_fn, level: int = 1, tol: float = 1e-3, max_i
     eq = {f"wheelset{j + 1}": {"g_x": float(gains[j, 0]), "g_y": float(gains[j, 1]),
                                "k_flange_eq_N_per_m": float(gains[j, 2]),
                                "sigma_nu_x": float(sig[j, 0]), "sigma_nu_y": float(sig[j, 1]),
-                               "sigma_y_rel_m": float(sig[j, 2])} for j in range(4)}
+                               "sigma_y_rel_m": float(sig[j, 2])} for j in range(nw)}
     return {"f": f, "wf": wf, "H": H, "G": G, "var": var, "lam": lam, "out": out, "iterations": iterations,
             "gains": {"converged": "not_converged" not in iterations[-1], "iterations": len(iterations),
                       "tolerance": tol, "per_wheelset": eq}}

@@ -12,15 +12,14 @@ import numpy as np
 
 from .._jit import njit
 from ..channels import floor_points
-from ..layout import AC, DOF_NAMES, LOAD, N_DOF, N_LOAD, N_STATE, PC, SPIN_NAMES, WHEELSET_Y, YC, bogie_index
-from ..model.rhs import REFERENCE_TABLE
+from ..layout import LOAD, N_LOAD, SEED_LAYOUT, Layout
+from ..model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, reference_table
 from ..physics.profile_contact import NPT, PT_R, ProfileContact
 from ..physics.wheelrail import ContactConstants, creepages
 from .reference import rhs_at
 
-NQ = N_DOF
-N_IN = 12  # zeta, zeta', zeta'' under the 4 wheelsets
-N_COL = N_STATE + N_IN  # 50 columns of every Jacobian
+# the Jacobians' columns: the state (n_state, 38 for the seed), then zeta, zeta', zeta'' under
+# each wheelset (3 x 4 for the seed): 50 columns for the seed
 N_NU = 3  # creepages per wheelset: nu_x1, nu_x2, nu_y
 EPS = 1e-7  # central-difference step, as mbsrail.engines.reference.jacobian
 # quadrature grid density (level 1); tests/test_frequency.py checks that level 2 changes < 0.1 %
@@ -29,52 +28,57 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(3)  # 3 Gauss points per panel: e
 
 
 @njit
-def _jacobians(V, minv, K, C, cc, cn, eps, J, LJ, NJ):
+def _jacobians(V, minv, K, C, cc, cn, eps, J, LJ, NJ, tab):
     """Central differences about centred running of x' (J, 38 x 50), the wheel loads (LJ,
     4 x N_LOAD x 50) and the creepages (NJ, 4 x 3 x 50, seed eqs 3.7-3.13 with the circular
-    constants ``cn`` of the contact ``cc``) with respect to [x (38), zeta (4), zeta' (4), zeta'' (4)]."""
-    x = np.zeros(N_STATE)
-    z = np.zeros(3 * 4)
-    xd = np.empty(N_STATE)
-    loads = np.empty((4, N_LOAD))
-    for col in range(N_COL):
+    constants ``cn`` of the contact ``cc``) with respect to [x (38), zeta (4), zeta' (4), zeta'' (4)]
+    (the seed's sizes; any layout's from the arrays, ``tab`` the state's index table)."""
+    n_state, nw = J.shape[0], tab.shape[0]
+    x = np.zeros(n_state)
+    z = np.zeros(3 * nw)
+    xd = np.empty(n_state)
+    loads = np.empty((nw, N_LOAD))
+    for col in range(J.shape[1]):
         for side in range(2):
             s = eps if side == 0 else -eps
             w = 0.5 / eps if side == 0 else -0.5 / eps
-            if col < N_STATE:
+            if col < n_state:
                 x[col] = s
             else:
-                z[col - N_STATE] = s
-            zeta = z[0:4].copy()
-            zetad = z[4:8].copy()
-            zetadd = z[8:12].copy()
-            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads, REFERENCE_TABLE)
-            for i in range(N_STATE):
+                z[col - n_state] = s
+            zeta = z[0:nw].copy()
+            zetad = z[nw:2 * nw].copy()
+            zetadd = z[2 * nw:3 * nw].copy()
+            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads, tab)
+            for i in range(n_state):
                 J[i, col] += w * xd[i]
-            for j in range(4):
+            for j in range(nw):
                 for k in range(N_LOAD):
                     LJ[j, k, col] += w * loads[j, k]
-                iy = 9 + 2 * j
-                u = x[iy] - zeta[j]
-                nx1, nx2, ny, ns1, ns2, g1, g2 = creepages(u, x[NQ + iy], zetad[j], x[iy + 1], x[NQ + iy + 1],
-                                                            x[2 * NQ + j], V, cn)
+                u = x[tab[j, R_Y]] - zeta[j]
+                nx1, nx2, ny, ns1, ns2, g1, g2 = creepages(u, x[tab[j, R_YD]], zetad[j], x[tab[j, R_A]],
+                                                            x[tab[j, R_AD]], x[tab[j, R_SPIN]], V, cn)
                 NJ[j, 0, col] += w * nx1
                 NJ[j, 1, col] += w * nx2
                 NJ[j, 2, col] += w * ny
-            if col < N_STATE:
+            if col < n_state:
                 x[col] = 0.0
             else:
-                z[col - N_STATE] = 0.0
+                z[col - n_state] = 0.0
+
+
+def _empty(lay: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n_col = lay.n_state + 3 * lay.n_wheelsets
+    nw = lay.n_wheelsets
+    return np.zeros((lay.n_state, n_col)), np.zeros((nw, N_LOAD, n_col)), np.zeros((nw, N_NU, n_col))
 
 
 def jacobians(model, V: float | None = None, cc=None):
     """(J, LJ, NJ) of :func:`_jacobians` for the model (or the speed ``V``, contact constants ``cc``)."""
-    J = np.zeros((N_STATE, N_COL))
-    LJ = np.zeros((4, N_LOAD, N_COL))
-    NJ = np.zeros((4, N_NU, N_COL))
+    J, LJ, NJ = _empty(model.layout)
     cc = model.contact if cc is None else cc
     _jacobians(float(model.V if V is None else V), model.minv, model.K, model.C, cc, creepage_constants(cc), EPS,
-               J, LJ, NJ)
+               J, LJ, NJ, reference_table(model.layout))
     return J, LJ, NJ
 
 
@@ -97,10 +101,10 @@ def creepage_constants(cc) -> ContactConstants:
     return cc
 
 
-def wheelset_rows(j: int) -> list[int]:
+def wheelset_rows(j: int, lay: Layout = SEED_LAYOUT) -> list[int]:
     """Rows of x' that wheelset j's contact loads enter: y'', alpha'', omega'."""
-    iy = WHEELSET_Y[j]
-    return [NQ + iy, NQ + iy + 1, 2 * NQ + j]
+    iy, ia = lay.wheelset_index(j)
+    return [lay.n_dof + iy, lay.n_dof + ia, lay.spin_state(j)]
 
 
 def assemble(model, ccs, V: float | None = None):
@@ -108,14 +112,12 @@ def assemble(model, ccs, V: float | None = None):
     same for every j; the rows of wheelset j's accelerations and its loads come from ccs[j])."""
     if all(c is ccs[0] for c in ccs):
         return jacobians(model, V, ccs[0])
-    J = np.zeros((N_STATE, N_COL))
-    LJ = np.zeros((4, N_LOAD, N_COL))
-    NJ = np.zeros((4, N_NU, N_COL))
+    J, LJ, NJ = _empty(model.layout)
     for j, c in enumerate(ccs):
         Jj, LJj, NJj = jacobians(model, V, c)
         if j == 0:
             J[:] = Jj
-        rows = wheelset_rows(j)
+        rows = wheelset_rows(j, model.layout)
         J[rows] = Jj[rows]
         LJ[j], NJ[j] = LJj[j], NJj[j]
     return J, LJ, NJ
@@ -130,9 +132,9 @@ class Outputs:
     """y = Cx x + Cxd x' + D0 zeta + D1 zeta' + D2 zeta'' for named outputs."""
 
     names: tuple[str, ...]
-    Cx: np.ndarray  # (n, 38)
-    Cxd: np.ndarray  # (n, 38)
-    D: np.ndarray  # (3, n, 4)
+    Cx: np.ndarray  # (n, n_state)
+    Cxd: np.ndarray  # (n, n_state)
+    D: np.ndarray  # (3, n, wheelsets)
 
     def index(self, name: str) -> int:
         return self.names.index(name)
@@ -142,40 +144,40 @@ WHEEL_OUT = ("X", "Y", "Q")
 LOAD_OUT = {"X": ("X1", "X2"), "Y": ("Y1", "Y2"), "Q": ("Q1", "Q2")}
 
 
-def output_matrices(scene, LJ: np.ndarray, NJ: np.ndarray) -> Outputs:
+def output_matrices(scene, LJ: np.ndarray, NJ: np.ndarray, lay: Layout = SEED_LAYOUT) -> Outputs:
     names: list[str] = []
     Cx, Cxd, D = [], [], []
+    n_state, nq, nw = lay.n_state, lay.n_dof, lay.n_wheelsets
 
     def add(name, cx=None, cxd=None, d=None):
         names.append(name)
-        Cx.append(np.zeros(N_STATE) if cx is None else cx)
-        Cxd.append(np.zeros(N_STATE) if cxd is None else cxd)
-        D.append(np.zeros((3, 4)) if d is None else d)
+        Cx.append(np.zeros(n_state) if cx is None else cx)
+        Cxd.append(np.zeros(n_state) if cxd is None else cxd)
+        D.append(np.zeros((3, nw)) if d is None else d)
 
     def unit(i):
-        e = np.zeros(N_STATE)
+        e = np.zeros(n_state)
         e[i] = 1.0
         return e
 
     def lin(row):  # a (50,) Jacobian row -> (cx, d)
-        return row[:N_STATE].copy(), row[N_STATE:].reshape(3, 4).copy()
+        return row[:n_state].copy(), row[n_state:].reshape(3, nw).copy()
 
     h = scene.output.floor_height
     for p, xp in floor_points(scene).items():
         # seed sign convention, results.floor_acceleration: y'' + x_p alpha'' - h phi''
-        add(f"floor/{p}/a_y", cxd=unit(NQ + YC) + xp * unit(NQ + AC) - h * unit(NQ + PC))
-    for i in range(2):
-        add(f"bogie{i + 1}/a_y", cxd=unit(NQ + bogie_index(i)[0]))
-    for i, n in enumerate(DOF_NAMES):
+        add(f"floor/{p}/a_y", cxd=unit(nq + lay.yc) + xp * unit(nq + lay.ac) - h * unit(nq + lay.pc))
+    for i, b in enumerate(lay.bogies):
+        add(f"{b}/a_y", cxd=unit(nq + lay.bogie_index(i)[0]))
+    for i, n in enumerate(lay.dof_names):
         add(n, cx=unit(i))
-    for j, n in enumerate(SPIN_NAMES):
-        add(n, cx=unit(2 * NQ + j))
-    for j in range(4):
-        w = f"wheelset{j + 1}"
-        dz = np.zeros((3, 4))
+    for j, n in enumerate(lay.spin_names):
+        add(n, cx=unit(lay.spin_state(j)))
+    for j, w in enumerate(lay.wheelsets):
+        dz = np.zeros((3, nw))
         dz[0, j] = 1.0
         add(f"{w}/zeta", d=dz)
-        add(f"{w}/y_rel", cx=unit(WHEELSET_Y[j]), d=-dz)
+        add(f"{w}/y_rel", cx=unit(lay.wheelset_y[j]), d=-dz)
         for k in (1, 2):
             for q in WHEEL_OUT:
                 add(f"{w}/wheel{k}/{q}", *_cx_d(lin(LJ[j, LOAD[LOAD_OUT[q][k - 1]]])))
@@ -240,7 +242,7 @@ def responses(A: np.ndarray, E: np.ndarray, out: Outputs, omega: np.ndarray, off
     eigenvectors are ill-conditioned; then, or with ``modal=False``, one complex solve per
     frequency of (i omega I - A) X = b."""
     iw = 1j * omega
-    d = np.exp(-iw[:, None] * offsets[None, :] / V)  # (n, 4) delays
+    d = np.exp(-iw[:, None] * offsets[None, :] / V)  # (n, wheelsets) delays
     # (n, 12): zeta, zeta', zeta'' under the 4 wheelsets, (i omega)^k times the delays
     z = np.concatenate([d, iw[:, None] * d, (iw * iw)[:, None] * d], axis=1)
     direct = z @ _stacked(out.D).T
@@ -250,7 +252,7 @@ def responses(A: np.ndarray, E: np.ndarray, out: Outputs, omega: np.ndarray, off
             Pinv = np.linalg.inv(P)
             Xm = (z @ _stacked(Pinv @ E).T) / (iw[:, None] - lam[None, :])  # modal inputs over the poles
             return Xm @ (out.Cx @ P).T + (iw[:, None] * Xm) @ (out.Cxd @ P).T + direct
-    M = iw[:, None, None] * np.eye(N_STATE)[None] - A[None]
+    M = iw[:, None, None] * np.eye(A.shape[0])[None] - A[None]
     X = np.linalg.solve(M, (z @ _stacked(E).T)[..., None])[..., 0]  # (n, 38)
     return X @ out.Cx.T + (iw[:, None] * X) @ out.Cxd.T + direct
 
@@ -261,8 +263,9 @@ def _stacked(B: np.ndarray) -> np.ndarray:
 
 
 def input_matrices_of(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(A (38, 38), E (3, 38, 4)) from the 50-column Jacobian."""
-    return J[:, :N_STATE], J[:, N_STATE:].reshape(N_STATE, 3, 4).transpose(1, 0, 2)
+    """(A (38, 38), E (3, 38, 4)) from the 50-column Jacobian (the seed's sizes)."""
+    n = J.shape[0]
+    return J[:, :n], J[:, n:].reshape(n, 3, (J.shape[1] - n) // 3).transpose(1, 0, 2)
 
 
 def spectral(scene, A, E, out, offsets, psd_fn, level: int = 1, eig=None):

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..layout import DOF_NAMES, N_DOF, N_STATE
 from ._linearised import assemble
 
 
@@ -33,9 +32,9 @@ def stable_or_raise(model, lam: np.ndarray, ccs=None) -> None:
 
 
 def _max_real(model, V: float, ccs=None) -> float:
-    ccs = ccs or [model.contact] * 4
+    ccs = ccs or [model.contact] * model.layout.n_wheelsets
     J = assemble(model, ccs, V)[0]
-    lam = np.linalg.eigvals(J[:, :N_STATE])
+    lam = np.linalg.eigvals(J[:, :model.layout.n_state])
     return float(np.max(lam.real))
 
 
@@ -55,12 +54,13 @@ def critical_speed_kmh(model, ccs=None, v_min_kmh: float = 5.0, tol_kmh: float =
 
 def describe_mode(model, lam: complex, ccs=None) -> str:
     """'mode dominated by wheelset1/y, bogie1/alpha' from the eigenvector of ``lam``."""
-    ccs = ccs or [model.contact] * 4
-    A = assemble(model, ccs)[0][:, :N_STATE]
+    lay = model.layout
+    ccs = ccs or [model.contact] * lay.n_wheelsets
+    A = assemble(model, ccs)[0][:, :lay.n_state]
     w, v = np.linalg.eig(A)
     k = int(np.argmin(np.abs(w - lam)))
-    disp = np.abs(v[:N_DOF, k])
+    disp = np.abs(v[:lay.n_dof, k])
     # compare lateral displacements and yaw angles on a common scale: yaw x half wheelbase-ish 1 m
     order = np.argsort(disp)[::-1]
-    top = [DOF_NAMES[i] for i in order[:3] if disp[i] >= 0.3 * disp[order[0]]]
+    top = [lay.dof_names[i] for i in order[:3] if disp[i] >= 0.3 * disp[order[0]]]
     return "the unstable mode (hunting) is dominated by " + ", ".join(top)

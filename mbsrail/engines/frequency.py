@@ -42,7 +42,6 @@ import numpy as np
 
 from ..channels import FLOOR_POINTS
 from ..comfort import sperling_lateral_gain, wd_gain
-from ..layout import N_STATE
 from ..model import Model, build_model
 from ..physics.profile_contact import ProfileContact
 from ..physics.track import SPECTRUM_LEVELS, ore_b176_psd
@@ -130,9 +129,14 @@ class FrequencyResponse:
     gains: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     H: np.ndarray | None = None  # (n, outputs) transfer functions
-    A: np.ndarray | None = None  # (38, 38) the state matrix the response was computed with
+    A: np.ndarray | None = None  # (n_state, n_state) the state matrix the response was computed with
     names: tuple[str, ...] = ()
     wall_time_s: float = 0.0
+
+    @property
+    def wheelsets(self) -> list[str]:
+        """The vehicle's wheelsets, in order (from the outputs' names)."""
+        return [n[: -len("/y_rel")] for n in self.names if n.endswith("/y_rel")]
 
     @property
     def rms_floor(self) -> dict[str, float]:
@@ -209,7 +213,7 @@ def _respond(model, level: int, keep_H: bool) -> FrequencyResponse:
     else:
         J, LJ, NJ = jacobians(model)
         A, E = input_matrices_of(J)
-        out = output_matrices(scene, LJ, NJ)
+        out = output_matrices(scene, LJ, NJ, model.layout)
         eig = np.linalg.eig(A)
         stable_or_raise(model, eig[0])
         f, wf, H, G, var, lam = spectral(scene, A, E, out, model.offsets, psd_fn, level, eig)
@@ -275,7 +279,7 @@ def linearize(model):
 
 
 def stability(model) -> dict:
-    lam = np.linalg.eigvals(jacobians(model)[0][:, :N_STATE])
+    lam = np.linalg.eigvals(jacobians(model)[0][:, :model.layout.n_state])
     return {"rk4_step_limit_s": math.inf, "max_abs_eigenvalue_1_s": float(np.max(np.abs(lam)))}
 
 
