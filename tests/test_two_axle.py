@@ -248,3 +248,66 @@ def test_frequency_engine_runs_the_two_axle_scene():
         var = float(resp.weights @ resp.psd[f"floor/{p}/a_y"])
         assert np.sqrt(var) == pytest.approx(run.summary.rms_lateral_acceleration[p], rel=1e-12)
     assert set(run.summary.to_dict()["max_abs_y_rel"]) == {"wheelset1", "wheelset2"}
+
+
+# --- the Exudyn engine: its bodies and connectors from the same element list -----------------------
+
+EXUDYN = ("tree", "rigid")
+
+
+@pytest.mark.parametrize("formulation", EXUDYN)
+def test_exudyn_state_matrix_equals_the_reference_jacobian(formulation):
+    """Exudyn's own linearisation (its bodies, the connectors built from the two-axle elements,
+    gravity, the wheel/rail user function) against the reference engine's Jacobian."""
+    from mbsrail.engines import exudyn_engine as ee
+    from mbsrail.engines import reference
+
+    m = build_model(load_scene(SCENE), alignment=False)
+    A = ee.state_matrix(m, formulation)
+    J = reference.jacobian(m)
+    assert A.shape == J.shape == (16, 16)
+    assert np.max(np.abs(A - J)) <= 1e-6 * np.max(np.abs(J))
+
+
+@pytest.mark.parametrize("formulation", EXUDYN)
+def test_exudyn_run_crosschecks_the_reference_engine(formulation):
+    """The same 3 s on both engines: the same channels and times, floor r.m.s. within 1e-5 and the
+    carbody's lateral motion within 1e-5 of its largest value (RK44 at the same step on the same
+    equations; the tree formulation's wheelsets really spin, 5e-6 is measured)."""
+    from mbsrail.engines import exudyn_engine as ee
+    from mbsrail.engines import reference
+
+    s = load_scene(SCENE, ["simulation.duration=3", "simulation.transient=1",
+                           f"simulation.exudyn_formulation={formulation}"])
+    r = reference.simulate(build_model(s))
+    e = ee.simulate(build_model(s))
+    assert r.status == e.status == "ok"
+    assert e.info["formulation"].startswith(formulation)
+    assert sorted(e.channels) == sorted(r.channels)
+    np.testing.assert_allclose(e.t, r.t, atol=1e-9)
+    y = r.channels["carbody/y"]
+    np.testing.assert_allclose(e.channels["carbody/y"], y, rtol=0, atol=1e-5 * np.abs(y).max())
+    for p in ("centre", "front", "rear"):
+        a, b = r.channels[f"floor/{p}/a_y"], e.channels[f"floor/{p}/a_y"]
+        assert np.sqrt(np.mean(b**2)) == pytest.approx(np.sqrt(np.mean(a**2)), rel=1e-5)
+
+
+def test_exudyn_rigid_formulation_has_two_axle_bodies():
+    from mbsrail.engines import exudyn_engine as ee
+
+    veh = ee.build_vehicle(build_model(load_scene(SCENE), alignment=False), "rigid")
+    # carbody (3D, 3 locked) and two planar wheelsets (1 locked each): 5 constraints
+    assert veh.description.startswith("1 ObjectRigidBody (Rxyz) + 2 ObjectRigidBody2D")
+    assert "5 force-free" in veh.description
+    assert veh.tree_index.size == 3 * 3  # y, alpha and roll/spin of three bodies
+
+
+@pytest.mark.slow
+def test_exudyn_hunting_limit_cycle_above_the_linear_critical_speed():
+    """Above the two-axle's linear critical speed (415 km/h, test_modes_and_linear_critical_speed)
+    both engines reach the same hunting limit cycle from wheelset1/y = 3 mm."""
+    from mbsrail import crosscheck
+
+    res = crosscheck.hunting_check(load_scene(SCENE), 450.0, duration=6.0, window=3.0)
+    assert res["ok"], res
+    assert res["amp"][0] > 1e-3

@@ -29,12 +29,9 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
-from ..layout import BODIES, N_DOF
 from ..model import Model
 from ..physics.suspension import VehicleData
-from ._exudyn_loads import N_TREE, TREE_OF_Q, TREE_SPIN, WheelRailArgs, exudyn_wheelrail, scratch, wheelrail_args
-
-BODY_CARBODY = BODIES.index("carbody")
+from ._exudyn_loads import WheelRailArgs, exudyn_wheelrail, scratch, tree_layout, wheelrail_args
 
 
 def layout(model: Model) -> VehicleData:
@@ -46,11 +43,12 @@ def layout(model: Model) -> VehicleData:
 
 def tree_initial(model: Model) -> tuple[np.ndarray, np.ndarray]:
     """Initial (q, q') in the tree layout: the reference state, the spin angles turning at V0/r0 + omega."""
-    q0 = np.zeros(N_TREE)
-    qt0 = np.zeros(N_TREE)
-    q0[TREE_OF_Q] = model.x0[:N_DOF]
-    qt0[TREE_OF_Q] = model.x0[N_DOF:2 * N_DOF]
-    qt0[TREE_SPIN] = model.law.v[0] / model.contact.r0 + model.x0[2 * N_DOF:]
+    tree, n = tree_layout(model.layout), model.layout.n_dof
+    q0 = np.zeros(tree.n)
+    qt0 = np.zeros(tree.n)
+    q0[tree.of_q] = model.x0[:n]
+    qt0[tree.of_q] = model.x0[n:2 * n]
+    qt0[tree.spin] = model.law.v[0] / model.contact.r0 + model.x0[2 * n:]
     return q0, qt0
 
 
@@ -83,7 +81,8 @@ class ExudynVehicle:
         self.SC = exu.SystemContainer()
         self.mbs = self.SC.AddSystem()
         self.t_shift = 0.0  # linearisation evaluates at t < 0, i.e. on the design alignment
-        self.tree_index = np.arange(N_TREE)
+        self.coords = tree_layout(model.layout)  # the tree layout of the model's body table
+        self.tree_index = np.arange(self.coords.n)
         self.floor: dict[str, int] = {}
 
     def wheelrail_function(self, coord: dict[str, int], n_coords: int):
@@ -92,7 +91,7 @@ class ExudynVehicle:
         It calls ``self._kernel`` (the compiled :func:`._exudyn_loads.exudyn_wheelrail`), looked up
         at each call so that tools/profile_exudyn.py can time it."""
         args: WheelRailArgs = wheelrail_args(self.model, coord)
-        work = scratch(n_coords)
+        work = scratch(n_coords, self.model.layout.n_wheelsets)
         z = np.zeros(n_coords)
         self._kernel = compiled_entry(exudyn_wheelrail, 0.0, z, z, args, work)
 

@@ -10,28 +10,45 @@ primary suspension's lateral force from the model's K and C rows
 (:func:`mbsrail.model.rhs.wheelrail`), through the formulation's index table. All arithmetic is
 inside numba: in Exudyn the cost is the Python arithmetic, not the callback (EXUDYN.md).
 
-The tree coordinate layout (:data:`TREE_COORDS`, derived from the body table): per body a chain
-of three joints, carbody and bogies [y, yaw alpha, roll phi], wheelsets [y, yaw alpha, spin
-angle theta]. Both formulations report their samples in this layout.
+The tree coordinate layout (:func:`tree_layout`, derived from the model's body table; the
+module's TREE_* names are the seed's): per body a chain of three joints, carbody and bogies
+[y, yaw alpha, roll phi], wheelsets [y, yaw alpha, spin angle theta]. Both formulations report
+their samples in this layout.
 """
 from __future__ import annotations
 
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
 
 from .._jit import njit
-from ..layout import BODY_TABLE, DOF_NAMES, N_LOAD, N_WHEELSETS, WHEELSETS
+from ..layout import N_LOAD, SEED_LAYOUT, Layout
 from ..model.rhs import PrimaryRows, index_table, primary_forces, primary_rows, wheelrail
 from ..physics.speed import SpeedLaw, kinematics
 from ..physics.track import AlignmentGrid, track_under
 
-TREE_COORDS: tuple[str, ...] = tuple(
-    f"{b.name}/{d}" for b in BODY_TABLE for d in ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
-TREE = {name: i for i, name in enumerate(TREE_COORDS)}
-N_TREE = len(TREE_COORDS)
-TREE_OF_Q = np.array([TREE[n] for n in DOF_NAMES])  # reference DOF i -> tree coordinate
-TREE_SPIN = np.array([TREE[f"{w}/theta"] for w in WHEELSETS])
+
+class TreeLayout(NamedTuple):
+    """The tree coordinates of one body table."""
+
+    coords: tuple[str, ...]
+    at: dict[str, int]  # name -> tree coordinate
+    n: int
+    of_q: np.ndarray  # reference DOF i -> tree coordinate
+    spin: np.ndarray  # wheelset j's spin angle -> tree coordinate
+
+
+@cache
+def tree_layout(lay: Layout) -> TreeLayout:
+    coords = tuple(f"{b.name}/{d}" for b in lay.table for d in ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
+    index = {name: i for i, name in enumerate(coords)}
+    return TreeLayout(coords, index, len(coords), np.array([index[n] for n in lay.dof_names]),
+                      np.array([index[f"{w}/theta"] for w in lay.wheelsets]))
+
+
+_SEED_TREE = tree_layout(SEED_LAYOUT)  # the seed's, under the module-level names
+TREE_COORDS, TREE, N_TREE, TREE_OF_Q, TREE_SPIN = _SEED_TREE
 
 
 class WheelRailArgs(NamedTuple):
@@ -48,8 +65,9 @@ class WheelRailArgs(NamedTuple):
 def wheelrail_args(model, coord: dict[str, int]) -> WheelRailArgs:
     """The arguments of :func:`exudyn_wheelrail` for a formulation whose coordinate of
     "<body>/<dof>" is ``coord[name]`` (rates at the same indices of q_t)."""
-    return WheelRailArgs(index_table(coord), primary_rows(model.K, model.C, coord), model.law, model.track,
-                         model.s_body, model.contact)
+    lay = model.layout
+    return WheelRailArgs(index_table(coord, lay=lay), primary_rows(model.K, model.C, coord, lay=lay), model.law,
+                         model.track, model.s_body, model.contact)
 
 
 class Scratch(NamedTuple):
@@ -61,8 +79,8 @@ class Scratch(NamedTuple):
     track: np.ndarray  # (4, wheelsets): zeta, d zeta/dt, d2 zeta/dt2, the primary lateral force
 
 
-def scratch(n_coords: int) -> Scratch:
-    return Scratch(np.zeros(n_coords), np.zeros((N_WHEELSETS, N_LOAD)), np.zeros((4, N_WHEELSETS)))
+def scratch(n_coords: int, n_wheelsets: int = SEED_LAYOUT.n_wheelsets) -> Scratch:
+    return Scratch(np.zeros(n_coords), np.zeros((n_wheelsets, N_LOAD)), np.zeros((4, n_wheelsets)))
 
 
 @njit

@@ -31,10 +31,9 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from ..layout import BODIES, BODY_TABLE, BOGIES, WHEELSETS
+from ..layout import Layout
 from ..model import Model
-from ._exudyn_common import BODY_CARBODY, ExudynVehicle, layout, tree_initial
-from ._exudyn_loads import N_TREE, TREE
+from ._exudyn_common import ExudynVehicle, layout, tree_initial
 
 # NodeRigidBodyRxyz coordinates, and NodeRigidBody2D coordinates
 X, Y, Z, ROLL, PITCH, YAW = range(6)
@@ -48,28 +47,35 @@ PLANAR_DOF = ("x", "y", "alpha")  # NodeRigidBody2D
 WHEELSETS_PER_SPIN_NODE = 2  # a NodePoint2D holds two spin coordinates
 
 
-def _wheelrail_coords() -> dict[str, int]:
-    """The wheel/rail object's coordinates by name: its nodes are [the wheelsets (planar), the
-    bogies (3D), the spin nodes], in body-table order."""
-    names = [f"{w}/{d}" for w in WHEELSETS for d in PLANAR_DOF]
-    names += [f"{b}/{d}" for b in BOGIES for d in RIGID_DOF]
-    names += [f"{w}/theta" for w in WHEELSETS]
+def wheelset_parents(lay: Layout) -> list[str]:
+    """The bodies carrying wheelsets (the bogies; the carbody of a two-axle vehicle), in table order."""
+    parents = {lay.body[w].parent for w in lay.wheelsets}
+    return [b for b in lay.bodies if b in parents]
+
+
+def wheelrail_coords(lay: Layout) -> dict[str, int]:
+    """The wheel/rail object's coordinates by name: its nodes are [the wheelsets (planar), their
+    parents (3D, whose roll the normal-force equation reads), the spin nodes], in body-table order."""
+    names = [f"{w}/{d}" for w in lay.wheelsets for d in PLANAR_DOF]
+    names += [f"{b}/{d}" for b in wheelset_parents(lay) for d in RIGID_DOF]
+    names += [f"{w}/theta" for w in lay.wheelsets]
     return {n: i for i, n in enumerate(names)}
 
-
-WR_COORDS = _wheelrail_coords()
-N_WR = len(WR_COORDS)
 
 
 class RigidVehicle(ExudynVehicle):
     formulation = "rigid"
-    description = ("3 ObjectRigidBody (Rxyz) + 4 ObjectRigidBody2D wheelsets + spin, "
-                   "13 force-free CoordinateConstraints, RK44")
 
     def __init__(self, model: Model):
         super().__init__(model)
         mbs = self.mbs
         lay = layout(model)
+        table, coord, n_tree = lay.layout.table, self.coords.at, self.coords.n
+        wheelsets, bodies = lay.layout.wheelsets, lay.layout.bodies
+        n3 = len(table) - len(wheelsets)
+        self.description = (f"{n3} ObjectRigidBody (Rxyz) + {len(wheelsets)} ObjectRigidBody2D wheelsets + spin, "
+                            f"{n3 * len(LOCKED_BODY) + len(wheelsets) * len(LOCKED_WHEELSET)} force-free "
+                            "CoordinateConstraints, RK44")
         q0, qt0 = tree_initial(model)
         ground = mbs.AddNode(ei.NodePointGround())
         m_ground = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
@@ -83,25 +89,25 @@ class RigidVehicle(ExudynVehicle):
 
         # each tree-layout coordinate's (node, coordinate of that node): the 3D bodies on
         # NodeRigidBodyRxyz, the wheelsets on NodeRigidBody2D, the spins two per NodePoint2D
-        n_bodies = len(BODY_TABLE)
+        n_bodies = len(table)
         self.node_coord: dict[str, tuple[int, int]] = {}
-        for b, body in enumerate(BODY_TABLE):
+        for b, body in enumerate(table):
             n = body.name
             if body.kind == "wheelset":
-                j = WHEELSETS.index(n)
+                j = wheelsets.index(n)
                 self.node_coord.update({f"{n}/y": (b, Y2), f"{n}/alpha": (b, YAW2),
                                         f"{n}/theta": (n_bodies + j // WHEELSETS_PER_SPIN_NODE,
                                                        j % WHEELSETS_PER_SPIN_NODE)})
             else:
                 self.node_coord.update({f"{n}/y": (b, Y), f"{n}/alpha": (b, YAW), f"{n}/phi": (b, ROLL)})
-        n_spin = -(-len(WHEELSETS) // WHEELSETS_PER_SPIN_NODE)
-        init = [np.zeros(6 if body.kind != "wheelset" else 3) for body in BODY_TABLE]
+        n_spin = -(-len(wheelsets) // WHEELSETS_PER_SPIN_NODE)
+        init = [np.zeros(6 if body.kind != "wheelset" else 3) for body in table]
         init += [np.zeros(WHEELSETS_PER_SPIN_NODE) for _ in range(n_spin)]
         init_t = [a.copy() for a in init]
         for name, (node, c) in self.node_coord.items():
-            init[node][c] = q0[TREE[name]]
-            init_t[node][c] = qt0[TREE[name]]
-        for b, body in enumerate(BODY_TABLE):
+            init[node][c] = q0[coord[name]]
+            init_t[node][c] = qt0[coord[name]]
+        for b, body in enumerate(table):
             Jx, Jy, Jz = lay.inertia[b]
             if body.kind != "wheelset":
                 node = mbs.AddNode(ei.NodeRigidBodyRxyz(
@@ -131,7 +137,7 @@ class RigidVehicle(ExudynVehicle):
 
         def marker(b, local):
             # the planar wheelsets lie in z = 0: their attachment points are at axle height z = r0
-            z = lay.com[b][2] if BODY_TABLE[b].kind == "wheelset" else 0.0
+            z = lay.com[b][2] if table[b].kind == "wheelset" else 0.0
             return mbs.AddMarker(ei.MarkerBodyRigid(bodyNumber=self.bodies[b],
                                                     localPosition=[local[0], local[1], local[2] + z]))
 
@@ -147,16 +153,17 @@ class RigidVehicle(ExudynVehicle):
                 markerNumbers=[mb, mc], stiffness=bar.k, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
 
-        self._wheelrail = self.wheelrail_function(WR_COORDS, N_WR)
-        ws_nodes = [self.nodes[BODIES.index(w)] for w in WHEELSETS]
-        bogie_nodes = [self.nodes[BODIES.index(b)] for b in BOGIES]
+        wr = wheelrail_coords(lay.layout)
+        self._wheelrail = self.wheelrail_function(wr, len(wr))
+        ws_nodes = [self.nodes[bodies.index(w)] for w in wheelsets]
+        bogie_nodes = [self.nodes[bodies.index(b)] for b in wheelset_parents(lay.layout)]
         mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=ws_nodes + bogie_nodes + self.spin,
                                            forceUserFunction=self._wheelrail,
                                            visualization=ei.VObjectGenericODE2(show=False)))
 
         h_floor = model.run.floor_height
         ovt = exu.OutputVariableType
-        self.floor = {p: self.sensor(kind="SensorBody", bodyNumber=self.bodies[BODY_CARBODY],
+        self.floor = {p: self.sensor(kind="SensorBody", bodyNumber=self.bodies[bodies.index("carbody")],
                                      localPosition=[xp, 0.0, h_floor],
                                      outputVariableType=ovt.Acceleration)
                       for p, xp in model.floor.items()}
@@ -168,18 +175,18 @@ class RigidVehicle(ExudynVehicle):
         mbs.Assemble()
         # the global ODE2 index of each tree-layout coordinate (known after Assemble)
         state_nodes = self.nodes + self.spin
-        tree_index = np.zeros(N_TREE, dtype=np.int64)
+        tree_index = np.zeros(n_tree, dtype=np.int64)
         for name, (node, c) in self.node_coord.items():
-            tree_index[TREE[name]] = mbs.GetNodeODE2Index(state_nodes[node]) + c
+            tree_index[coord[name]] = mbs.GetNodeODE2Index(state_nodes[node]) + c
         self.tree_index = tree_index
 
     def _states(self):
         out = []
         for sensors in (self.s_q, self.s_qt):
             data = [self.mbs.GetSensorStoredData(s) for s in sensors]
-            x = np.empty((data[0].shape[0], N_TREE + 1))
+            x = np.empty((data[0].shape[0], self.coords.n + 1))
             x[:, 0] = data[0][:, 0]
             for name, (node, c) in self.node_coord.items():
-                x[:, 1 + TREE[name]] = data[node][:, 1 + c]
+                x[:, 1 + self.coords.at[name]] = data[node][:, 1 + c]
             out.append(x)
         return out[0], out[1]

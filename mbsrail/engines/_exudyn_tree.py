@@ -9,12 +9,8 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from ..layout import BODIES, BODY_TABLE
 from ..model import Model
 from ._exudyn_common import ExudynVehicle, layout, tree_initial
-from ._exudyn_loads import N_TREE, TREE
-
-LINK_CARBODY = TREE["carbody/phi"]  # the carbody's roll link carries its mass, markers and floor sensors
 
 
 class TreeVehicle(ExudynVehicle):
@@ -30,14 +26,16 @@ class TreeVehicle(ExudynVehicle):
         super().__init__(model)
         mbs = self.mbs
         lay = layout(model)
-        self._wheelrail = self.wheelrail_function(TREE, N_TREE)  # the tree's coordinates are the tree layout
+        table, coord, n_tree = lay.layout.table, self.coords.at, self.coords.n
+        # the tree's coordinates are the tree layout
+        self._wheelrail = self.wheelrail_function(coord, n_tree)
         J = exu.JointType
         types: list = []
         parents: list[int] = []
         offsets: list[list[float]] = []
         inertias: list[np.ndarray] = []
         masses: list[float] = []
-        for b, body in enumerate(BODY_TABLE):
+        for b, body in enumerate(table):
             k = len(types)
             Jx, Jy, Jz = lay.inertia[b]
             spinning = body.kind == "wheelset"
@@ -50,15 +48,15 @@ class TreeVehicle(ExudynVehicle):
             masses += [0.0, 0.0, lay.mass[b]]
         q0, qt0 = tree_initial(model)
         self.node = mbs.AddNode(ei.NodeGenericODE2(
-            referenceCoordinates=[0.0] * N_TREE, initialCoordinates=list(q0), initialCoordinates_t=list(qt0),
-            numberOfODE2Coordinates=N_TREE))
+            referenceCoordinates=[0.0] * n_tree, initialCoordinates=list(q0), initialCoordinates_t=list(qt0),
+            numberOfODE2Coordinates=n_tree))
         self.tree = mbs.AddObject(ei.ObjectKinematicTree(
             nodeNumber=self.node, gravity=[0.0, 0.0, -lay.g], jointTypes=types, linkParents=parents,
             # Exudyn's stubs give Matrix3DList/Vector3DList no initialiser argument; the bindings take a list
-            jointTransformations=exu.Matrix3DList([np.eye(3)] * N_TREE),  # type: ignore[call-arg]
+            jointTransformations=exu.Matrix3DList([np.eye(3)] * n_tree),  # type: ignore[call-arg]
             jointOffsets=exu.Vector3DList(offsets),  # type: ignore[call-arg]
             linkInertiasCOM=exu.Matrix3DList(inertias),  # type: ignore[call-arg]
-            linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * N_TREE),  # type: ignore[call-arg]
+            linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * n_tree),  # type: ignore[call-arg]
             linkMasses=masses, forceUserFunction=self._wheelrail,
             visualization=ei.VObjectKinematicTree(show=False)))
 
@@ -74,15 +72,16 @@ class TreeVehicle(ExudynVehicle):
                 damping=list(e.c), offset=e.offset, visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
         for bar in lay.roll_bars:
             b, c = bar.b0, bar.b1
-            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=TREE[f"{BODIES[b]}/phi"]))
-            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=TREE[f"{BODIES[c]}/phi"]))
+            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=coord[f"{table[b].name}/phi"]))
+            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=coord[f"{table[c].name}/phi"]))
             mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
                 markerNumbers=[mb, mc], stiffness=bar.k, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
 
         h_floor = model.run.floor_height
         ovt = exu.OutputVariableType
-        self.floor = {p: self.sensor(kind="SensorKinematicTree", objectNumber=self.tree, linkNumber=LINK_CARBODY,
+        link_carbody = coord["carbody/phi"]  # the carbody's roll link carries its mass, markers and floor sensors
+        self.floor = {p: self.sensor(kind="SensorKinematicTree", objectNumber=self.tree, linkNumber=link_carbody,
                                      localPosition=[xp, 0.0, h_floor], outputVariableType=ovt.Acceleration)
                       for p, xp in model.floor.items()}
         self.s_q = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates)

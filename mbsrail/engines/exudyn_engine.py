@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..layout import N_DOF, N_LOAD, N_STATE, N_WHEELSETS
+from ..layout import N_LOAD
 from ..linear import LinearModel
 from ..model import Model
 from ..physics.speed import evaluate as speed_evaluate
 from ..results import Status
 from ..scene import SceneError
 from ._exudyn_common import ExudynVehicle
-from ._exudyn_loads import N_TREE, TREE, TREE_OF_Q, TREE_SPIN, loads_history, scratch, wheelrail_args
+from ._exudyn_loads import loads_history, scratch, tree_layout, wheelrail_args
 from ._exudyn_rigid import RigidVehicle
 from ._exudyn_tree import TreeVehicle
 from .base import EngineFunctions, Failure, Samples, rk4_stability_limit, steps_of
@@ -78,28 +78,31 @@ def state_matrix(model: Model, formulation: str | None = None) -> np.ndarray:
     Minv = np.linalg.inv(M)
     A_q = -Minv @ K
     A_v = -Minv @ D
-    A = np.zeros((N_STATE, N_STATE))
-    idx_v = np.concatenate([TREE_OF_Q, TREE_SPIN])  # velocity-like tree coordinates -> [q', omega]
-    A[:N_DOF, N_DOF:2 * N_DOF] = np.eye(N_DOF)
-    rows = np.arange(N_DOF, N_STATE)
-    A[np.ix_(rows, np.arange(N_DOF))] = A_q[np.ix_(idx_v, TREE_OF_Q)]
-    A[np.ix_(rows, np.arange(N_DOF, N_STATE))] = A_v[np.ix_(idx_v, idx_v)]
+    n, n_state = model.layout.n_dof, model.layout.n_state
+    tree = tree_layout(model.layout)
+    A = np.zeros((n_state, n_state))
+    idx_v = _tree_to_ours(model)  # velocity-like tree coordinates -> [q', omega]
+    A[:n, n:2 * n] = np.eye(n)
+    rows = np.arange(n, n_state)
+    A[np.ix_(rows, np.arange(n))] = A_q[np.ix_(idx_v, tree.of_q)]
+    A[np.ix_(rows, np.arange(n, n_state))] = A_v[np.ix_(idx_v, idx_v)]
     return A
 
 
-def _tree_to_ours() -> np.ndarray:
+def _tree_to_ours(model: Model) -> np.ndarray:
     """Tree-layout index of each coordinate [q (17), theta (4)] of :mod:`mbsrail.linear`."""
-    return np.concatenate([TREE_OF_Q, TREE_SPIN])
+    tree = tree_layout(model.layout)
+    return np.concatenate([tree.of_q, tree.spin])
 
 
 def linearize(model: Model) -> LinearModel:
     """Exudyn's own linearisation (see :func:`linearize_tree`) in the 21 coordinates [q, theta].
     The alignment input matrices are not derived from Exudyn (``E`` is None)."""
     M, K, D = linearize_tree(model)
-    idx = _tree_to_ours()
+    idx = _tree_to_ours(model)
     M, K, D = (X[np.ix_(idx, idx)] for X in (M, K, D))
     return LinearModel(speed_kmh=model.run.speed_kmh, engine=NAME, M=M, C=D, K=K, A=state_matrix(model),
-                       info={"formulation": model.run.exudyn_formulation})
+                       info={"formulation": model.run.exudyn_formulation}, layout=model.layout)
 
 
 def stability(model: Model) -> dict:
@@ -124,8 +127,9 @@ class ExudynStepper:
         self.h, self.every, self.n_steps = steps_of(model)
         self.veh = build_vehicle(model)
         self.done = 0
-        self._tree_args = wheelrail_args(model, TREE)  # both formulations report the tree layout
-        self._tree_scratch = scratch(N_TREE)
+        self.tree = tree_layout(model.layout)
+        self._tree_args = wheelrail_args(model, self.tree.at)  # both formulations report the tree layout
+        self._tree_scratch = scratch(self.tree.n, model.layout.n_wheelsets)
         import sys
 
         self.info: dict = {"formulation": f"{self.veh.formulation}: {self.veh.description}",
@@ -140,16 +144,17 @@ class ExudynStepper:
         q_tree = raw["q"][:, 1:]
         qt_tree = raw["qt"][:, 1:]
         n = t.size
-        loads = np.zeros((n, N_WHEELSETS, N_LOAD))
-        zeta = np.zeros((n, N_WHEELSETS))
+        nw = model.layout.n_wheelsets
+        loads = np.zeros((n, nw, N_LOAD))
+        zeta = np.zeros((n, nw))
         if n:
             with np.errstate(all="ignore"):
                 loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
                               self._tree_args, self._tree_scratch, loads, zeta)
         floor = {p: raw[p][:, 2] for p in model.floor}  # global y component
         V = speed_evaluate(model.law, t)[1]
-        return Samples(t=t, q=q_tree[:, TREE_OF_Q], omega=qt_tree[:, TREE_SPIN] - V[:, None] / model.contact.r0,
-                       floor=floor, loads=loads, zeta=zeta)
+        return Samples(t=t, q=q_tree[:, self.tree.of_q], omega=qt_tree[:, self.tree.spin] - V[:, None] / model.contact.r0,
+                       floor=floor, loads=loads, zeta=zeta, layout=model.layout)
 
     def advance(self, n_steps: int) -> tuple[Samples, Failure | None]:
         t0 = self.done * self.h
@@ -159,7 +164,7 @@ class ExudynStepper:
         except Exception as exc:  # Exudyn reports a failed step, or Ctrl-C inside a callback, as an exception
             if "KeyboardInterrupt" in repr(exc):
                 raise KeyboardInterrupt from None
-            return Samples.empty(), Failure(Status.DIVERGED, t0, detail=f"Exudyn: {exc}")
+            return Samples.empty(self.model.layout), Failure(Status.DIVERGED, t0, detail=f"Exudyn: {exc}")
         if self.done:  # the first sample of a chunk repeats the last one of the previous chunk
             raw = {k: v[1:] for k, v in raw.items()}
         self.done += n_steps
