@@ -68,10 +68,13 @@ def send(rec, path: Path, log, scene, track, magnify: float) -> None:
     from rerun.chunk import McapReader
 
     from .channels import channel_names
+    from .layout import SEED_LAYOUT
+    from .recording.geometry import vehicle_layout
     from .recording.layout import log_motion, log_static, replay_lenses
 
     stream = McapReader(path, timeline_type="duration", recover=not log.salvage.complete).stream()
-    rr.send_chunks(replay_lenses(stream, channel_names()), recording=rec)
+    lay = vehicle_layout(scene) if scene is not None else SEED_LAYOUT  # the log's vehicle
+    rr.send_chunks(replay_lenses(stream, channel_names(lay), lay), recording=rec)
     if scene is not None:
         note = "" if log.salvage.complete else "**Salvaged log:** " + log.salvage.describe(log)
         log_static(rec, scene, magnify, note=note)

@@ -20,7 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .layout import SEED_LAYOUT, Layout
 from .recording.decimate import decimation, keep_mask
+from .recording.geometry import vehicle_layout
 
 MCAP_NAME = "run.mcap"
 PARTIAL_SUFFIX = ".partial"
@@ -29,9 +31,9 @@ PARTIAL_SUFFIX = ".partial"
 LOGGED_WHEEL_QUANTITIES = ("X", "Y", "Q", "flange")
 
 
-def logged_channels() -> list[str]:
-    """The channels of the MCAP log: the 21 states, the floor accelerations, per wheelset the
-    alignment zeta, y - zeta and, per wheel, X/Y/Q and the flange force."""
+def logged_channels(lay: Layout = SEED_LAYOUT) -> list[str]:
+    """The channels of the MCAP log of the vehicle ``lay``: the states (21 for the seed), the floor
+    accelerations, per wheelset the alignment zeta, y - zeta and, per wheel, X/Y/Q and the flange force."""
     from .channels import channel_names
 
     def logged(c: str) -> bool:
@@ -40,7 +42,7 @@ def logged_channels() -> list[str]:
             return parts[2] in LOGGED_WHEEL_QUANTITIES
         return not c.endswith(("/Y_sigma", "/iterations", "/not_converged"))
 
-    return [c for c in channel_names() if logged(c)]
+    return [c for c in channel_names(lay) if logged(c)]
 
 
 def run_metadata(scene, every: int) -> dict[str, str]:
@@ -51,7 +53,7 @@ def run_metadata(scene, every: int) -> dict[str, str]:
     return {**{k: str(v) for k, v in prov.items()},
             "log_rate_hz": repr(scene.simulation.output_rate / every),
             "output_rate_hz": repr(scene.simulation.output_rate),
-            "units": json.dumps({c: unit_of(c) for c in logged_channels()})}
+            "units": json.dumps({c: unit_of(c) for c in logged_channels(vehicle_layout(scene))})}
 
 
 class McapSink:
@@ -66,19 +68,20 @@ class McapSink:
         self.path = Path(path)  # the finished log; written as <path>.partial until close
         self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
         self.every = decimation(scene)
-        self.channels = logged_channels()
+        lay = vehicle_layout(scene)
+        self.channels = logged_channels(lay)
         self.samples = 0
         self.writer = McapLogWriter(
-            self.partial, self.channels, units={c: unit_of(c) for c in self.channels},
+            self.partial, self.channels, units={c: unit_of(c) for c in self.channels}, bodies=lay.bodies,
             metadata={"run": run_metadata(scene, self.every)},
             attachments=[("scene.yaml", "application/yaml", dump_scene(scene).encode())],
             chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
-        from .recording.schema import BODIES, POSE_KEYS
+        from .recording.schema import POSE_KEYS
 
         # where each of the writer's double slots comes from in [channels | poses]
         source: dict[str | tuple[str, str], int] = {c: i for i, c in enumerate(self.channels)}
         source.update({(b, k): len(self.channels) + i
-                       for i, (b, k) in enumerate((b, k) for b in BODIES for k in POSE_KEYS)})
+                       for i, (b, k) in enumerate((b, k) for b in lay.bodies for k in POSE_KEYS)})
         self._columns = np.array([source[key] for key in self.writer.double_keys], dtype=np.intp)
 
     def write(self, t: np.ndarray, channels: dict) -> None:

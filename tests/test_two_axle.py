@@ -311,3 +311,89 @@ def test_exudyn_hunting_limit_cycle_above_the_linear_critical_speed():
     res = crosscheck.hunting_check(load_scene(SCENE), 450.0, duration=6.0, window=3.0)
     assert res["ok"], res
     assert res["amp"][0] > 1e-3
+
+
+# --- the viewer: the run log, the replay and the modes draw the two-axle table -----------------------
+
+
+@pytest.fixture(scope="module")
+def two_axle_run(tmp_path_factory):
+    from mbsrail.run import main as run_main
+
+    run_dir = tmp_path_factory.mktemp("run") / "two_axle"
+    assert run_main([SCENE, "--set", "simulation.engine=reference", "--set", "simulation.duration=2",
+                     "--set", "simulation.transient=0.5", "--set", "output.figure=false",
+                     "--out", str(run_dir), "--quiet"]) == 0
+    return run_dir
+
+
+def test_run_log_holds_the_two_axle_bodies_and_poses(two_axle_run):
+    """The MCAP log: one topic per body of the table (no bogie), its channels equal to the run's
+    arrays, and the body poses at the table's positions: the carbody h_c above the axles, the
+    wheelsets at +-a_c, the carbody's lateral translation its y."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    from mbsrail.output import read_timeseries
+    from mbsrail.sinks import MCAP_NAME
+
+    t_run, ch = read_timeseries(two_axle_run / "timeseries.parquet")
+    decoded: dict[str, list] = {}
+    times: dict[str, list] = {}
+    with open(two_axle_run / MCAP_NAME, "rb") as f:
+        for _schema, channel, message, proto in make_reader(f, decoder_factories=[DecoderFactory()]) \
+                .iter_decoded_messages(log_time_order=True):
+            decoded.setdefault(channel.topic, []).append(proto)
+            times.setdefault(channel.topic, []).append(message.log_time)
+    assert set(decoded) == {"/carbody", "/wheelset1", "/wheelset2", "/floor", "/tf"}
+    rows = np.searchsorted(t_run, np.array(times["/floor"]) / 1e9)
+    np.testing.assert_array_equal([m.y for m in decoded["/carbody"]], ch["carbody/y"][rows])
+    np.testing.assert_array_equal([m.wheel2_Q for m in decoded["/wheelset2"]], ch["wheelset2/wheel2/Q"][rows])
+    scene = load_scene(two_axle_run / "scene.yaml")
+    v, c = scene.vehicle, scene.contact
+    frames = decoded["/tf"]
+    assert [tr.child_frame_id for tr in frames[0].transforms] == ["carbody", "wheelset1", "wheelset2"]
+    k = len(frames) // 2
+    tr = {t.child_frame_id: t for t in frames[k].transforms}
+    assert tr["carbody"].translation.z == pytest.approx(c.r_0 + v.h_c, rel=1e-15)
+    assert tr["carbody"].translation.y == ch["carbody/y"][rows[k]]
+    assert (tr["wheelset1"].translation.x, tr["wheelset2"].translation.x) == (v.a_c, -v.a_c)
+    assert tr["wheelset1"].translation.z == c.r_0
+
+
+def test_replay_draws_the_two_axle_bodies_and_plots(two_axle_run, tmp_path):
+    from rerun.chunk import RrdReader
+
+    from mbsrail.recording.layout import plot_entities
+    from mbsrail.replay import main as replay_main
+    from mbsrail.sinks import MCAP_NAME
+
+    rrd = tmp_path / "run.rrd"
+    assert replay_main([str(two_axle_run / MCAP_NAME), "--rrd", str(rrd)]) == 0
+    entities = {chunk.entity_path for chunk in RrdReader(rrd).stream()}
+    bodies = {e.split("/")[2] for e in entities if e.startswith("/scene3d/") and e.count("/") == 2}
+    assert {"carbody", "wheelset1", "wheelset2", "rails"} <= bodies
+    assert not any(b.startswith("bogie") or b in ("wheelset3", "wheelset4") for b in bodies)
+    plotted = [e for e, *_ in plot_entities(TWO_AXLE_LAYOUT)]
+    assert "/plots/y_rel/wheelset2" in plotted and "/plots/y_rel/wheelset3" not in plotted
+    assert set(plotted) <= entities
+
+
+def test_modes_rrd_animates_the_two_axle_bodies(tmp_path):
+    from rerun.chunk import RrdReader
+
+    import mbsrail
+    from mbsrail.stability.modes import mode_table
+    from mbsrail.stability.recording import shown_modes, write_modes_rrd
+
+    scene = load_scene(SCENE)
+    lin = mbsrail.linearize(scene, engine="reference", speed_kmh=100.0)
+    modes = lin.eigen()
+    table = mode_table(lin, modes)
+    path = write_modes_rrd(tmp_path / "modes.rrd", scene, modes, table, 100.0, "reference")
+    entities = {chunk.entity_path for chunk in RrdReader(path).stream()}
+    shown = shown_modes(table)
+    assert shown and any("carbody yaw" in m.name for m in shown)
+    per_mode = [e for e in entities if e.startswith("/modes/00_") and e.count("/") == 3]
+    assert {e.rsplit("/", 1)[1] for e in per_mode} >= {"carbody", "wheelset1", "wheelset2"}
+    assert not any("bogie" in e for e in entities)

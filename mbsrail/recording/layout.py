@@ -18,9 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..channels import FLOOR_POINTS
-from .geometry import poses, reference_positions
+from ..layout import SEED_LAYOUT, Layout
+from .geometry import bodies_of, poses, reference_positions, vehicle_layout
 from .profiles import log_motion_profiles, log_static_profiles, uses_profiles
-from .schema import BODIES, scalar_topics, split_channel
+from .schema import scalar_topics, split_channel
 
 APP_ID = "mbsrail"
 TIMELINE = "message_log_time"
@@ -35,22 +36,23 @@ BODY_COLORS = {"carbody": (70, 130, 180), "bogie": (255, 200, 40), "wheelset": (
 RAIL_COLOR = (90, 90, 90)
 
 
-def plot_entities() -> list[tuple[str, list[str], list[str], list[tuple[int, int, int]]]]:
-    """(entity path, channels, series names, colours) of every plotted entity. All channels of
-    one entity come from one MCAP topic (one lens each)."""
+def plot_entities(lay: Layout = SEED_LAYOUT) -> list[tuple[str, list[str], list[str], list[tuple[int, int, int]]]]:
+    """(entity path, channels, series names, colours) of every plotted entity of the vehicle
+    ``lay``. All channels of one entity come from one MCAP topic (one lens each)."""
     out = [("/plots/floor", [f"floor/{p}/a_y" for p in FLOOR_POINTS], [f"{p} a_y [m/s²]" for p in FLOOR_POINTS],
             FLOOR_COLORS)]
-    for j in range(1, 5):
+    numbers = range(1, lay.n_wheelsets + 1)  # wheelset j is "wheelset<j>"
+    for j in numbers:
         c = WHEELSET_COLORS[j - 1]
         out.append((f"/plots/y_rel/wheelset{j}", [f"wheelset{j}/y_rel"], [f"wheelset {j} y−ζ [m]"], [c]))
-    for j in range(1, 5):
+    for j in numbers:
         c = WHEELSET_COLORS[j - 1]
         r, g, b = (int(0.5 * (v + 255)) for v in c)
         light = (r, g, b)
         chans = [f"wheelset{j}/wheel{k}/{q}" for q in ("X", "Y") for k in (1, 2)]
         out.append((f"/plots/creep/wheelset{j}", chans, [f"ws{j} {q}{k} [N]" for q in ("X", "Y") for k in (1, 2)],
                     [c, c, light, light]))
-    for j in range(1, 5):
+    for j in numbers:
         c = WHEELSET_COLORS[j - 1]
         out.append((f"/plots/flange/wheelset{j}", [f"wheelset{j}/wheel{k}/flange" for k in (1, 2)],
                     [f"ws{j} wheel{k} flange [N]" for k in (1, 2)], [c, c]))
@@ -92,20 +94,21 @@ def blueprint(magnify: float = DEFAULT_MAGNIFY):
 
 
 def log_geometry(rec, scene, root: str = "/scene3d") -> None:
-    """The static body geometry (carbody box, bogie frames, wheelsets) at ``<root>/<body>``,
-    in the body frames that :func:`log_motion`'s transforms move."""
+    """The static body geometry (carbody box, bogie frames, wheelsets: the scene's body table) at
+    ``<root>/<body>``, in the body frames that :func:`log_motion`'s transforms move."""
     import rerun as rr
 
     v, c = scene.vehicle, scene.contact
+    lay = vehicle_layout(scene)
     half_width = 1.45
     rec.log(f"{root}/carbody", rr.Boxes3D(half_sizes=[[v.a_c + 3.5, half_width, 1.35]], centers=[[0, 0, 0.45]],
                                           colors=[BODY_COLORS["carbody"]], fill_mode="solid"), static=True)
-    for b in ("bogie1", "bogie2"):
+    for b in lay.bogies:
         rec.log(f"{root}/{b}", rr.Boxes3D(half_sizes=[[v.a_b + 0.5, v.b_b + 0.15, 0.12]],
                                             colors=[BODY_COLORS["bogie"]], fill_mode="solid"), static=True)
     axis_y = [[-np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)]] * 3  # cylinder axis z -> y
-    for j in range(1, 5):
-        rec.log(f"{root}/wheelset{j}", rr.Cylinders3D(
+    for w in lay.wheelsets:
+        rec.log(f"{root}/{w}", rr.Cylinders3D(
             centers=[[0, c.e_0, 0], [0, -c.e_0, 0], [0, 0, 0]], lengths=[0.14, 0.14, 2 * c.e_0],
             radii=[c.r_0, c.r_0, 0.08], quaternions=axis_y, colors=[BODY_COLORS["wheelset"]] * 3,
             fill_mode="solid"), static=True)
@@ -120,7 +123,7 @@ def log_static(rec, scene, magnify: float = DEFAULT_MAGNIFY, note: str = "") -> 
     c = scene.contact
     rec.log("/scene3d", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     log_geometry(rec, scene, "/scene3d")
-    for entity, _chans, names, colors in plot_entities():
+    for entity, _chans, names, colors in plot_entities(vehicle_layout(scene)):
         rec.log(entity, rr.SeriesLines(names=names, colors=colors), static=True)
     rec.log("/plots/y_rel/flange_clearance", rr.SeriesLines(names=["+σ/2", "−σ/2"], colors=[CLEARANCE_COLOR] * 2,
                                                              widths=[2.0, 2.0]), static=True)
@@ -136,23 +139,25 @@ def log_static(rec, scene, magnify: float = DEFAULT_MAGNIFY, note: str = "") -> 
 
 def rail_offsets(scene, X: np.ndarray) -> np.ndarray:
     """Distance along the track of vehicle-frame points X behind the leading wheelset [m]."""
-    return scene.vehicle.a_c + scene.vehicle.a_b - X
+    lay = vehicle_layout(scene)
+    return lay.body_x(scene.vehicle.a_c, scene.vehicle.a_b)[lay.wheelsets[0]] - X
 
 
 def alignment_under_vehicle(scene, t: np.ndarray, channels: dict, track=None) -> tuple[np.ndarray, np.ndarray]:
     """(X (m,), zeta (n, m)): the alignment at points X of the vehicle frame at times t. With the
-    model's alignment grid ``track`` it is exact; without it, it is interpolated between the four
+    model's alignment grid ``track`` it is exact; without it, it is interpolated between the
     wheelsets' logged zeta (and held beyond them)."""
     ref = reference_positions(scene)
-    x_front, x_rear = ref["wheelset1"][0] + 4.0, ref["wheelset4"][0] - 4.0
+    ws = vehicle_layout(scene).wheelsets
+    x_front, x_rear = ref[ws[0]][0] + 4.0, ref[ws[-1]][0] - 4.0
     X = np.linspace(x_rear, x_front, RAIL_POINTS)
     if track is not None:
         s = scene.speed * np.asarray(t)[:, None] - rail_offsets(scene, X)[None, :]
         grid_x = np.arange(track.z0.size) * track.dx
         z = np.interp(s, grid_x, track.z0)
         return X, np.where(s > 0, z, 0.0)
-    xs = np.array([ref[f"wheelset{j}"][0] for j in (4, 3, 2, 1)])
-    zs = np.stack([channels[f"wheelset{j}/zeta"] for j in (4, 3, 2, 1)], axis=1)
+    xs = np.array([ref[w][0] for w in ws[::-1]])
+    zs = np.stack([channels[f"{w}/zeta"] for w in ws[::-1]], axis=1)
     return X, np.stack([np.interp(X, xs, row) for row in zs])
 
 
@@ -164,7 +169,7 @@ def log_motion(rec, scene, t: np.ndarray, channels: dict, magnify: float = DEFAU
         return
     times = [rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))]
     p = poses(scene, channels, magnify)
-    for body in BODIES:
+    for body in bodies_of(scene):
         tr = np.stack([p[(body, k)] for k in ("tx", "ty", "tz")], axis=1)
         q = np.stack([p[(body, k)] for k in ("qx", "qy", "qz", "qw")], axis=1)
         rec.send_columns(f"/scene3d/{body}", indexes=times,
@@ -190,26 +195,26 @@ def log_motion(rec, scene, t: np.ndarray, channels: dict, magnify: float = DEFAU
                      columns=rr.Scalars.columns(scalars=np.tile([half, -half], (n, 1))))
 
 
-def log_plots(rec, t: np.ndarray, channels: dict) -> None:
+def log_plots(rec, t: np.ndarray, channels: dict, lay: Layout = SEED_LAYOUT) -> None:
     """The plotted scalars from the run's arrays (live); replay gets them from the lenses."""
     import rerun as rr
 
     if t.size == 0:
         return
     times = [rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))]
-    for entity, chans, _names, _colors in plot_entities():
+    for entity, chans, _names, _colors in plot_entities(lay):
         rec.send_columns(entity, indexes=times,
                          columns=rr.Scalars.columns(scalars=np.stack([channels[c] for c in chans], axis=1)))
 
 
-def replay_lenses(stream, channels: list[str]):
+def replay_lenses(stream, channels: list[str], lay: Layout = SEED_LAYOUT):
     """Apply to rerun's MCAP import of a run log: the plotted fields become ``Scalars`` at the
     entities of :func:`plot_entities` (the imported struct columns are kept as well)."""
     from rerun.chunk import DeriveLens
 
     type_of = {t.topic: t.type_name for t in scalar_topics(channels)}
     by_topic: dict[str, list] = {}
-    for entity, chans, _names, _colors in plot_entities():
+    for entity, chans, _names, _colors in plot_entities(lay):
         topic = "/" + split_channel(chans[0])[0]
         fields = [split_channel(c)[1] for c in chans]
         lens = DeriveLens(f"{type_of[topic]}:message", output_entity=entity).to_scalars(*fields)

@@ -198,6 +198,7 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
 
     from ..model import build_alignment
     from ..scene import scene_from_dict
+    from .geometry import vehicle_layout
     from .layout import APP_ID, blueprint, log_motion, log_plots, log_static
 
     scene = scene_from_dict(scene_data)
@@ -226,7 +227,7 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q) -> None:
             break
         t, names, mat = item
         ch = dict(zip(names, mat.T))
-        log_plots(rec, t, ch)
+        log_plots(rec, t, ch, vehicle_layout(scene))
         log_motion(rec, scene, t, ch, magnify, track=track)
     rec.flush(timeout_sec=30.0)
     rec.disconnect()

@@ -111,7 +111,8 @@ class McapLogWriter:
     def __init__(self, path: Path | str, channels: list[str], *, units: dict[str, str] | None = None,
                  metadata: dict[str, dict[str, str]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
-                 poses: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE, level: int = -3) -> None:
+                 poses: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE, level: int = -3,
+                 bodies: tuple[str, ...] = S.BODIES) -> None:
         self.path = Path(path)
         self._f = open(self.path, "wb")
         self._rb = RecordBuilder()
@@ -135,8 +136,8 @@ class McapLogWriter:
         messages: list[tuple[int, S.FixedMessage]] = []
         if poses:
             sid = self._add_schema(S.POSE_SCHEMA, S.descriptor_set(S.foxglove_files()))
-            cid = self._add_channel(S.POSE_TOPIC, sid, {"frame": S.VEHICLE_FRAME, "bodies": ",".join(S.BODIES)})
-            messages.append((cid, S.pose_message()))
+            cid = self._add_channel(S.POSE_TOPIC, sid, {"frame": S.VEHICLE_FRAME, "bodies": ",".join(bodies)})
+            messages.append((cid, S.pose_message(bodies)))
         self.topics = S.scalar_topics(channels)
         for topic in self.topics:
             sid = self._add_schema(topic.type_name, S.descriptor_set([S.scalar_file(topic)]))

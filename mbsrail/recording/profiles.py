@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import vehicle_layout
+
 PROFILE_POINTS = 60  # points per drawn profile (decimated: the view shows shapes, not microns)
 WHEEL_PROFILE_COLOR = (40, 40, 40)
 RAIL_PROFILE_COLOR = (110, 110, 110)
@@ -62,7 +64,7 @@ def log_static_profiles(rec, scene) -> None:
     for side, sign in ((L, 1.0), (R, -1.0)):
         y, z = _section(side, "wheel", sign)
         strips.append(np.column_stack([np.zeros_like(y), y, z]).astype(np.float32))
-    for j in range(1, 5):
+    for j in range(1, vehicle_layout(scene).n_wheelsets + 1):
         rec.log(f"/scene3d/wheelset{j}/profiles", rr.LineStrips3D(strips, colors=[WHEEL_PROFILE_COLOR] * 2,
                                                                   radii=[0.004] * 2), static=True)
 
@@ -79,7 +81,7 @@ def log_motion_profiles(rec, scene, t: np.ndarray, channels: dict, x_of: dict, m
     yt = df["y"].to_numpy()
     rails = [_section(side, "rail", sign) for side, sign in ((L, 1.0), (R, -1.0))]
     n = t.size
-    for j in range(1, 5):
+    for j in range(1, vehicle_layout(scene).n_wheelsets + 1):
         x = x_of[f"wheelset{j}"]
         zeta = channels[f"wheelset{j}/zeta"]
         u = channels[f"wheelset{j}/y_rel"]

@@ -14,9 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..layout import BODIES, DOF_NAMES
 from ..linear import Modes
-from ..recording.geometry import poses
+from ..recording.geometry import bodies_of, poses, vehicle_layout
 from ..recording.layout import APP_ID, log_geometry
 from ..recording.schema import POSE_KEYS
 from .modes import ModeInfo
@@ -35,12 +34,13 @@ def _slug(name: str) -> str:
 
 def mode_channels(scene, shape: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
     """Channels (body/y, phi, alpha, wheelset zeta = 0) of Re(shape e^(2 pi i t / CYCLE_S))."""
-    s = np.asarray(shape[: len(DOF_NAMES)], dtype=complex)
+    lay = vehicle_layout(scene)
+    s = np.asarray(shape[: lay.n_dof], dtype=complex)
     s = s / np.max(np.abs(s)) * AMPLITUDE
     ph = np.exp(2j * np.pi * t / CYCLE_S)
-    ch = {name: (s[i] * ph).real for i, name in enumerate(DOF_NAMES)}
-    for j in range(1, 5):
-        ch[f"wheelset{j}/zeta"] = np.zeros_like(t)
+    ch = {name: (s[i] * ph).real for i, name in enumerate(lay.dof_names)}
+    for w in lay.wheelsets:
+        ch[f"{w}/zeta"] = np.zeros_like(t)
     return ch
 
 
@@ -76,7 +76,7 @@ def write_modes_rrd(path: Path, scene, modes: Modes, table: list[ModeInfo], spee
                                              show_labels=True), static=True)
         log_geometry(rec, scene, root)
         p = poses(scene, mode_channels(scene, modes.vectors[:, m.index], t), MAGNIFY)
-        for body in BODIES:
+        for body in bodies_of(scene):
             tr = np.stack([p[(body, k)] for k in POSE_KEYS[:3]], axis=1)
             q = np.stack([p[(body, k)] for k in POSE_KEYS[3:]], axis=1)
             rec.send_columns(f"{root}/{body}", indexes=times,
