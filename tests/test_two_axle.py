@@ -397,3 +397,18 @@ def test_modes_rrd_animates_the_two_axle_bodies(tmp_path):
     per_mode = [e for e in entities if e.startswith("/modes/00_") and e.count("/") == 3]
     assert {e.rsplit("/", 1)[1] for e in per_mode} >= {"carbody", "wheelset1", "wheelset2"}
     assert not any("bogie" in e for e in entities)
+
+
+def test_ramp_down_limit_cycle_dies_at_the_linear_critical_speed():
+    """A second method for the critical speed: decelerating from a hunting limit cycle above it
+    (the non-linear reference engine), the cycle dies where the linearised vehicle's hunting
+    mode turns stable. Tolerance 10 km/h: the envelope's half-second window at 20 km/h/s."""
+    from mbsrail.stability.locus import SpeedFamily, critical_speed
+    from mbsrail.stability.nonlinear import ramp_down
+
+    scene = load_scene(SCENE)
+    vc = critical_speed(SpeedFamily(scene, engine="reference"), 20.0, 600.0, 10.0)["critical_speed_kmh"]
+    res = ramp_down(scene, 470.0, 350.0, 20.0)
+    assert res["state"] == "limit cycle dies", res
+    assert res["limit_cycle_amplitude_at_start_mm"] > 1.0
+    assert abs(res["critical_speed_kmh"] - vc) <= 10.0, (res["critical_speed_kmh"], vc)

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..layout import LAYOUTS
 from ..scene import SceneError
 
 KICK_M = 0.003  # initial lateral displacement of every wheelset [m]
@@ -83,12 +84,12 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     duration = HOLD_S + t_ramp
     profile = [[0.0, v_from], [HOLD_S, v_from], [duration, v_to]]
     sc = ideal_track(scene, **{"track.speed_profile": profile, "track.speed_kmh": v_to, "simulation.duration": duration,
-                               "simulation.initial": {f"wheelset{j}/y": kick_m for j in range(1, 5)}})
+                               "simulation.initial": {f"{w}/y": kick_m for w in _wheelsets(scene)}})
     sc = mbsrail.load_scene(sc, {"simulation.step": _step_for(sc, (v_to, v_from))})
     run = mbsrail.simulate(sc)
     t = run.t
     v = SpeedProfile(profile).speed(t) * 3.6
-    y = np.max(np.abs(np.stack([run[f"wheelset{j}/y_rel"] for j in range(1, 5)])), axis=0)
+    y = np.max(np.abs(np.stack([run[f"{w}/y_rel"] for w in _wheelsets(sc)])), axis=0)
     fs = 1.0 / (t[1] - t[0])
     env = envelope(y, int(round(fs / 2.0)))  # half a second covers one hunting period (> 2 Hz)
     out: dict = {"from_kmh": v_from, "to_kmh": v_to, "rate_kmh_per_s": rate_kmh_s, "status": str(run.status),
@@ -115,6 +116,11 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     return out
 
 
+def _wheelsets(scene) -> tuple[str, ...]:
+    """The wheelsets of the scene's vehicle type."""
+    return LAYOUTS[scene.vehicle.type].wheelsets
+
+
 def _frequency(y: np.ndarray, fs: float) -> float | None:
     y = y - y.mean()
     s = np.signbit(y)
@@ -133,14 +139,13 @@ def steady_state(scene_data: dict, v_kmh: float, initial: dict, duration: float 
     returns the amplitudes, the largest flange force, the frequency and the end state."""
     import mbsrail
 
-    from ..layout import DOF_NAMES
-
     sc = mbsrail.load_scene(scene_data, {"track.speed_kmh": float(v_kmh), "simulation.duration": duration,
                                          "simulation.initial": initial})
     run = mbsrail.simulate(sc)
     t = run.t
     m = t >= t[-1] - MEASURE_S
-    amp = {f"wheelset{j}": float(0.5 * np.ptp(run[f"wheelset{j}/y_rel"][m])) for j in range(1, 5)}
+    lay = LAYOUTS[sc.vehicle.type]
+    amp = {w: float(0.5 * np.ptp(run[f"{w}/y_rel"][m])) for w in lay.wheelsets}
     # the window before the last: by then only the least damped mode is left of a small disturbance,
     # and ln(growth)/MEASURE_S is its real part
     # and ln(growth)/MEASURE_S is its real part. Band-passed to the bogie modes' 2-10 Hz: the slow
@@ -149,11 +154,11 @@ def steady_state(scene_data: dict, v_kmh: float, initial: dict, duration: float 
     from ..criteria import band_pass
 
     fs0 = 1.0 / (t[1] - t[0])
-    bp = [band_pass(run[f"wheelset{j}/y_rel"], fs0, 6.0, 4.0) for j in range(1, 5)]
+    bp = [band_pass(run[f"{w}/y_rel"], fs0, 6.0, 4.0) for w in lay.wheelsets]
     amp_early = max(float(np.ptp(b[early])) for b in bp) if early.any() else 0.0
     amp_late = max(float(np.ptp(b[m])) for b in bp)
-    fl = float(max(np.max(run[f"wheelset{j}/wheel{k}/flange"][m]) for j in range(1, 5) for k in (1, 2)))
-    end = {name: float(run[name][-1]) for name in DOF_NAMES}
+    fl = float(max(np.max(run[f"{w}/wheel{k}/flange"][m]) for w in lay.wheelsets for k in (1, 2)))
+    end = {name: float(run[name][-1]) for name in lay.dof_names}
     # velocities are not channels: the end displacement state alone restarts the next speed (the
     # cycle re-establishes within the settling time; the phase is what it loses)
     fs = 1.0 / (t[1] - t[0])
@@ -188,8 +193,8 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     sc = ideal_track(scene, **{"simulation.step": _step_for(ideal_track(scene), (v_low, v_high))})
     data = scene_dict(sc)
     speeds = list(np.linspace(v_high, v_low, n_speeds))
-    kick = {f"wheelset{j}/y": KICK_M for j in range(1, 5)}
-    small = {f"wheelset{j}/y": SMALL_M for j in range(1, 5)}
+    kick = {f"{w}/y": KICK_M for w in _wheelsets(scene)}
+    small = {f"{w}/y": SMALL_M for w in _wheelsets(scene)}
     from ..studies.execute import start_client, stop_client
 
     client, cluster = start_client(scheduler, workers)
