@@ -412,3 +412,10 @@ def test_ramp_down_limit_cycle_dies_at_the_linear_critical_speed():
     assert res["state"] == "limit cycle dies", res
     assert res["limit_cycle_amplitude_at_start_mm"] > 1.0
     assert abs(res["critical_speed_kmh"] - vc) <= 10.0, (res["critical_speed_kmh"], vc)
+
+
+def test_design_packaging_refuses_a_vehicle_without_secondary_suspension(scene):
+    from mbsrail.design.evaluate import secondary_deflection
+
+    with pytest.raises(ValueError, match="packaging.enabled: false"):
+        secondary_deflection(scene.vehicle, 1.0)

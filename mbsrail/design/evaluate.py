@@ -125,6 +125,8 @@ def secondary_deflection(vehicle, a_q: float) -> dict[str, float]:
     from ..layout import AC, PC, YC, bogie_index
     from ..physics.suspension import stiffness_damping
 
+    if getattr(vehicle, "type", "bogie_coach") != "bogie_coach":  # the seed's secondary suspension only
+        raise ValueError(f"vehicle.type '{vehicle.type}' has no secondary suspension: set packaging.enabled: false")
     K, _ = stiffness_damping(vehicle)
     n = 9  # carbody (3) + two bogies (3 each)
     F = np.zeros(n)
