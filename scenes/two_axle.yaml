@@ -59,6 +59,9 @@ track:
     harmonics: 1000
     seed: 1
 simulation:
+  # the reference engine (fast); the Exudyn engine builds its bodies and connectors from the same
+  # elements and agrees: `mbsrail crosscheck scenes/two_axle.yaml --hunting-speed 450` (above this
+  # vehicle's linear critical speed, 415 km/h: `mbsrail stability scenes/two_axle.yaml --to 600`)
   engine: reference
   duration: 25.0
   transient: 5.0

@@ -231,7 +231,7 @@ def test_frequency_engine_transfer_matches_the_reference_engines_pulse_response(
         Y = np.exp(-1j * np.outer(w, t)) @ run[name] * dt
         H = Hs[:, out.index(name)]
         err = np.abs(np.abs(Y) / Z / np.abs(H) - 1)
-        assert err.max() < 0.02, (name, f[np.argmax(err)], err.max())
+        assert err.max() < 1e-3, (name, f[np.argmax(err)], err.max())  # 2e-5 measured
 
 
 def test_frequency_engine_runs_the_two_axle_scene():
