@@ -256,6 +256,7 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q, note: str = "liv
 
     from ..model import build_alignment
     from ..scene import scene_from_dict
+    from .geometry import vehicle_layout
     from .layout import APP_ID, blueprint, log_motion, log_plots, log_static
 
     scene = scene_from_dict(scene_data)
@@ -284,7 +285,7 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q, note: str = "liv
             break
         t, names, mat = item
         ch = dict(zip(names, mat.T))
-        log_plots(rec, t, ch)
+        log_plots(rec, t, ch, vehicle_layout(scene))
         log_motion(rec, scene, t, ch, magnify, track=track)
     rec.flush(timeout_sec=30.0)
     rec.disconnect()
