@@ -284,6 +284,34 @@ def test_cli_writes_summary_and_figures(tmp_path):
     assert len(s["modes"]["list"]) == int(np.sum(lam.imag >= -1e-9 * np.abs(lam)))  # one per conjugate pair
 
 
+@pytest.mark.slow
+def test_cli_ramp_writes_its_time_history_and_figure(tmp_path):
+    """stability --ramp writes ramp_down.parquet and ramp_down.png, listed in summary.json; the
+    speed at the first sample where the stored envelope falls below half its value at the ramp's
+    start is the summary's non-linear critical speed (recomputed from the file, not taken from it)."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from mbsrail.commands.stability import main
+    from mbsrail.stability.nonlinear import HOLD_S
+
+    rc = main([REF, "--set", "simulation.engine=reference", "--ramp", "--ramp-from", "290", "--ramp-to", "230",
+               "--ramp-rate", "4", "--from", "240", "--to", "270", "--out", str(tmp_path), "--quiet"])
+    assert rc == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert {"ramp_down_png", "ramp_down_parquet"} <= set(s["files"])
+    assert (tmp_path / "ramp_down.png").read_bytes()[:4] == b"\x89PNG"
+    tab = pq.read_table(tmp_path / "ramp_down.parquet").to_pydict()
+    t, v, env = (np.asarray(tab[k]) for k in ("t_s", "speed_kmh", "envelope_m"))
+    assert {f"wheelset{j}/y_rel_m" for j in range(1, 5)} <= set(tab)
+    y = np.max(np.abs(np.stack([tab[f"wheelset{j}/y_rel_m"] for j in range(1, 5)])), axis=0)
+    assert np.all(env >= y) and env.max() == pytest.approx(y.max(), rel=1e-9)  # a running maximum of |y - zeta|
+    a0 = env[np.searchsorted(t, HOLD_S)]
+    k = np.flatnonzero((t >= HOLD_S - 1.0) & (env < 0.5 * a0))[0]
+    assert s["ramp_down"]["critical_speed_kmh"] == pytest.approx(v[k], abs=1e-9)
+
+
 # --------------------------------------------------------------------------------------------
 # speed profile in the reference engine
 

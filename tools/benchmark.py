@@ -87,8 +87,9 @@ def bench_baseline(repeat: int, duration: float) -> dict:
     scene_mod, model_mod, ref_mod = import_plain_python()
     scene = scene_mod.load_scene(REF, [f"simulation.duration={duration}", "simulation.transient=0.5"])
     model = model_mod.build_model(scene)
-    sy, w = ref_mod.system(model), ref_mod.work()
-    xd, loads, zeta = np.empty(ref_mod.N_STATE), np.empty((ref_mod.NW, ref_mod.N_LOAD)), np.empty(ref_mod.NW)
+    lay = model.layout
+    sy, w = ref_mod.system(model), ref_mod.work(lay)
+    xd, loads, zeta = np.empty(lay.n_state), np.empty((lay.n_wheelsets, ref_mod.N_LOAD)), np.empty(lay.n_wheelsets)
 
     def f(t, x):
         ref_mod.rhs(t, x, sy, xd, loads, zeta, w)

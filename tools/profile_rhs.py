@@ -41,7 +41,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from mbsrail.engines import reference as R  # noqa: E402
-from mbsrail.model import N_STATE, build_model  # noqa: E402
+from mbsrail.layout import N_STATE  # noqa: E402
+from mbsrail.model import build_model  # noqa: E402
 from mbsrail.model.rhs import system, work  # noqa: E402
 from mbsrail.physics import profile_contact as PC  # noqa: E402
 from mbsrail.physics.track import alignment_at  # noqa: E402

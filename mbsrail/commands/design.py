@@ -334,12 +334,13 @@ def _figures(loaded, book, out_dir: Path, rows, front, ref_row, best, summary) -
                     yq = "_obj0"
                 out["front"] = str(FG.front_figure(out_dir / "front.png", rows, front if d.mode == "pareto" else [],
                                                    xq, yq, ref_row, best, "linear critical speed [km/h]",
-                                                   f"{d.objectives[0].label} [m/s²]"))
+                                                   f"{d.objectives[0].label} [m/s²]", y_sense=d.objectives[0].sense))
             elif len(q) >= 2:
                 for r in rows:
                     r["_o0"], r["_o1"] = r["objectives"][0], r["objectives"][1]
                 out["front"] = str(FG.front_figure(out_dir / "front.png", rows, front, "_o0", "_o1", None, best,
-                                                   d.objectives[0].label, d.objectives[1].label))
+                                                   d.objectives[0].label, d.objectives[1].label,
+                                                   y_sense=d.objectives[1].sense))
             out["parallel"] = str(FG.parallel_figure(out_dir / "parallel.png", rows, loaded.keys, loaded.variables,
                                                      d.objectives[0].label))
             out["convergence"] = str(FG.convergence_figure(out_dir / "convergence.png", book.history,

@@ -24,7 +24,7 @@ from . import kit
 MAX_LOCUS_SPEEDS = 5000  # eigenproblems of a root locus: ~5 ms each, so at most about 30 s
 MAX_BIFURCATION_SPEEDS = 400  # time-domain runs per branch of the bifurcation diagram (seconds each)
 MAX_RAMP_S = 7200.0  # simulated seconds of a ramp-down (about a minute of computing per 1000 s)
-FILES = ("modes.rrd", "root_locus.png", "root_locus.csv", "bifurcation.png")
+FILES = ("modes.rrd", "root_locus.png", "root_locus.csv", "bifurcation.png", "ramp_down.png", "ramp_down.parquet")
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -222,10 +222,17 @@ def _main(args, work: kit.Work) -> int:
             bar = kit.progress(duration, "ramp-down", "s sim", quiet=args.quiet)
             try:
                 r = nl.ramp_down(scene, args.ramp_from, args.ramp_to, args.ramp_rate,
-                                 progress=lambda t: bar.update(t - bar.n), should_stop=stop)
+                                 progress=lambda t: bar.update(t - bar.n), should_stop=stop, keep_history=True)
             finally:
                 bar.close()
+            hist = r.pop("history", None)
             summary["ramp_down"] = r
+            if hist is not None:  # the ramp's time history and its figure (also when interrupted: what ran)
+                from ..stability.figures import ramp_figure, write_ramp_history
+
+                out.write("ramp_down.parquet", lambda tmp: write_ramp_history(tmp, hist, r), "ramp_down_parquet")
+                out.write("ramp_down.png", lambda tmp: ramp_figure(
+                    tmp, hist, r, f"{scene.name}: speed ramp-down ({engine} engine, ideal track)"), "ramp_down_png")
             summary["timing_s"]["ramp_down"] = time.perf_counter() - t0
             stop.check()  # an interrupted ramp is recorded as far as it got, and the command ends with 130
             con.print(f"ramp-down {args.ramp_from:g} -> {args.ramp_to:g} km/h at {args.ramp_rate:g} km/h/s: "

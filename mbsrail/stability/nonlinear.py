@@ -90,10 +90,12 @@ def envelope(y: np.ndarray, n: int) -> np.ndarray:
 
 
 def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: float = 0.5,
-              kick_m: float = KICK_M, progress=None, should_stop=None) -> dict:
+              kick_m: float = KICK_M, progress=None, should_stop=None, keep_history: bool = False) -> dict:
     """Hold ``v_from`` for HOLD_S after a kick of every wheelset, then decelerate at
     ``rate_kmh_s`` to ``v_to``; the speed at which the limit cycle dies. ``progress(t)`` and
-    ``should_stop()`` as :func:`mbsrail.simulate` (an interrupted ramp gives status 'interrupted')."""
+    ``should_stop()`` as :func:`mbsrail.simulate` (an interrupted ramp gives status 'interrupted').
+    ``keep_history``: the result's ``history`` holds the time, speed, envelope and every
+    wheelset's y - zeta (what :func:`mbsrail.stability.figures.ramp_figure` draws)."""
     import mbsrail
 
     from ..physics.speed import SpeedProfile
@@ -117,6 +119,9 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     env = envelope(y, int(round(fs / 2.0)))  # half a second covers one hunting period (> 2 Hz)
     out: dict = {"from_kmh": v_from, "to_kmh": v_to, "rate_kmh_per_s": rate_kmh_s, "status": str(run.status),
                  "step_s": sc.simulation.step, "simulated_s": float(t[-1]) if t.size else 0.0}
+    if keep_history:
+        out["history"] = {"t_s": t, "speed_kmh": v, "envelope_m": env,
+                          "y_rel_m": {w: run[f"{w}/y_rel"] for w in _wheelsets(sc)}}
     at_start = t >= HOLD_S - 1.0
     a0 = float(env[np.searchsorted(t, HOLD_S)]) if t.size else 0.0
     out["limit_cycle_amplitude_at_start_mm"] = a0 * 1e3
