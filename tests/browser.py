@@ -7,6 +7,7 @@ import base64
 import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -162,3 +163,19 @@ def hue_mask(img: np.ndarray, colour, min_sat: int = 60) -> np.ndarray:
     sat = v.max(axis=-1) - v.min(axis=-1)
     cos = (v @ c) / np.maximum(norm, 1e-9)
     return (cos > 0.985) & (sat >= min_sat) & (norm > 60)
+
+
+def printed_url(stream, pattern: str, timeout_s: float) -> tuple[str | None, list[str]]:
+    """The URL a server process prints: group 1 of the first line of ``stream`` matching
+    ``pattern``, read for up to ``timeout_s`` (or until the stream ends); and the lines read."""
+    lines: list[str] = []
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        line = stream.readline()
+        if not line:
+            break
+        lines.append(line)
+        m = re.search(pattern, line)
+        if m:
+            return m.group(1), lines
+    return None, lines

@@ -14,7 +14,6 @@ import contextlib
 import json
 import math
 import os
-import re
 import shutil
 import socket
 import subprocess
@@ -25,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import DevTools, browser, kill_group, require_chromium
+from browser import DevTools, browser, kill_group, printed_url, require_chromium
 
 import mbsrail
 from mbsrail.explore.cli import main as explore_main
@@ -123,14 +122,7 @@ def _start(args: list[str], tmp_path: Path) -> tuple[subprocess.Popen, str, list
     proc = subprocess.Popen([sys.executable, "-m", "mbsrail.cli", "explore", *args], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
-    url, lines, end = None, [], time.monotonic() + 240
-    while time.monotonic() < end and url is None:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        m = re.search(r"open (http://127\.0\.0\.1:(\d+)/)", line)
-        url = m.group(1) if m else None
+    url, lines = printed_url(proc.stdout, r"open (http://127\.0\.0\.1:\d+/)", 240)
     if url is None:
         kill_group(proc)
     assert url, "explore printed no URL:\n" + "".join(lines)

@@ -11,7 +11,6 @@ elsewhere it skips.
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -20,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import HEIGHT, WIDTH, browser, free_port, hue_mask, kill_group, png_pixels, require_chromium
+from browser import HEIGHT, WIDTH, browser, free_port, hue_mask, kill_group, png_pixels, printed_url, require_chromium
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -65,14 +64,7 @@ def test_web_viewer_renders_replay(tmp_path):
          "--serve-seconds", "300"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
-        url, lines, end = None, [], time.monotonic() + 90
-        while time.monotonic() < end and url is None:
-            line = replay.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            m = re.search(r"open (http://127\.0\.0\.1:\d+/\S+)", line)
-            url = m.group(1) if m else None
+        url, lines = printed_url(replay.stdout, r"open (http://127\.0\.0\.1:\d+/\S+)", 90)
         assert url, "replay printed no viewer URL:\n" + "".join(lines)
         assert f"127.0.0.1:{web_port}" in url
         img = screenshot_until(url, lambda im: _rendered(_counts(im)),

@@ -126,6 +126,22 @@ def rk4_stability_limit(eigenvalues: np.ndarray) -> float:
     return lo
 
 
+def step_limit_over_speeds(model, state_matrix: Callable[..., np.ndarray]) -> dict:
+    """The RK4 step limit of ``state_matrix(model)`` (an engine's linearisation about centred
+    running) and its fastest eigenvalue, at the run's speed; under a speed law at its lowest and
+    highest speeds, the stricter of the two (the creep damping scales with 1/V, the gyroscopic
+    terms with V)."""
+    worst: dict = {}
+    for V in sorted(set(model.speed_range)):
+        eig = np.linalg.eigvals(state_matrix(model.at_speed(V)))
+        # unstable (hunting) modes are the physics, not the integrator: judge the decaying ones
+        info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
+                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "at_speed_kmh": V * 3.6}
+        if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
+            worst = info
+    return worst
+
+
 @dataclass(frozen=True)
 class EngineFunctions:
     """An :class:`Engine` made of a module's functions; ``simulate`` runs :func:`drive` on it

@@ -25,7 +25,7 @@ from ._exudyn_common import ExudynVehicle
 from ._exudyn_loads import loads_history, scratch, tree_layout, wheelrail_args
 from ._exudyn_rigid import RigidVehicle
 from ._exudyn_tree import TreeVehicle
-from .base import EngineFunctions, Failure, Samples, rk4_stability_limit, steps_of
+from .base import EngineFunctions, Failure, Samples, step_limit_over_speeds, steps_of
 
 NAME = "exudyn"
 FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}
@@ -106,17 +106,9 @@ def linearize(model: Model) -> LinearModel:
 
 
 def stability(model: Model) -> dict:
-    """RK44 step limit from the eigenvalues of Exudyn's own linearisation (the same stability
-    polynomial as RK4), and the fastest eigenvalue; under a speed law at its lowest and highest
-    speeds, the stricter of the two (as the reference engine)."""
-    worst: dict = {}
-    for V in sorted(set(model.speed_range)):
-        eig = np.linalg.eigvals(state_matrix(model.at_speed(V)))
-        info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
-                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "at_speed_kmh": V * 3.6}
-        if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
-            worst = info
-    return worst
+    """RK44 step limit from Exudyn's own linearisation (the same stability polynomial as RK4;
+    :func:`mbsrail.engines.base.step_limit_over_speeds`)."""
+    return step_limit_over_speeds(model, state_matrix)
 
 
 class ExudynStepper:

@@ -19,7 +19,7 @@ from ..linear import LinearModel, second_order_form
 from ..model import Model
 from ..model.rhs import R_Y, Work, reference_table, rhs, rhs_at, system, work
 from ..results import Status
-from .base import EngineFunctions, Failure, Samples, derail_bound, rk4_stability_limit, steps_of
+from .base import EngineFunctions, Failure, Samples, derail_bound, step_limit_over_speeds, steps_of
 
 NAME = "reference"
 # kernel status codes (numba returns ints): 0 fine, 1 non-finite state, 2 + j wheelset j derailed
@@ -166,18 +166,8 @@ def linearize(model: Model) -> LinearModel:
 
 
 def stability(model: Model) -> dict:
-    """RK4 step limit of the model linearised about centred running, and its fastest eigenvalue,
-    at the run's speed; under a speed law at its lowest and highest speeds, the stricter of
-    the two (the creep damping scales with 1/V, the gyroscopic terms with V)."""
-    worst: dict = {}
-    for V in sorted(set(model.speed_range)):
-        eig = np.linalg.eigvals(jacobian(model.at_speed(V)))
-        # unstable (hunting) modes are the physics, not the integrator: judge the decaying ones
-        info = {"rk4_step_limit_s": rk4_stability_limit(eig[eig.real <= 0]),
-                "max_abs_eigenvalue_1_s": float(np.max(np.abs(eig))), "at_speed_kmh": V * 3.6}
-        if not worst or info["rk4_step_limit_s"] < worst["rk4_step_limit_s"]:
-            worst = info
-    return worst
+    """RK4 step limit of the reference Jacobian (:func:`mbsrail.engines.base.step_limit_over_speeds`)."""
+    return step_limit_over_speeds(model, jacobian)
 
 
 def check_supported(model: Model) -> None:
