@@ -34,6 +34,20 @@ FIGURES = {
     "geometry": (["geometry", "scenes/ref_profiles.yaml"], ["profiles.png", "delta_r.png", "contact_angle.png",
                                                             "contact_map.png"]),
     "stability": (["stability", "scenes/ref.yaml", "--locus", "--no-rrd", "--quiet"], ["root_locus.png"]),
+    # small versions of the longer commands, so a cold build stays under a minute more (~45 s here)
+    "study": (["study", "scenes/studies/speed.yaml", "--set", "engine=frequency", "--workers", "1", "--quiet"],
+              ["speed.png"]),
+    "pareto": (["design", "scenes/designs/pareto.yaml", "--set", "optimiser.population=12", "--set",
+                "optimiser.generations=5", "--serial", "--no-verify", "--quiet"],
+               ["front.png", "parallel.png", "convergence.png"]),
+    "sensitivity": (["design", "scenes/designs/sensitivity.yaml", "--set", "sensitivity.n=16", "--set",
+                     "sensitivity.trajectories=4", "--serial", "--quiet"], ["sensitivity.png"]),
+    "ramp": (["stability", "scenes/ref.yaml", "--set", "simulation.engine=reference", "--ramp", "--ramp-from", "290",
+              "--ramp-to", "230", "--ramp-rate", "4", "--from", "240", "--to", "270", "--no-rrd", "--quiet"],
+             ["ramp_down.png"]),
+    "bifurcation": (["stability", "scenes/ref.yaml", "--set", "simulation.engine=reference", "--bifurcation",
+                     "--speeds", "6", "--bif-from", "240", "--bif-to", "280", "--no-rrd", "--quiet"],
+                    ["bifurcation.png"]),
 }
 
 
