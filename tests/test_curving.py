@@ -3,6 +3,8 @@ derived again in docs/guide/curves.md), the global force and roll-moment balance
 symmetry, straight track bit for bit, and the time-domain steady state."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,7 @@ import mbsrail
 from mbsrail.analyses import curving as cv
 from mbsrail.layout import LOAD
 from mbsrail.model import build_model
-from mbsrail.model.rhs import curve_geometry, make_work, system
+from mbsrail.model.rhs import curve_bodies, curve_geometry, make_work, system
 from mbsrail.physics.suspension import point_rows
 from mbsrail.scene import scene_from_dict
 
@@ -137,7 +139,8 @@ def test_global_roll_moment_balance(seed, case):
     forces m a_nc at the CoM heights, the weights at the CoMs' lateral positions (each body's y
     plus its versine), the couples P d_y of the preloaded elements sheared by d_y (forces at two
     points that the seed's Kelvin-Voigt elements apply without a reacting moment) and the
-    wheelsets' gyroscopic moments J_yw (V/r0) V kappa. The last case is a canted straight."""
+    wheelsets' gyroscopic moments J_yw (V/r0) V kappa cos(phi_t) (the frame's yaw rate about the
+    track's normal). The last case is a canted straight."""
     st = _solve(seed, *case)
     m = cv.curve_model(seed, st.radius, st.cant, st.speed)
     lay, vd, cc = m.layout, m.vehicle, m.contact
@@ -152,7 +155,8 @@ def test_global_roll_moment_balance(seed, case):
     wheel = (cc.e0 * (L[:, LOAD["Q1"]] - L[:, LOAD["Q2"]])).sum() + 2 * cc.Q0 * q[list(lay.wheelset_y)].sum()
     couples = sum(e.preload * (point_rows(e.b1, e.local1, lay) - point_rows(e.b0, e.local0, lay))[1] @ q
                   for e in vd.elements)
-    gyro = lay.n_wheelsets * cc.J_yw * st.speed**2 / (st.radius * cc.r0)
+    cos_t = math.sqrt(1.0 - (st.cant / m.route.spacing) ** 2)
+    gyro = lay.n_wheelsets * cc.J_yw * st.speed**2 * cos_t / (st.radius * cc.r0)
     other = (mass * a * height).sum() - (mass * vd.g * y).sum() + couples + gyro
     assert wheel + other == pytest.approx(0.0, abs=1e-5 * abs(wheel))  # the Newton tolerance
     assert abs(wheel) > 1e3  # a real load transfer
@@ -172,7 +176,8 @@ def test_left_and_right_curves_are_mirrored(seed, case):
 
 def test_wear_number_is_the_creep_work_per_distance():
     """Linear creep without spin: T gamma = f11(N) nu_x^2 + f22(N) nu_y^2 per wheel, with the
-    creepages of the steady state (seed eq. 3.9 plus the path difference e0 kappa) and f ~ N^(2/3)."""
+    creepages of the steady state (seed eq. 3.9 plus the path difference e0 kappa cos(phi_t), the
+    curvature in the track plane) and f ~ N^(2/3)."""
     m = model(contact={"creep_law": "linear", "spin": False})
     V, R = 160 / 3.6, 1200.0
     st = cv.solve(m, R, 0.12, V)
@@ -183,7 +188,7 @@ def test_wear_number_is_the_creep_work_per_distance():
         roll = cc.gamma_e * y[j] / cc.r0
         spin = st.omega[j] * cc.r0 / V
         for k, sign in ((1, 1.0), (2, -1.0)):
-            nu_x = -sign * (roll + cc.e0 / R) - spin
+            nu_x = -sign * (roll + cc.e0 * math.sqrt(1.0 - (0.12 / m.route.spacing) ** 2) / R) - spin
             nu_y = -aoa[j]
             f = (st.loads[j, LOAD[f"N{k}"]] / cc.Q0) ** (2 / 3)
             expected = f * (f11 * nu_x**2 + f22 * nu_y**2)
@@ -217,43 +222,61 @@ def curve_run():
 
 def test_time_domain_settles_on_the_quasi_static_state(curve_run):
     """In the body of the curve (the vehicle 600 m past the transition) every wheelset's lateral
-    position, angle of attack, wheel loads and flange force equal the quasi-static state within 0.5 %."""
+    position, angle of attack, wheel loads and flange force equal the quasi-static state within
+    0.5 %, as means over the last 2 s: the carbody's sway, set swinging by the clothoid's kinks,
+    still moves the angles of attack by 2-3 % peak to peak (one period about 2 s)."""
     sc, run = curve_run
     m = build_model(sc, alignment=False)
     st = cv.solve(m, 1200.0, 0.12, 160 / 3.6)
     ch = run.channels
+    last = run.t >= run.t[-1] - 2.0
+
+    def mean(name):
+        return ch[name][last].mean()
+
     for j, w in enumerate(m.layout.wheelsets):
-        assert ch[f"{w}/y"][-1] == pytest.approx(st.q[m.layout.wheelset_y[j]], rel=5e-3)
-        assert ch[f"{w}/alpha"][-1] == pytest.approx(st.q[m.layout.wheelset_alpha[j]], rel=5e-3)
+        assert mean(f"{w}/y") == pytest.approx(st.q[m.layout.wheelset_y[j]], rel=5e-3)
+        assert mean(f"{w}/alpha") == pytest.approx(st.q[m.layout.wheelset_alpha[j]], rel=5e-3)
         for k in (1, 2):
-            assert ch[f"{w}/wheel{k}/Q"][-1] == pytest.approx(st.loads[j, LOAD[f"Q{k}"]], rel=5e-3)
-        assert ch[f"{w}/Y_sigma"][-1] == pytest.approx(st.loads[j, LOAD["Y_sigma"]], rel=5e-3, abs=1.0)
+            assert mean(f"{w}/wheel{k}/Q") == pytest.approx(st.loads[j, LOAD[f"Q{k}"]], rel=5e-3)
+        assert mean(f"{w}/Y_sigma") == pytest.approx(st.loads[j, LOAD["Y_sigma"]], rel=5e-3, abs=1.0)
     assert np.abs(st.loads[:, LOAD["Y_sigma"]]).max() > 1e3  # the case is in flange contact
 
 
 def test_forces_do_not_jump_through_the_transition():
     """Curvature and cant are continuous (clothoid and Bloss transitions into a curve without
     flange contact), so the wheel forces are too: no change between two output samples (5 ms)
-    exceeds a few per cent of the change over the transition. At a clothoid's ends the cant
-    rate and the curvature's slope jump, so the forces that depend on rates (the dampers, the
-    wheelsets' gyroscopic moment of the roll rate) step there; Bloss's shape, whose rates do
-    not jump, keeps every step below 1 %."""
-    steps = {}
+    exceeds 1 % of the change over the transition on Bloss's shape, nor 2 % on the clothoid
+    except in the samples where a body passes one of its ends. There the cant rate jumps, the
+    frame's roll rate with it, and the bodies' rates relative to the frame are kicked
+    (mbsrail.model.rhs.frame_kicks): the wheelsets slip laterally for an instant (their creep
+    forces relax it within a few ms) and the dampers' forces step."""
+    steps, kinks = {}, {}
+    names = ("wheelset1/wheel1/Y", "wheelset1/wheel2/Q", "wheelset4/wheel2/Q", "carbody/phi", "bogie1/y")
     for shape in ("clothoid", "bloss"):
         route = {"sections": [{"type": "straight", "length": 20},
                               {"type": "transition", "length": 100, "shape": shape},
                               {"type": "curve", "length": 200, "radius": 3000, "cant": 0.05}]}
         sc = scene_from_dict({"track": {"speed_kmh": 160, "irregularity": {"spectrum": "none"}, "route": route},
                               "simulation": {"duration": 4.0, "transient": 0.5}})
-        ch = mbsrail.simulate(sc).channels
+        run = mbsrail.simulate(sc)
+        ch = run.channels
         assert np.abs(ch["wheelset1/Y_sigma"]).max() == 0.0
-        for name in ("wheelset1/wheel1/Y", "wheelset1/wheel2/Q", "wheelset4/wheel2/Q", "carbody/phi", "bogie1/y"):
+        # the samples in the 20 ms after a body passes s = 20 or 120 m (a wheelset's lateral slip,
+        # kicked there, relaxes through its creep forces in about m_w V / f22 = 7 ms)
+        xs = curve_bodies(build_model(sc, alignment=False)).xs
+        passing = np.array([(s_k - x) / (160 / 3.6) for s_k in (20.0, 120.0) for x in xs])
+        after = run.t[1:, None] - passing[None, :]
+        near = np.any((after >= -0.005) & (after <= 0.0201), axis=1)
+        for name in names:
             x = ch[name]
-            steps[shape, name] = np.abs(np.diff(x)).max() / (x.max() - x.min())
-    assert max(v for (shape, _), v in steps.items() if shape == "clothoid") < 0.05
-    assert max(v for (shape, _), v in steps.items() if shape == "bloss") < 0.01
-    for name in ("wheelset1/wheel1/Y", "wheelset1/wheel2/Q", "wheelset4/wheel2/Q"):
-        assert steps["bloss", name] < steps["clothoid", name]
+            d = np.abs(np.diff(x)) / (x.max() - x.min())
+            steps[shape, name] = d[~near].max()
+            kinks[shape, name] = d[near].max()
+    assert max(steps[("bloss", n)] for n in names) < 0.01
+    assert max(kinks[("bloss", n)] for n in names) < 0.01
+    assert max(steps[("clothoid", n)] for n in names) < 0.02  # the bodies ring for a while after each kick
+    assert kinks["clothoid", "wheelset1/wheel1/Y"] > 0.05  # the kick is there, where the cant kinks
 
 
 # ------------------------------------------------------------------------------------------

@@ -73,8 +73,11 @@ CASES = [
         ("two_columns", "three columns"), ("one_row", "three columns"), ("text", "numeric"),
         ("tight", "below the minimum 150 m"), ("cant_mm", "above the maximum"),
         ("starts_curved", "starts in a curve"), ("empty", "three columns"))),
-    ("exudyn-on-a-curve", [*sections(STRAIGHT, TRANS, curve()), "--set", "simulation.engine=exudyn"],
-     "use simulation.engine: reference"),
+    ("lsoda-on-a-clothoid", [*sections(STRAIGHT, TRANS, curve()), "--set", "simulation.integrator=LSODA",
+                             "--set", "simulation.engine=reference"],
+     "only the fixed-step RK4"),
+    ("exudyn-inner-rail-pivot", [*sections(STRAIGHT, TRANS, curve()), "--set", "track.route.cant_pivot=inner_rail",
+                                 "--set", "simulation.engine=exudyn"], "use cant_pivot: centreline"),
     ("frequency-on-a-curve", [*sections(STRAIGHT, TRANS, curve()), "--set", "simulation.engine=frequency"],
      "mbsrail curving"),
 ]

@@ -19,8 +19,11 @@ from ..errors import RunFailed
 from ..layout import N_LOAD
 from ..linear import LinearModel, second_order_form
 from ..model import Model
-from ..model.rhs import R_Y, make_work, reference_table, rhs, rhs_at, system, work
+from ..model.rhs import R_Y, frame_kicks, make_work, reference_table, rhs, rhs_at, system, work
+from ..physics.route import cant_rate_jump
+from ..physics.speed import kinematics
 from ..results import Status
+from ..scene import SceneError
 from .base import EngineFunctions, Failure, Samples, derail_bound, step_limit_over_speeds, steps_of
 
 NAME = "reference"
@@ -57,6 +60,7 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
     loads_s = np.empty((nw, N_LOAD))
     zeta_s = np.empty(nw)
     row = out_start
+    X0 = kinematics(t0, sy.law)[0]  # the distance at the start of each step (the kicks' interval)
     for s in range(n_steps):
         t = t0 + s * h
         # a sampled step evaluates its first stage straight into the output rows
@@ -83,6 +87,10 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
         rhs(t + h, xs, sy, k4, loads_s, zeta_s, w)
         for i in range(n):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if sy.route.curved != 0.0:  # the intervals [X0, X1] of consecutive steps join exactly
+            X1, V1, _ = kinematics(t + h, sy.law)
+            frame_kicks(X0, X1, V1, sy, x)
+            X0 = X1
     return STATUS_OK, n_steps, row
 
 
@@ -191,7 +199,14 @@ def stability(model: Model) -> dict:
 
 
 def check_supported(model: Model) -> None:
-    """The reference engine runs every time-domain scene."""
+    """The reference engine runs every time-domain scene, except solve_ivp on a route whose cant
+    has kinks: their impulses (:func:`mbsrail.model.rhs.frame_kicks`) are applied between RK4 steps."""
+    if model.curved and model.run.integrator != "rk4" and any(
+            cant_rate_jump(model.route, k) != 0.0 for k in range(model.route.s.size)):
+        raise SceneError(
+            f"simulation.integrator = '{model.run.integrator}': on this track.route the cant has kinks (clothoid "
+            "transitions or route-file rows), whose impulses only the fixed-step RK4 applies; use integrator: rk4, "
+            "or shape: bloss transitions")
 
 
 def _samples(model: Model, t, xs, xds, loads, zeta) -> Samples:

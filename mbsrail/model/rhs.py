@@ -26,7 +26,7 @@ from .._jit import njit
 from ..layout import N_LOAD, SEED_LAYOUT, Layout
 from ..physics import suspension
 from ..physics.profile_contact import contact_loads
-from ..physics.route import Route, cant_angle, frame_offsets, route_at
+from ..physics.route import Route, cant_angle, cant_rate_jump, first_boundary_after, frame_offsets, route_at
 from ..physics.speed import SpeedLaw, kinematics
 from ..physics.track import AlignmentGrid, track_under
 
@@ -170,6 +170,8 @@ class CurveBodies(NamedTuple):
     Kg: np.ndarray  # (n_dof,) the gravity terms of K (diagonal, :func:`mbsrail.physics.suspension.gravity_stiffness`)
     g: float
     pivot: float  # 1.0: the cant turns the track about the inner rail, 0.0 about the centreline
+    Kr: np.ndarray  # (n_dof, bodies) K's and C's columns for the roll of a body without a roll DOF
+    Cr: np.ndarray  # (:func:`mbsrail.physics.suspension.roll_columns`: the wheelsets' frames in the twist)
 
 
 def curve_bodies(model) -> CurveBodies:
@@ -187,7 +189,7 @@ def curve_bodies(model) -> CurveBodies:
                        np.array([c[2] for c in vd.com]),
                        np.array([lay.bodies.index(w) for w in lay.wheelsets], dtype=np.int64),
                        np.diag(suspension.gravity_stiffness(vd)).copy(), float(vd.g),
-                       float(model.cant_pivot == "inner_rail"))
+                       float(model.cant_pivot == "inner_rail"), *suspension.roll_columns(vd))
 
 
 def system(model) -> System:
@@ -206,7 +208,9 @@ class Work(NamedTuple):
     frame_yaw: np.ndarray  # (wheelsets,) the yaw rate of each wheelset's track frame [rad/s]
     geo: np.ndarray  # (n_state,) curve offsets [q_geo, dq_geo/dt] (:func:`curve_geometry`)
     shifted: np.ndarray  # (n_state,) the state the suspension sees on curved track
-    route_at: np.ndarray  # (bodies, 7) kappa, dkappa/ds, phi_t, dphi_t/ds, d2phi_t/ds2, sin, cos phi_t per body
+    # (bodies, 7): kappa cos phi_t (the curvature in the track plane) and its d/ds, phi_t, dphi_t/ds,
+    # d2phi_t/ds2, sin and cos phi_t
+    route_at: np.ndarray
     last: np.ndarray  # (2,) X and V of the last geometry (NaN: none yet)
 
 
@@ -261,8 +265,9 @@ else:
 @njit(inline="always")
 def curve_geometry(X, V, sy, w):
     """Curved track's geometry at the distance X (see :func:`curve_forces`): the route under
-    every body (``w.route_at``) and the offsets q_geo of the bodies seen from the frame body and
-    their rates (``w.geo`` = [q_geo, dq_geo/dt], n_dof each). Skipped when X and V are those of
+    every body (``w.route_at``), each wheelset's frame yaw rate (``w.frame_yaw``) and the offsets
+    q_geo of the bodies seen from the frame body and their rates (``w.geo`` = [q_geo, dq_geo/dt],
+    n_dof each). Skipped when X and V are those of
     the previous call (RK4's second and third stages share their time)."""
     if w.last[0] == X and w.last[1] == V:
         return
@@ -273,7 +278,13 @@ def curve_geometry(X, V, sy, w):
     for i in range(nb):
         k, dk, h, dh, ddh = route_at(X + b.xs[i], r)
         phi, dphi, ddphi, sp, cp = cant_angle(h, dh, ddh, r.spacing)
-        ra[i, 0], ra[i, 1], ra[i, 2], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6] = k, dk, phi, dphi, ddphi, sp, cp
+        # the curvature in the track plane, kappa cos(phi_t) (the rest, kappa sin(phi_t), bends the
+        # track out of its plane): the frames' yaw offsets, versines and yaw rate are about the
+        # track's normal; a horizontal turn d psi seen in a canted frame is d psi cos(phi_t) of yaw
+        ra[i, 0], ra[i, 1] = k * cp, dk * cp - k * sp * dphi
+        ra[i, 2], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6] = phi, dphi, ddphi, sp, cp
+    for j in range(b.wheelset.size):  # each wheelset's frame yaw rate about the track's normal, read by wheelrail
+        w.frame_yaw[j] = V * ra[b.wheelset[j], 0]
     c = b.frame
     n = sy.minv.size
     geo = w.geo
@@ -283,16 +294,36 @@ def curve_geometry(X, V, sy, w):
         if i == c:
             continue
         Y, Th, dY, dTh = frame_offsets(b.xc[i], ra[c, 0], ra[c, 1], ra[i, 0], ra[i, 1])
+        # the cant turns body i's frame by -(phi_t(s_i) - phi_t(s_c)) about x in the seed's roll
+        # sense (h > 0 lowers the +y side, physics.route), a seed roll of -tw
         tw, dtw = ra[i, 2] - ra[c, 2], ra[i, 3] - ra[c, 3]
         if b.iy[i] >= 0:
-            geo[b.iy[i]] = Y - b.z[i] * tw
-            geo[n + b.iy[i]] = V * (dY - b.z[i] * dtw)
+            geo[b.iy[i]] = Y + b.z[i] * tw
+            geo[n + b.iy[i]] = V * (dY + b.z[i] * dtw)
         if b.iphi[i] >= 0:
-            geo[b.iphi[i]] = tw
-            geo[n + b.iphi[i]] = V * dtw
+            geo[b.iphi[i]] = -tw
+            geo[n + b.iphi[i]] = -V * dtw
         if b.ialpha[i] >= 0:
             geo[b.ialpha[i]] = Th
             geo[n + b.ialpha[i]] = V * dTh
+
+
+@njit(inline="always")
+def twist_roll_forces(V, sy, w, F):
+    """Add into F (n_dof) the element forces of the twist's roll of every body without a roll DOF
+    (the wheelsets): -(K_r roll + C_r roll'), the roll -(phi_t(s_i) - phi_t(s_frame)) in the
+    seed's sense, as :func:`curve_geometry` gives the bodies with one."""
+    b, ra = sy.bodies, w.route_at
+    c = b.frame
+    n = sy.minv.size
+    for i in range(b.xs.size):
+        if b.iphi[i] >= 0 or i == c:
+            continue
+        roll, rate = -(ra[i, 2] - ra[c, 2]), -V * (ra[i, 3] - ra[c, 3])
+        if roll == 0.0 and rate == 0.0:
+            continue
+        for k in range(n):
+            F[k] -= b.Kr[k, i] * roll + b.Cr[k, i] * rate
 
 
 @njit(inline="always")
@@ -303,18 +334,21 @@ def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
     alpha from the local tangent, phi from the local track plane):
 
     - the suspension deflections between bodies at different s: body i as seen from the frame
-      body's (the carbody's) local frame sits at y_i + Y_i - z_i dphi_i, phi_i + dphi_i,
+      body's (the carbody's) local frame sits at y_i + Y_i + z_i dphi_i, phi_i - dphi_i,
       alpha_i + Theta_i (Y, Theta: :func:`mbsrail.physics.route.frame_offsets`, the versines
-      and the yaw offsets kappa x; dphi_i = phi_t(s_i) - phi_t(s_frame), the cant's twist turning
-      the body's frame about the rail-level centreline), so the elements act on q + q_geo and
-      q' + dq_geo/dt (:func:`curve_geometry`), and the gravity terms of K on each body's own
-      roll q only (they are added back for q_geo: K_g is diagonal);
+      and the yaw offsets, from the curvature in the track plane k = kappa cos phi_t;
+      dphi_i = phi_t(s_i) - phi_t(s_frame), the cant's twist, a seed roll of -dphi_i about the
+      rail-level centreline since h > 0 lowers the +y side), so the elements act on q + q_geo and
+      q' + dq_geo/dt (:func:`curve_geometry`), the wheelsets' frames rolling with the twist
+      through :func:`twist_roll_forces`, and the gravity terms of K on each body's own roll q only
+      (they are added back for q_geo: K_g is diagonal);
     - on every body's y the in-plane lateral acceleration of its frame: the cant deficiency
-      -m (V^2 kappa cos phi_t - g sin phi_t), and + m z (V^2 phi_t'' + A phi_t') from the
-      frame's roll acceleration at the CoM's height z; on phi -J_x (V^2 phi_t'' + A phi_t'),
-      on alpha -J_z (V^2 kappa' + A kappa) (the frame's roll and yaw accelerations);
-    - per wheelset the frame's yaw rate V kappa (``w.frame_yaw``, read by :func:`wheelrail`) and
-      the gyroscopic moment of the frame's roll rate, -J_yw (V/r0) V phi_t' on alpha;
+      -m (V^2 kappa cos phi_t - g sin phi_t), and - m z (V^2 phi_t'' + A phi_t') from the
+      frame's roll acceleration at the CoM's height z; on phi +J_x (V^2 phi_t'' + A phi_t'),
+      on alpha -J_z (V^2 k' + A k) (the frame's roll and yaw accelerations);
+    - per wheelset the frame's yaw rate V k (``w.frame_yaw`` from :func:`curve_geometry`, read by
+      :func:`wheelrail`) and the gyroscopic moment of the frame's roll rate, +J_yw (V/r0) V phi_t' on alpha (the spin
+      J_yw V/r0 about +y turned at -V phi_t' about x);
     - ``track.route.cant_pivot: inner_rail``: the centreline moves l_r (1 - cos phi_t) towards
       the curve's centre, which the wheelsets see as alignment (added to zeta and its rates).
     """
@@ -326,22 +360,22 @@ def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
     suspension_forces_into(sy.K, sy.C, xs, sy.start, sy.cols, F)
     for i in range(n):
         F[i] += b.Kg[i] * geo[i]
+    twist_roll_forces(V, sy, w, F)
     V2 = V * V
     for i in range(b.xs.size):
         k, dk, dphi, ddphi, sp, cp = ra[i, 0], ra[i, 1], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
         roll_acc = V2 * ddphi + A * dphi
         if b.iy[i] >= 0:
-            F[b.iy[i]] += -b.m[i] * (V2 * k * cp - b.g * sp) + b.m[i] * b.z[i] * roll_acc
+            F[b.iy[i]] += -b.m[i] * (V2 * k - b.g * sp) - b.m[i] * b.z[i] * roll_acc  # k = kappa cos phi_t
         if b.iphi[i] >= 0:
-            F[b.iphi[i]] -= b.Jx[i] * roll_acc
+            F[b.iphi[i]] += b.Jx[i] * roll_acc
         if b.ialpha[i] >= 0:
             F[b.ialpha[i]] -= b.Jz[i] * (V2 * dk + A * k)
     half = 0.5 * sy.route.spacing
     for j in range(b.wheelset.size):
         i = b.wheelset[j]
-        k, dphi, ddphi, sp, cp = ra[i, 0], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
-        w.frame_yaw[j] = V * k
-        F[b.ialpha[i]] -= sy.cc.J_yw * V / sy.cc.r0 * V * dphi
+        dphi, ddphi, sp, cp = ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
+        F[b.ialpha[i]] += sy.cc.J_yw * V / sy.cc.r0 * V * dphi
         if b.pivot != 0.0:
             sg = 1.0 if sp >= 0.0 else -1.0
             d1 = half * sp * dphi  # d/ds of l_r (1 - cos phi)
@@ -349,6 +383,34 @@ def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
             zeta[j] += sg * half * (1.0 - cp)
             zetad[j] += sg * V * d1
             zetadd[j] += sg * (V2 * d2 + A * d1)
+
+
+@njit(inline="always")
+def frame_kicks(X0, X1, V, sy, x):
+    """The jumps of the state's rates where a body passes a kink in the cant (a clothoid's end, a
+    CSV row) between the distances X0 and X1 at speed V: there the track frame's roll rate jumps
+    by -V dphi (dphi the jump of dphi_t/ds, :func:`mbsrail.physics.route.cant_rate_jump`; a seed
+    roll of -phi_t), an impulse of the frame's roll acceleration. The bodies' absolute velocities
+    do not jump (no force is impulsive), so their rates relative to the frame do: phi' by +V dphi,
+    y' by -z V dphi at the CoM's height z (wheelsets included, their roll following the rails).
+    A time integrator applies them after the step in which the body passed (first order in the
+    step); in the Exudyn engine the bodies' bases follow the kink by themselves."""
+    r, b = sy.route, sy.bodies
+    n = sy.minv.size
+    k = first_boundary_after(X0 + b.xs.min(), r)
+    if k >= r.s.size or r.s[k] > X1 + b.xs.max():  # no body passed a boundary: the usual step
+        return
+    for i in range(b.xs.size):
+        sa, sb = X0 + b.xs[i], X1 + b.xs[i]
+        k = first_boundary_after(sa, r)
+        while k < r.s.size and r.s[k] <= sb:
+            d = cant_rate_jump(r, k)
+            if d != 0.0:
+                if b.iy[i] >= 0:
+                    x[n + b.iy[i]] -= b.z[i] * V * d
+                if b.iphi[i] >= 0:
+                    x[n + b.iphi[i]] += V * d
+            k += 1
 
 
 @njit(inline="always")
@@ -391,7 +453,8 @@ def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
     z1 = np.zeros(1)
     i1 = np.zeros(1, dtype=np.int64)
     straight = Route(np.array([0.0, 1.0]), z1, z1, z1, z1, z1, 1.5, 0.0)
-    nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0)
+    z11 = np.zeros((1, 1))
+    nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0, z11, z11)
     sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1, tab,
                 straight, nobody)
     w = make_work(x.size, zeta.size, 1)

@@ -70,6 +70,19 @@ def _shape(kind, xi):
 
 
 @njit(inline="always")
+def _bisect(nodes, s, hi):
+    """lo with nodes[lo] <= s < nodes[lo + 1] in [0, hi) (numba's searchsorted costs 10x here)."""
+    lo = 0
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if nodes[mid] <= s:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(inline="always")
 def route_at(s, r):
     """(kappa, dkappa/ds, h, dh/ds, d2h/ds2) at arc length s."""
     n = r.k0.size
@@ -77,18 +90,39 @@ def route_at(s, r):
         return r.k0[0], 0.0, r.h0[0], 0.0, 0.0
     if s >= r.s[n]:
         return r.k1[n - 1], 0.0, r.h1[n - 1], 0.0, 0.0
-    lo, hi = 0, n  # bisection for s[lo] <= s < s[lo + 1] (numba's searchsorted costs 10x here)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if r.s[mid] <= s:
-            lo = mid
-        else:
-            hi = mid
-    i = lo
+    i = _bisect(r.s, s, n)
     L = r.s[i + 1] - r.s[i]
     f, df, ddf = _shape(r.shape[i], (s - r.s[i]) / L)
     dk, dh = r.k1[i] - r.k0[i], r.h1[i] - r.h0[i]
     return r.k0[i] + dk * f, dk * df / L, r.h0[i] + dh * f, dh * df / L, dh * ddf / (L * L)
+
+
+@njit(inline="always")
+def first_boundary_after(s, r):
+    """The index of the first section boundary r.s[k] > s (r.s.size if none)."""
+    if s < r.s[0]:
+        return 0
+    return _bisect(r.s, s, r.s.size) + 1
+
+
+@njit(inline="always")
+def cant_rate_jump(r, k):
+    """The jump of dphi_t/ds at the section boundary r.s[k] (the route's start and end included,
+    where the cant holds still beyond): nonzero at a clothoid's or a CSV row's kink in the cant,
+    zero at a Bloss transition's ends (its slope is zero there)."""
+    n = r.k0.size
+    before = 0.0
+    if k > 0:
+        _, d, _ = _shape(r.shape[k - 1], 1.0)
+        before = (r.h1[k - 1] - r.h0[k - 1]) * d / (r.s[k] - r.s[k - 1])
+    after = 0.0
+    if k < n:
+        _, d, _ = _shape(r.shape[k], 0.0)
+        after = (r.h1[k] - r.h0[k]) * d / (r.s[k + 1] - r.s[k])
+    if after == before:
+        return 0.0
+    h = r.h0[k] if k < n else r.h1[n - 1]
+    return cant_angle(h, after, 0.0, r.spacing)[1] - cant_angle(h, before, 0.0, r.spacing)[1]
 
 
 @njit(inline="always")
@@ -157,3 +191,45 @@ def plan_view(r: Route, s0: float, s1: float, step: float = 1.0) -> dict[str, np
     x = np.concatenate([[0.0], np.cumsum(h / 6.0 * (np.cos(theta[:-1]) + 4.0 * np.cos(th_mid) + np.cos(theta[1:])))])
     y = np.concatenate([[0.0], np.cumsum(h / 6.0 * (np.sin(theta[:-1]) + 4.0 * np.sin(th_mid) + np.sin(theta[1:])))])
     return {"s": s, "x": x, "y": y, "theta": theta, "kappa": k}
+
+
+class PoseTable(NamedTuple):
+    """The centreline's plan-view pose at nodes s (see :func:`pose_table`), for engines that move
+    bodies along the route in inertial coordinates (the Exudyn engine on curved track)."""
+
+    s: np.ndarray  # (n,) nodes [m], increasing
+    x: np.ndarray  # (n,) position along the tangent at s[0] [m]
+    y: np.ndarray  # (n,) position to its left [m]
+    theta: np.ndarray  # (n,) heading [rad]
+    kappa: np.ndarray  # (n,) curvature [1/m]
+
+
+def pose_table(r: Route, s0: float, s1: float, step: float = 0.5) -> PoseTable:
+    """The plan view (:func:`plan_view`) between s0 and s1 as a table for :func:`pose_at`."""
+    p = plan_view(r, s0, s1, step)
+    return PoseTable(p["s"], p["x"], p["y"], p["theta"], p["kappa"])
+
+
+@njit(inline="always")
+def _hermite(u, L, f0, d0, f1, d1):
+    """Cubic Hermite interpolation on [0, L] at u from the end values and slopes."""
+    t = u / L
+    t2 = t * t
+    t3 = t2 * t
+    return ((2.0 * t3 - 3.0 * t2 + 1.0) * f0 + (t3 - 2.0 * t2 + t) * L * d0
+            + (-2.0 * t3 + 3.0 * t2) * f1 + (t3 - t2) * L * d1)
+
+
+@njit(inline="always")
+def pose_at(s, p):
+    """(x, y, theta) of the centreline at arc length s inside the table: cubic Hermite between
+    its nodes with the exact slopes (cos theta, sin theta, kappa), so the error is O(step^4 kappa^3)
+    in position and O(step^4 kappa'') in heading (below 1e-9 m and rad at 0.5 m steps on a 150 m
+    radius: tests/test_exudyn_curve.py)."""
+    lo = _bisect(p.s, s, p.s.size - 1)
+    L = p.s[lo + 1] - p.s[lo]
+    u = s - p.s[lo]
+    th0, th1 = p.theta[lo], p.theta[lo + 1]
+    return (_hermite(u, L, p.x[lo], math.cos(th0), p.x[lo + 1], math.cos(th1)),
+            _hermite(u, L, p.y[lo], math.sin(th0), p.y[lo + 1], math.sin(th1)),
+            _hermite(u, L, th0, p.kappa[lo], th1, p.kappa[lo + 1]))

@@ -156,16 +156,21 @@ def _dof(lay: Layout, b: int, name: str) -> int | None:
     return lay.dof.get(f"{lay.table[b].name}/{name}")
 
 
+def roll_displacement(r: tuple[float, float, float]) -> np.ndarray:
+    """(x, y, z) displacement of the point r (body axes, from the CoM) per unit roll theta_x:
+    (0, -z_p, y_p)."""
+    return np.array([0.0, -r[2], r[1]])
+
+
 def point_rows(b: int, r: tuple[float, float, float], lay: Layout = SEED_LAYOUT) -> np.ndarray:
     """(3, n_dof): the displacement (x, y, z) of the point r of body b per unit q."""
-    x_p, y_p, z_p = r
+    x_p, y_p, _ = r
     rows = np.zeros((3, lay.n_dof))
     iy, iphi, ialpha = _dof(lay, b, "y"), _dof(lay, b, "phi"), _dof(lay, b, "alpha")
     if iy is not None:
         rows[1, iy] += 1.0
-    if iphi is not None:  # theta_x = phi: (0, -phi z_p, phi y_p)
-        rows[1, iphi] += -z_p
-        rows[2, iphi] += y_p
+    if iphi is not None:
+        rows[:, iphi] += roll_displacement(r)
     if ialpha is not None:  # theta_z = alpha: (-alpha y_p, alpha x_p, 0)
         rows[0, ialpha] += -y_p
         rows[1, ialpha] += x_p
@@ -213,6 +218,28 @@ def gravity_stiffness(vd: VehicleData) -> np.ndarray:
             if i is not None and f_z != 0.0:
                 Kg[i, i] += z * f_z
     return Kg
+
+
+def roll_columns(vd: VehicleData) -> tuple[np.ndarray, np.ndarray]:
+    """(K_r, C_r), each (n_dof, bodies): the columns that K and C would have for a roll about the
+    CoM of each body that has no roll DOF (the wheelsets; zero columns for the others). Curved
+    track needs them: the cant's twist rolls a wheelset's track frame, and with it the primary
+    suspension's points, though the wheelset's roll is not a coordinate."""
+    lay = vd.layout
+    Kr = np.zeros((lay.n_dof, len(lay.table)))
+    Cr = np.zeros((lay.n_dof, len(lay.table)))
+    for b in range(len(lay.table)):
+        if _dof(lay, b, "phi") is not None:
+            continue
+        for e in vd.elements:
+            if b not in (e.b0, e.b1):
+                continue
+            B = point_rows(e.b1, e.local1, lay) - point_rows(e.b0, e.local0, lay)
+            R = roll_displacement(e.local1) if b == e.b1 else -roll_displacement(e.local0)
+            for d in range(3):
+                Kr[:, b] += e.k[d] * B[d] * R[d]
+                Cr[:, b] += e.c[d] * B[d] * R[d]
+    return Kr, Cr
 
 
 def mass_matrix(vd: VehicleData) -> np.ndarray:
