@@ -67,7 +67,7 @@ track:
     harmonics: 1000
     seed: 1
 simulation:
-  engine: reference   # the Exudyn and frequency engines do not run curved routes yet
+  engine: reference   # Exudyn runs it too (--set simulation.engine=exudyn); the frequency engine does not
   duration: 26.0
   transient: 5.0
   step: 0.005      # s, fixed-step RK4 as scenes/ref.yaml

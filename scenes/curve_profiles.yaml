@@ -72,7 +72,7 @@ track:
     harmonics: 1000
     seed: 1
 simulation:
-  engine: reference   # the Exudyn and frequency engines do not run curved routes yet
+  engine: reference   # Exudyn runs it too (--set simulation.engine=exudyn); the frequency engine does not
   duration: 26.0
   transient: 5.0
   step: 0.0025     # s, as scenes/ref_profiles.yaml: the flange is a steep contact point

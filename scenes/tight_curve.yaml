@@ -68,7 +68,7 @@ track:
     harmonics: 1000
     seed: 1
 simulation:
-  engine: reference   # the Exudyn and frequency engines do not run curved routes yet
+  engine: reference   # Exudyn runs it too (--set simulation.engine=exudyn); the frequency engine does not
   duration: 22.0
   transient: 2.0
   step: 0.0025     # s, fixed-step RK4: at 70 km/h the stability limit is 3.95 ms (the creep terms scale with 1/V)

@@ -245,6 +245,7 @@ WORK = [
     Case("compare-missing-scene", "compare", ["nope.yaml"], 2, "nope.yaml"),
     Case("cross-unknown-check", "crosscheck", [REF, "--checks", "eig,speed"], 2, "--checks"),
     Case("cross-empty-checks", "crosscheck", [REF, "--checks", ","], 2, "--checks"),
+    Case("cross-curve-on-straight", "crosscheck", [REF, "--checks", "curve"], 2, "no curved track.route"),
     Case("cross-speed-text", "crosscheck", [REF, "--speeds", "fast"], 2, "--speeds"),
     Case("cross-speed-1e6", "crosscheck", [REF, "--speeds", "1e6"], 2, "--speeds"),
     Case("cross-hunting-0", "crosscheck", [REF, "--hunting-speed", "0"], 2, "--hunting-speed"),

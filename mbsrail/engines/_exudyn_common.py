@@ -29,9 +29,10 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
+from ..layout import N_LOAD
 from ..model import Model
 from ..physics.suspension import VehicleData
-from ._exudyn_loads import WheelRailArgs, exudyn_wheelrail, scratch, tree_layout, wheelrail_args
+from ._exudyn_loads import WheelRailArgs, exudyn_wheelrail, loads_history, scratch, tree_layout, wheelrail_args
 
 
 def layout(model: Model) -> VehicleData:
@@ -68,6 +69,45 @@ def compiled_entry(dispatcher, *args):
         return dispatcher
 
 
+def add_kinematic_tree(mbs, vd: VehicleData, q0, qt0, force, base=(), offset=None) -> tuple[int, int]:
+    """(node, object) of one ``ObjectKinematicTree`` over a NodeGenericODE2 (identity joint
+    transformations, link CoMs at the joints) with the user function ``force``: per body of the
+    table the joints ``base`` (each (joint type, link inertia 3x3, link mass), at the parent's
+    origin), then [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll) or RevoluteY (a wheelset's
+    spin)] with the body's mass and inertia on the last link; the first of these at
+    ``offset(b)`` (default: the body's CoM) from the base."""
+    J = exu.JointType
+    types: list = []
+    parents: list[int] = []
+    offsets: list[list[float]] = []
+    inertias: list[np.ndarray] = []
+    masses: list[float] = []
+    for b, body in enumerate(vd.layout.table):
+        k = len(types)
+        Jx, Jy, Jz = vd.inertia[b]
+        spinning = body.kind == "wheelset"
+        if spinning:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
+            Jx = Jz
+        types += [j for j, _, _ in base] + [J.PrismaticY, J.RevoluteZ, J.RevoluteY if spinning else J.RevoluteX]
+        inertias += [i for _, i, _ in base] + [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
+        masses += [m for _, _, m in base] + [0.0, 0.0, vd.mass[b]]
+        n_b = len(base) + 3
+        parents += [-1] + [k + i for i in range(n_b - 1)]
+        offsets += [[0.0, 0.0, 0.0]] * len(base) + [list(offset(b) if offset else vd.com[b]), [0.0] * 3, [0.0] * 3]
+    n = len(types)
+    node = mbs.AddNode(ei.NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=list(q0),
+                                          initialCoordinates_t=list(qt0), numberOfODE2Coordinates=n))
+    tree = mbs.AddObject(ei.ObjectKinematicTree(
+        nodeNumber=node, gravity=[0.0, 0.0, -vd.g], jointTypes=types, linkParents=parents,
+        # Exudyn's stubs give Matrix3DList/Vector3DList no initialiser argument; the bindings take a list
+        jointTransformations=exu.Matrix3DList([np.eye(3)] * n),  # type: ignore[call-arg]
+        jointOffsets=exu.Vector3DList(offsets),  # type: ignore[call-arg]
+        linkInertiasCOM=exu.Matrix3DList(inertias),  # type: ignore[call-arg]
+        linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * n),  # type: ignore[call-arg]
+        linkMasses=masses, forceUserFunction=force, visualization=ei.VObjectKinematicTree(show=False)))
+    return node, tree
+
+
 class ExudynVehicle:
     """Base of an assembled Exudyn system. A formulation sets ``tree_index`` (the global ODE2
     index of each of the 21 tree-layout coordinates), ``floor`` (point -> acceleration sensor)
@@ -84,6 +124,7 @@ class ExudynVehicle:
         self.coords = tree_layout(model.layout)  # the tree layout of the model's body table
         self.tree_index = np.arange(self.coords.n)
         self.floor: dict[str, int] = {}
+        self._history: tuple | None = None  # the kernel's arguments and work arrays for history()
 
     def wheelrail_function(self, coord: dict[str, int], n_coords: int):
         """The user function (mbs, t, itemNumber, q, q_t) -> forces of a wheel/rail object whose
@@ -127,6 +168,22 @@ class ExudynVehicle:
 
     def _states(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
+
+    def history(self, t: np.ndarray, raw: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(loads, zeta, floor accelerations) at the output samples ``t`` of a chunk's sensor
+        samples ``raw`` (:meth:`run`, rows already on ``t``): the wheel/rail kernel again on the
+        tree-layout states, the floor sensors' global y components."""
+        model = self.model
+        nw = model.layout.n_wheelsets
+        loads = np.zeros((t.size, nw, N_LOAD))
+        zeta = np.zeros((t.size, nw))
+        if t.size:
+            if self._history is None:
+                self._history = (wheelrail_args(model, self.coords.at), scratch(self.coords.n, nw))
+            with np.errstate(all="ignore"):
+                loads_history(np.ascontiguousarray(t), np.ascontiguousarray(raw["q"][:, 1:]),
+                              np.ascontiguousarray(raw["qt"][:, 1:]), *self._history, loads, zeta)
+        return loads, zeta, {p: raw[p][:, 2] for p in model.floor}
 
     def run(self, t0: float, n_steps: int) -> dict[str, np.ndarray]:
         """Integrate n_steps from t0 (the state of the previous call); the sensor samples as

@@ -24,7 +24,19 @@ import numpy as np
 
 from .._jit import njit
 from ..layout import N_LOAD, SEED_LAYOUT, Layout
-from ..model.rhs import PrimaryRows, index_table, primary_forces, primary_rows, wheelrail
+from ..model.rhs import (
+    PrimaryRows,
+    System,
+    Work,
+    curve_geometry,
+    index_table,
+    make_work,
+    primary_forces,
+    primary_rows,
+    twist_roll_forces,
+    wheelrail,
+)
+from ..physics.route import PoseTable, cant_angle, pose_at, route_at
 from ..physics.speed import SpeedLaw, kinematics
 from ..physics.track import AlignmentGrid, track_under
 
@@ -107,5 +119,133 @@ def loads_history(t, q, qt, a, s, out_loads, out_zeta):
     layout that both formulations report), for the channels."""
     for r in range(t.size):
         exudyn_wheelrail(t[r], q[r], qt[r], a, s)
+        out_loads[r] = s.loads
+        out_zeta[r] = s.track[0]
+
+
+# --- curved track: the bodies move along the route in inertial coordinates (:mod:`._exudyn_route`)
+
+class RouteArgs(NamedTuple):
+    """What the curved-track user function needs: the wheel/rail arguments in the route tree's
+    coordinates, the reference system (for the suspension offsets that the primary lateral force
+    of the normal-force equation sees), the route's plan view, and the prescribed coordinates."""
+
+    wr: WheelRailArgs
+    sy: System
+    pose: PoseTable
+    base: np.ndarray  # (bodies, 4) tree index of each body's track x, y, heading and cant roll
+    of_q: np.ndarray  # (n_dof,) tree index of each reference DOF
+    drive: np.ndarray  # (3,) the large mass [kg, kg m2], and the drive's frequency omega [rad/s] and damping ratio
+
+
+class RouteScratch(NamedTuple):
+    f: np.ndarray
+    loads: np.ndarray
+    track: np.ndarray  # (4, wheelsets): zeta, d zeta/dt, d2 zeta/dt2, the primary lateral force
+    w: Work  # the reference's curve work arrays (route under every body, frame yaw rates, q_geo)
+    qs: np.ndarray  # (coordinates,) q and q' shifted by q_geo (the primary lateral force's input)
+    qts: np.ndarray
+    base: np.ndarray  # (4, 3) one body's base motion (:func:`base_motion`)
+
+
+def route_scratch(n_coords: int, lay: Layout) -> RouteScratch:
+    return RouteScratch(np.zeros(n_coords), np.zeros((lay.n_wheelsets, N_LOAD)), np.zeros((4, lay.n_wheelsets)),
+                        make_work(lay.n_state, lay.n_wheelsets, len(lay.bodies)), np.zeros(n_coords), np.zeros(n_coords),
+                        np.zeros((4, 3)))
+
+
+@njit(inline="always")
+def base_motion(si, V, A, a, out):
+    """The four base coordinates of a body at arc length si (track x, y, heading, cant roll) and
+    their first and second time derivatives at speed V and acceleration A: ``out[m]`` = (value,
+    rate, acceleration) = (r, r' V, r'' V^2 + r' A) from r(s) and its s-derivatives. The cant
+    turns the track plane by -phi_t about x (h > 0 lowers the +y side: :mod:`mbsrail.physics.route`)."""
+    px, py, th = pose_at(si, a.pose)
+    k, dk, h, dh, ddh = route_at(si, a.sy.route)
+    phi, dphi, ddphi, sp, cp = cant_angle(h, dh, ddh, a.sy.route.spacing)
+    c, sn = np.cos(th), np.sin(th)
+    out[0, 0], out[0, 1], out[0, 2] = px, c, -k * sn
+    out[1, 0], out[1, 1], out[1, 2] = py, sn, k * c
+    out[2, 0], out[2, 1], out[2, 2] = th, k, dk
+    out[3, 0], out[3, 1], out[3, 2] = -phi, -dphi, -ddphi
+    for m in range(4):
+        r1, r2 = out[m, 1], out[m, 2]
+        out[m, 1] = r1 * V
+        out[m, 2] = r2 * V * V + r1 * A
+
+
+def base_reference(t: float, a: RouteArgs) -> tuple[np.ndarray, np.ndarray]:
+    """(values, rates), each (bodies, 4), of every body's base coordinates at time t."""
+    X, V, A = kinematics(t, a.wr.law)
+    out = np.zeros((4, 3))
+    val = np.zeros(a.base.shape, dtype=float)
+    rate = np.zeros(a.base.shape, dtype=float)
+    for i in range(a.base.shape[0]):
+        base_motion(X + a.sy.bodies.xs[i], V, A, a, out)
+        val[i], rate[i] = out[:, 0], out[:, 1]
+    return val, rate
+
+
+@njit
+def exudyn_route_wheelrail(t, q, qt, a, s):
+    """The curved-track user function: generalised forces ``s.f`` on the route tree's coordinates.
+
+    - Each body's base chain (track x, y, heading psi, cant roll -phi_t at its arc length
+      s_i = X + xs_i) is driven along the route by the large-mass method: the base carries a mass
+      M far above the vehicle's, and the drive force M (a_ref + omega^2 e + 2 zeta omega e') gives it
+      the route's acceleration a_ref = q_ref'' V^2 + q_ref' dV/dt, any error e decaying at omega
+      (the vehicle's reaction moves it by about F / (M omega^2), below 1e-7 m here). Exudyn's
+      explicit solver has no prescribed motion (a CoordinateConstraint's offset function is
+      ignored by its constraint elimination, measured), and this keeps RK44's 4th order.
+    - The wheel/rail loads are the shared kernel's in each wheelset's local track frame: the tree's
+      free coordinates (y, alpha, theta) are measured from the local frame, whose yaw rate about
+      the track's normal, V kappa cos(phi_t), is the kernel's ``frame_yaw``. The primary lateral
+      force of the normal-force equation is the wheelset's row of K and C on q + q_geo, with the
+      wheelsets' twist roll (as in the reference engine).
+    Inertia (centrifugal, gravity in cant, the frame's yaw and roll accelerations, gyroscopic
+    moments of the spinning wheelsets) and the suspension forces between bodies at different arc
+    lengths are Exudyn's own."""
+    f = s.f
+    for i in range(f.size):
+        f[i] = 0.0
+    wr, sy = a.wr, a.sy
+    zeta, zetad, zetadd, f_other = s.track[0], s.track[1], s.track[2], s.track[3]
+    X, V, A = kinematics(t, wr.law)
+    track_under(X, V, A, wr.s_body, wr.track, zeta, zetad, zetadd)
+    M, om, dr = a.drive[0], a.drive[1], a.drive[2]
+    k_p, k_d = om * om, 2.0 * dr * om
+    ref = s.base
+    for i in range(a.base.shape[0]):
+        base_motion(X + sy.bodies.xs[i], V, A, a, ref)
+        for m in range(4):
+            j = a.base[i, m]
+            f[j] = M * (ref[m, 2] + k_p * (ref[m, 0] - q[j]) + k_d * (ref[m, 1] - qt[j]))
+    curve_geometry(X, V, sy, s.w)
+    geo, n = s.w.geo, a.of_q.size
+    for i in range(q.size):
+        s.qs[i] = q[i]
+        s.qts[i] = qt[i]
+    for i in range(n):
+        s.qs[a.of_q[i]] += geo[i]
+        s.qts[a.of_q[i]] += geo[n + i]
+    primary_forces(s.qs, s.qts, wr.rows, f_other)
+    roll = s.w.F  # the twist's roll of the wheelsets' frames on the primary suspension (as the reference)
+    for i in range(n):
+        roll[i] = 0.0
+    twist_roll_forces(V, sy, s.w, roll)
+    for j in range(sy.bodies.wheelset.size):
+        f_other[j] += roll[sy.bodies.iy[sy.bodies.wheelset[j]]]
+    Kg = sy.bodies.Kg  # the carried weights' roll moments, -K_g phi on each body's own roll
+    for i in range(n):
+        if Kg[i] != 0.0:
+            f[a.of_q[i]] -= Kg[i] * q[a.of_q[i]]
+    wheelrail(V, A, q, qt, qt, True, wr.tab, f_other, wr.cc, zeta, zetad, zetadd, s.w.frame_yaw, f, s.loads)
+
+
+@njit
+def route_loads_history(t, q, qt, a, s, out_loads, out_zeta):
+    """:func:`exudyn_route_wheelrail` at every output sample (rows of the route tree's q, qt)."""
+    for r in range(t.size):
+        exudyn_route_wheelrail(t[r], q[r], qt[r], a, s)
         out_loads[r] = s.loads
         out_zeta[r] = s.track[0]

@@ -6,11 +6,10 @@ the Exudyn models (4th order, real wheelset spin). Design notes and measurements
 from __future__ import annotations
 
 import exudyn as exu
-import numpy as np
 from exudyn import itemInterface as ei
 
 from ..model import Model
-from ._exudyn_common import ExudynVehicle, layout, tree_initial
+from ._exudyn_common import ExudynVehicle, add_kinematic_tree, layout, tree_initial
 
 
 class TreeVehicle(ExudynVehicle):
@@ -29,36 +28,8 @@ class TreeVehicle(ExudynVehicle):
         table, coord, n_tree = lay.layout.table, self.coords.at, self.coords.n
         # the tree's coordinates are the tree layout
         self._wheelrail = self.wheelrail_function(coord, n_tree)
-        J = exu.JointType
-        types: list = []
-        parents: list[int] = []
-        offsets: list[list[float]] = []
-        inertias: list[np.ndarray] = []
-        masses: list[float] = []
-        for b, body in enumerate(table):
-            k = len(types)
-            Jx, Jy, Jz = lay.inertia[b]
-            spinning = body.kind == "wheelset"
-            if spinning:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
-                Jx = Jz
-            types += [J.PrismaticY, J.RevoluteZ, J.RevoluteY if spinning else J.RevoluteX]
-            parents += [-1, k, k + 1]
-            offsets += [list(lay.com[b]), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-            inertias += [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
-            masses += [0.0, 0.0, lay.mass[b]]
         q0, qt0 = tree_initial(model)
-        self.node = mbs.AddNode(ei.NodeGenericODE2(
-            referenceCoordinates=[0.0] * n_tree, initialCoordinates=list(q0), initialCoordinates_t=list(qt0),
-            numberOfODE2Coordinates=n_tree))
-        self.tree = mbs.AddObject(ei.ObjectKinematicTree(
-            nodeNumber=self.node, gravity=[0.0, 0.0, -lay.g], jointTypes=types, linkParents=parents,
-            # Exudyn's stubs give Matrix3DList/Vector3DList no initialiser argument; the bindings take a list
-            jointTransformations=exu.Matrix3DList([np.eye(3)] * n_tree),  # type: ignore[call-arg]
-            jointOffsets=exu.Vector3DList(offsets),  # type: ignore[call-arg]
-            linkInertiasCOM=exu.Matrix3DList(inertias),  # type: ignore[call-arg]
-            linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * n_tree),  # type: ignore[call-arg]
-            linkMasses=masses, forceUserFunction=self._wheelrail,
-            visualization=ei.VObjectKinematicTree(show=False)))
+        self.node, self.tree = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail)
 
         def marker(body, local):
             return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=3 * body + 2,

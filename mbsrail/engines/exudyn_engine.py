@@ -15,15 +15,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..layout import N_LOAD
 from ..linear import LinearModel
 from ..model import Model
 from ..physics.speed import evaluate as speed_evaluate
 from ..results import Status
 from ..scene import SceneError
 from ._exudyn_common import ExudynVehicle
-from ._exudyn_loads import loads_history, scratch, tree_layout, wheelrail_args
+from ._exudyn_loads import tree_layout
 from ._exudyn_rigid import RigidVehicle
+from ._exudyn_route import RouteTreeVehicle
 from ._exudyn_tree import TreeVehicle
 from .base import EngineFunctions, Failure, Samples, step_limit_over_speeds, steps_of
 
@@ -33,9 +33,10 @@ FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": Ri
 
 def check_supported(model: Model) -> None:
     sim = model.run
-    if model.curved:
-        raise SceneError("track.route: the Exudyn engine runs straight track only so far (its bodies would have "
-                         "to move along the curve in inertial coordinates); use simulation.engine: reference")
+    if model.curved and model.cant_pivot != "centreline":
+        raise SceneError("track.route.cant_pivot = 'inner_rail': the Exudyn engine turns the cant about the "
+                         "centreline only (the inner-rail pivot raises the centreline, a vertical motion the "
+                         "lateral model does not have); use cant_pivot: centreline or simulation.engine: reference")
     if sim.integrator != "rk4":
         raise SceneError(
             f"simulation.integrator = '{sim.integrator}': the Exudyn engine integrates with Exudyn's "
@@ -44,7 +45,11 @@ def check_supported(model: Model) -> None:
 
 
 def build_vehicle(model: Model, formulation: str | None = None) -> ExudynVehicle:
-    """The assembled Exudyn system of the formulation the scene selects (or ``formulation``)."""
+    """The assembled Exudyn system of the formulation the scene selects (or ``formulation``); on
+    a curved route always the route tree (:mod:`._exudyn_route`), the bodies moving along the
+    curve in inertial coordinates."""
+    if model.curved:
+        return RouteTreeVehicle(model)
     return FORMULATIONS[formulation or model.run.exudyn_formulation](model)
 
 
@@ -122,9 +127,7 @@ class ExudynStepper:
         self.h, self.every, self.n_steps = steps_of(model)
         self.veh = build_vehicle(model)
         self.done = 0
-        self.tree = tree_layout(model.layout)
-        self._tree_args = wheelrail_args(model, self.tree.at)  # both formulations report the tree layout
-        self._tree_scratch = scratch(self.tree.n, model.layout.n_wheelsets)
+        self.tree = tree_layout(model.layout)  # every formulation reports its samples in the tree layout
         import sys
 
         self.info: dict = {"formulation": f"{self.veh.formulation}: {self.veh.description}",
@@ -138,15 +141,7 @@ class ExudynStepper:
         t = np.rint(raw["q"][:, 0] / dt_out) * dt_out
         q_tree = raw["q"][:, 1:]
         qt_tree = raw["qt"][:, 1:]
-        n = t.size
-        nw = model.layout.n_wheelsets
-        loads = np.zeros((n, nw, N_LOAD))
-        zeta = np.zeros((n, nw))
-        if n:
-            with np.errstate(all="ignore"):
-                loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q_tree), np.ascontiguousarray(qt_tree),
-                              self._tree_args, self._tree_scratch, loads, zeta)
-        floor = {p: raw[p][:, 2] for p in model.floor}  # global y component
+        loads, zeta, floor = self.veh.history(t, raw)
         V = speed_evaluate(model.law, t)[1]
         return Samples(t=t, q=q_tree[:, self.tree.of_q], omega=qt_tree[:, self.tree.spin] - V[:, None] / model.contact.r0,
                        floor=floor, loads=loads, zeta=zeta, layout=model.layout)

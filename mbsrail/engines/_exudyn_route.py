@@ -1,0 +1,179 @@
+"""The Exudyn engine on curved track (any scene with a curved ``track.route``): one
+``ObjectKinematicTree`` whose bodies move along the route in inertial coordinates, so that their
+headings really turn and every inertial effect of the curve (centrifugal force, gravity in the
+cant, the frame's yaw and roll accelerations, the gyroscopic moments of the spinning wheelsets,
+the suspension's deflections between bodies at different arc lengths) is Exudyn's own, computed
+independently of the reference engine's track-following frame (:mod:`mbsrail.model.rhs`).
+
+Per body a chain of seven joints from ground:
+- the base, prescribed along the route at the body's arc length s_i (:func:`._exudyn_loads.exudyn_route_wheelrail`,
+  the large-mass method): PrismaticX and PrismaticY (the centreline's plan-view position,
+  :func:`mbsrail.physics.route.pose_at`), RevoluteZ (the heading), RevoluteX at rail level (the
+  cant, -phi_t);
+- the seed's coordinates in that local track frame: PrismaticY (y, at the CoM's height), RevoluteZ
+  (yaw alpha from the local tangent), RevoluteX (roll phi) or, for a wheelset, RevoluteY (spin).
+The suspension elements are ``ObjectConnectorRigidBodySpringDamper`` acting in the upper body's
+axes (the Cartesian connector of the straight-track formulations acts in global axes, which the
+turning headings would mix), the roll bars the same with a roll stiffness. The floor channels are
+the carbody's acceleration relative to its track frame, y'' + x_p alpha'' - h phi'' from Exudyn's
+coordinate accelerations, as the reference engine reports them.
+"""
+from __future__ import annotations
+
+from . import _exudyn_common  # noqa: F401  (first: it selects Exudyn's compiled module)
+
+# isort: split
+import exudyn as exu
+import numpy as np
+from exudyn import itemInterface as ei
+
+from ..channels import floor_acceleration
+from ..layout import N_LOAD, Layout
+from ..model import Model
+from ..model.rhs import system
+from ..physics.route import pose_table
+from ..physics.speed import evaluate as speed_evaluate
+from ._exudyn_common import ExudynVehicle, add_kinematic_tree, compiled_entry, layout
+from ._exudyn_loads import (
+    RouteArgs,
+    base_reference,
+    exudyn_route_wheelrail,
+    route_loads_history,
+    route_scratch,
+    tree_layout,
+    wheelrail_args,
+)
+
+BASE = ("track_x", "track_y", "track_psi", "track_roll")
+# the large-mass drive: 1e10 kg (kg m2) against the vehicle's 1e3-1e5, its error decaying at 100 rad/s
+# critically damped, fast enough to follow a kink in the cant within about 20 ms (-100 1/s is well inside
+# RK44's stability region at the scenes' steps); tools/exudyn_drive_check.py: 4th order kept, no rounding loss up to 1e14
+# (the drive's values are the tool's)
+DRIVE = np.array([1e10, 100.0, 1.0])
+POSE_STEP = 0.5  # m between the plan view's nodes
+
+
+def route_coords(lay: Layout) -> tuple[str, ...]:
+    """The route tree's coordinates: per body its base and the seed's three."""
+    return tuple(f"{b.name}/{d}" for b in lay.table
+                 for d in BASE + ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
+
+
+class RouteTreeVehicle(ExudynVehicle):
+    formulation = "route tree"
+    description = "ObjectKinematicTree along the route (49 coordinates: 21 free, 28 driven), RK44"
+
+    def __init__(self, model: Model):
+        super().__init__(model)
+        mbs = self.mbs
+        lay = layout(model)
+        table = lay.layout.table
+        names = route_coords(lay.layout)
+        self.names = names
+        at = {n: i for i, n in enumerate(names)}
+        n_coords = len(names)
+        free = tree_layout(lay.layout)
+        self.free = free
+        self.tree_index = np.array([at[n] for n in free.coords])  # the 21 free coordinates
+        self.description = (f"ObjectKinematicTree along the route ({n_coords} coordinates: {free.n} free, "
+                            f"{n_coords - free.n} driven along the route), RK44")
+        sy = system(model)
+        # the plan view over every arc length a body reaches (linearisation looks before the start)
+        X = speed_evaluate(model.law, np.array([-2.0 - 10.0 * model.offsets[-1] / model.law.v[0],
+                                                model.run.duration + 1.0]))[0]
+        s0, s1 = X[0] + sy.bodies.xs.min() - 20.0, X[1] + sy.bodies.xs.max() + 20.0
+        pose = pose_table(model.route, s0, s1, POSE_STEP)
+        base = np.array([[at[f"{b.name}/{d}"] for d in BASE] for b in table], dtype=np.int64)
+        of_q = np.array([at[n] for n in lay.layout.dof_names], dtype=np.int64)
+        self.args = RouteArgs(wheelrail_args(model, at), sy, pose, base, of_q, DRIVE.copy())
+        self.work = route_scratch(n_coords, lay.layout)
+        z = np.zeros(n_coords)
+        self._kernel = compiled_entry(exudyn_route_wheelrail, 0.0, z, z, self.args, self.work)
+        args, work = self.args, self.work
+
+        def user_function(mbs, t, itemNumber, q, q_t):
+            self._kernel(t + self.t_shift, np.asarray(q), np.asarray(q_t), args, work)
+            return work.f
+
+        self._wheelrail = user_function
+        q0, qt0 = self.initial(model, at, free)
+        J = exu.JointType
+        M_big = float(DRIVE[0])
+        zero = np.zeros((3, 3))
+        driven = [(J.PrismaticX, zero, 0.0), (J.PrismaticY, zero, M_big), (J.RevoluteZ, np.diag([0.0, 0.0, M_big]), 0.0),
+                (J.RevoluteX, np.diag([M_big, 0.0, 0.0]), 0.0)]  # the large mass: module docstring
+        self.node, self.tree = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail, driven,
+                                                  lambda b: [0.0, 0.0, lay.com[b][2]])
+
+        def marker(body, local):
+            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=7 * body + 6,
+                                                             localPosition=list(local)))
+
+        def connector(m0, m1, k6, c6, offset6):
+            # forces in marker 0's axes, the displacement of marker 1 from marker 0 expressed there
+            mbs.AddObject(ei.ObjectConnectorRigidBodySpringDamper(
+                markerNumbers=[m0, m1], stiffness=np.diag(k6), damping=np.diag(c6), offset=list(offset6),
+                useIntrinsicFormulation=False, visualization=ei.VObjectConnectorRigidBodySpringDamper(show=False)))
+
+        for e in lay.elements:
+            # marker 0 on the upper body: the lower one may be a wheelset, whose link spins (the
+            # element's axes would turn with it). No preload offset: in body axes it would turn
+            # with the upper body's roll, a follower force the seed's elements (fixed in the track
+            # frame) do not have; the weights' roll moments it stands for are a load instead
+            # (gravity_stiffness, in the user function), and each body's weight is carried by its base
+            connector(marker(e.b1, e.local1), marker(e.b0, e.local0), list(e.k) + [0.0] * 3, list(e.c) + [0.0] * 3,
+                      [0.0] * 6)
+        for bar in lay.roll_bars:
+            connector(marker(bar.b1, (0.0, 0.0, 0.0)), marker(bar.b0, (0.0, 0.0, 0.0)), [0.0] * 3 + [bar.k, 0.0, 0.0],
+                      [0.0] * 6, [0.0] * 6)
+        ovt = exu.OutputVariableType
+        self.s_q = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates)
+        self.s_qt = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates_t)
+        self.s_qtt = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates_tt)
+        self.floor = {}  # the floor channels come from the coordinate accelerations (module docstring)
+        mbs.Assemble()
+
+    def initial(self, model: Model, at: dict, free) -> tuple[np.ndarray, np.ndarray]:
+        """Initial coordinates: the scene's state in the free ones, the bases on the route at t = 0."""
+        n = model.layout.n_dof
+        q0 = np.zeros(len(at))
+        qt0 = np.zeros(len(at))
+        idx = np.array([at[c] for c in free.coords])
+        q_free = np.zeros(free.n)
+        qt_free = np.zeros(free.n)
+        q_free[free.of_q] = model.x0[:n]
+        qt_free[free.of_q] = model.x0[n:2 * n]
+        qt_free[free.spin] = model.law.v[0] / model.contact.r0 + model.x0[2 * n:]
+        q0[idx], qt0[idx] = q_free, qt_free
+        ref, rate = base_reference(0.0, self.args)
+        q0[self.args.base.ravel()] = ref.ravel()
+        qt0[self.args.base.ravel()] = rate.ravel()
+        return q0, qt0
+
+    def _states(self):
+        keep = np.concatenate([[0], 1 + self.tree_index])
+        return (np.asarray(self.mbs.GetSensorStoredData(self.s_q))[:, keep],
+                np.asarray(self.mbs.GetSensorStoredData(self.s_qt))[:, keep])
+
+    def run(self, t0: float, n_steps: int) -> dict[str, np.ndarray]:
+        """:meth:`ExudynVehicle.run`, and every coordinate with its rates and accelerations
+        ("q_all", "qt_all", "qtt_all": [t, ...]) for :meth:`history`."""
+        out = super().run(t0, n_steps)
+        for key, sensor in (("q_all", self.s_q), ("qt_all", self.s_qt), ("qtt_all", self.s_qtt)):
+            out[key] = np.asarray(self.mbs.GetSensorStoredData(sensor))
+        return out
+
+    def history(self, t: np.ndarray, raw: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Loads and zeta from the curved-track user function on all coordinates; the floor
+        accelerations relative to the carbody's track frame from the coordinate accelerations."""
+        q, qt, qtt = (raw[k][:, 1:] for k in ("q_all", "qt_all", "qtt_all"))
+        lay = self.model.layout
+        loads = np.zeros((t.size, lay.n_wheelsets, N_LOAD))
+        zeta = np.zeros((t.size, lay.n_wheelsets))
+        if t.size:
+            with np.errstate(all="ignore"):
+                route_loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q), np.ascontiguousarray(qt),
+                                    self.args, route_scratch(q.shape[1], lay), loads, zeta)
+        qdd = qtt[:, self.tree_index][:, self.free.of_q]
+        floor = {p: floor_acceleration(qdd, xp, self.model.run.floor_height, lay) for p, xp in self.model.floor.items()}
+        return loads, zeta, floor
