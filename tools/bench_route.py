@@ -13,6 +13,10 @@ term is evaluated at every right-hand side:
   cost of the curve terms plus that of the harder contact (more normal-force iterations).
 Reports the medians of the RK4 kernel's wall time (the engine call, compiled beforehand) and
 their ratios to straight track; prints the machine and the date. No test asserts a timing.
+
+With --exudyn (4 s simulated, 1 ms step): the Exudyn engine on the same routes (its bodies moving
+along them in inertial coordinates, mbsrail/engines/_exudyn_route.py, 49 coordinates) against its
+straight-track formulations 'rigid' (the default) and 'tree' (21 coordinates).
 """
 from __future__ import annotations
 
@@ -28,7 +32,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from mbsrail.engines import reference  # noqa: E402
+import numpy as np  # noqa: E402
+
+import mbsrail  # noqa: E402
+from mbsrail.engines import exudyn_engine, reference  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402
 from mbsrail.scene import load_scene  # noqa: E402
 
@@ -42,11 +49,12 @@ SETS = ["simulation.engine=reference", "simulation.duration=20", "track.speed_km
         "output.figure=false"]
 
 
-def timed(model) -> float:
-    """Wall time of the whole RK4 integration (one kernel call) of ``model``."""
-    stepper = reference.RK4Stepper(model)
+def timed(model, stepper=reference.RK4Stepper) -> float:
+    """Wall time of the whole integration of ``model`` (one engine call; the Exudyn system is
+    built, the reference kernel compiled, beforehand)."""
+    run = stepper(model)
     t0 = time.perf_counter()
-    _, failure = stepper.advance(stepper.n_steps)
+    _, failure = run.advance(run.n_steps)
     wall = time.perf_counter() - t0
     assert failure is None, failure
     return wall
@@ -55,9 +63,13 @@ def timed(model) -> float:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=7)
+    p.add_argument("--exudyn", action="store_true", help="the Exudyn engine (4 s, 1 ms) instead of the reference")
     a = p.parse_args(argv)
-    straight = build_model(load_scene(REF, SETS))
-    curved = {k: build_model(load_scene(REF, [*SETS, r])) for k, r in ROUTES.items()}
+    if a.exudyn:
+        return exudyn_main(a.repeat)
+    scenes = {"straight": load_scene(REF, SETS), **{k: load_scene(REF, [*SETS, r]) for k, r in ROUTES.items()}}
+    straight = build_model(scenes["straight"])
+    curved = {k: build_model(scenes[k]) for k in ROUTES}
     assert all(m.curved for m in curved.values()) and not straight.curved
     for m in (straight, *curved.values()):  # compile
         timed(m)
@@ -66,14 +78,37 @@ def main(argv: list[str] | None = None) -> int:
         times["straight"].append(timed(straight))
         for k, m in curved.items():
             times[k].append(timed(m))
+    report(times, straight.run.duration)
+    for k, sc in scenes.items():  # what the right-hand side's main cost, the normal-force iteration, does there
+        ch = mbsrail.simulate(sc).channels
+        its = np.mean([ch[f"{w}/iterations"].mean() for w in straight.layout.wheelsets])
+        print(f"{k:14s}: {its:.2f} normal-force iterations per wheelset and evaluation (mean)")
+    return 0
+
+
+def exudyn_main(repeat: int) -> int:
+    sets = [*SETS, "simulation.engine=exudyn", "simulation.duration=4", "simulation.transient=1",
+            "simulation.step=0.001"]
+    models = {f"straight-{f}": build_model(load_scene(REF, [*sets, f"simulation.exudyn_formulation={f}"]))
+              for f in ("rigid", "tree")}
+    models.update({k: build_model(load_scene(REF, [*sets, r])) for k, r in ROUTES.items()})
+    for m in models.values():  # compile
+        timed(m, exudyn_engine.ExudynStepper)
+    times: dict[str, list[float]] = {k: [] for k in models}
+    for _ in range(repeat):
+        for k, m in models.items():
+            times[k].append(timed(m, exudyn_engine.ExudynStepper))
+    report(times, 4.0, base="straight-rigid", goal="")
+    return 0
+
+
+def report(times: dict[str, list[float]], sim: float, base: str = "straight", goal: str = " (goal <= 1.3)") -> None:
     med = {k: statistics.median(v) for k, v in times.items()}
-    sim = straight.run.duration
     print(f"# {platform.node()} ({os.cpu_count()} cores, {platform.processor() or platform.machine()}), "
           f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, load {os.getloadavg()[0]:.2f}")
     for k, t in med.items():
-        ratio = "" if k == "straight" else f", {t / med['straight']:.2f}x straight (goal <= 1.3)"
-        print(f"{k:9s}: median {t * 1e3:7.1f} ms for {sim:g} s simulated (RTF {sim / t:5.0f}x){ratio}")
-    return 0
+        ratio = "" if k == base else f", {t / med[base]:.2f}x {base}{goal}"
+        print(f"{k:14s}: median {t * 1e3:8.1f} ms for {sim:g} s simulated (RTF {sim / t:6.1f}x){ratio}")
 
 
 if __name__ == "__main__":

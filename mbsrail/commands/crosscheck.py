@@ -10,6 +10,23 @@ Three checks, tolerances as the issue states them (not to be loosened):
 - above the critical speed (default 300 km/h; linear critical speed of the reference vehicle is
   between 250 and 300 km/h), from wheelset1/y = 3 mm on the design alignment: both engines reach a
   hunting limit cycle of the same amplitude (3 %) and frequency (1 %).
+On a scene with a curved ``track.route`` the eigenvalue and hunting checks run on the same scene
+without the route (both linearise about straight running), and a fourth check, ``curve``, runs
+both engines on the route without the irregularity (Exudyn's bodies moving along it in inertial
+coordinates): for every wheelset's y and alpha, the carbody's y and phi and the first and last
+wheelsets' Q and Y, the mean over the last second of the vehicle in the body of the curve (the
+quasi-static curving state; the run's last second if it never is) within 1 % and the r.m.s. of
+the difference within 5 % (the transitions), each relative to its quantity's scale: the largest
+|mean| and r.m.s. among the channels of the same quantity (every wheelset's y, every wheel's Q).
+Measured: on an 80 m transition into 1200 m with 120 mm cant at 160 km/h, 4 s at 1 ms
+(tests/test_exudyn_curve.py runs it at 2.5 ms), 0.34 % and 1.6 % at most through Bloss, 0.46 % and
+3.2 % through a clothoid (whose kinks the reference engine applies as kicks, mbsrail.model.rhs.frame_kicks);
+0.58 % and 4.0 % through a 40 m Bloss transition, the r.m.s. growing about as 1/L^2 like the
+error of the reference engine's offsets between bodies (curvature linear between them). On
+scenes/curve.yaml 0.21 % and 0.9 %. In scenes/tight_curve.yaml (300 m) the carbody's roll
+differs by 1.8 %, beyond the 1 %: a second-order difference of the steady state itself (0.22 %
+at 1200 m, 1.75 % at 300 m from the quasi-static state, tools/curving_numbers.py --exudyn),
+likely the reference engine's offsets between bodies, linear in the bogies' 32 mrad yaw.
 The reference engine always runs at its scene step; the Exudyn engine at ``--exudyn-step``, in
 the formulation the scene selects (``simulation.exudyn_formulation``: 'tree' or 'rigid', e.g.
 ``--set simulation.exudyn_formulation=tree``); every check runs the same for both.
@@ -27,6 +44,8 @@ from ..analyses.metrics import rms
 from ..api import linearize, simulate
 from ..channels import FLOOR_POINTS
 from ..errors import InputError, Interrupted, RunFailed
+from ..model import build_model
+from ..physics.speed import evaluate as speed_evaluate
 from ..scene import Scene, apply_overrides, load_scene, scene_dict, scene_from_dict
 from . import kit
 
@@ -37,6 +56,9 @@ CORR_MIN = 0.999
 AMP_TOL = 0.03
 LC_FREQ_TOL = 0.01
 MIN_DURATION = 5.0
+CURVE_MEAN_TOL = 0.01
+CURVE_RMS_TOL = 0.05
+CURVE_WINDOW = 1.0  # s: the mean over the run's last second
 
 
 def with_changes(scene: Scene, changes: dict[str, Any]) -> Scene:
@@ -107,6 +129,80 @@ def time_history_check(scene: Scene, exudyn_step: float | None = None, should_st
     corr = float(np.corrcoef(r.channels["carbody/y"][m], e.channels["carbody/y"][m])[0, 1])
     out["corr"] = corr
     out["ok"] = bool(ok and corr > CORR_MIN)
+    return out
+
+
+def curve_channels(layout) -> list[str]:
+    first, last = layout.wheelsets[0], layout.wheelsets[-1]
+    return ([f"{w}/{d}" for w in layout.wheelsets for d in ("y", "alpha")] + ["carbody/y", "carbody/phi"]
+            + [f"{w}/wheel{k}/{f}" for w in (first, last) for k in (1, 2) for f in ("Q", "Y")])
+
+
+def curve_quantity(name: str) -> str:
+    """The quantity a curving channel shows: 'carbody/y', 'wheelset/y', 'wheel/Q', ..."""
+    body, _, rest = name.partition("/")
+    if rest.startswith("wheel"):
+        return "wheel/" + rest.rpartition("/")[2]
+    return ("wheelset/" if body.startswith("wheelset") else f"{body}/") + rest
+
+
+def curve_window(model, t: np.ndarray) -> tuple[np.ndarray, str]:
+    """The samples where the whole vehicle is in the body of a circular curve (a section of
+    constant nonzero curvature and cant), the last second of the longest such stay; else the
+    run's last second. With a description for the report."""
+    r = model.route
+    X = speed_evaluate(model.law, t)[0]
+    front, rear = model.s_body.max(), model.s_body.min()  # the vehicle spans its wheelsets
+    best = None
+    for i in range(r.k0.size):
+        if r.k0[i] == 0.0 or r.k0[i] != r.k1[i] or r.h0[i] != r.h1[i]:
+            continue
+        inside = (X + rear >= r.s[i]) & (X + front <= r.s[i + 1])
+        if inside.any() and (best is None or inside.sum() > best[0].sum()):
+            best = (inside, i)
+    if best is None:
+        return t >= t[-1] - CURVE_WINDOW - 1e-12, f"the run's last {CURVE_WINDOW:g} s (no curve body)"
+    inside, i = best
+    t_end = t[inside][-1]
+    window = inside & (t >= t_end - CURVE_WINDOW - 1e-12)
+    radius = 1.0 / abs(r.k0[i])
+    return window, (f"the last {CURVE_WINDOW:g} s of the vehicle in the {radius:.0f} m curve "
+                    f"(t = {t[window][0]:.2f}-{t_end:.2f} s)")
+
+
+def curve_check(scene: Scene, exudyn_step: float | None = None, should_stop=None) -> dict:
+    """Both engines on the scene's curved route without the irregularity (the curve terms only;
+    the time check covers the irregularity): per curving channel the mean in the body of the
+    curve (:func:`curve_window`) and the r.m.s. of the difference (module docstring)."""
+    scene = with_changes(scene, {"track.irregularity.spectrum": "none"})
+    r, e = _run_both(scene, exudyn_step, should_stop)
+    out: dict = {"status": (r.status, e.status), "channels": {}}
+    if not (r.ok and e.ok) or r.t.size != e.t.size:
+        out["ok"] = False
+        out["message"] = f"reference: {r.status} {r.message}; exudyn: {e.status} {e.message}"
+        return out
+    model = build_model(scene, alignment=False)
+    window, out["window"] = curve_window(model, r.t)
+    names = curve_channels(model.layout)
+    means = {n: (float(r.channels[n][window].mean()), float(e.channels[n][window].mean())) for n in names}
+    # each difference relative to its quantity's scale: the largest |mean| and r.m.s. among the
+    # channels of the same quantity (every wheelset's y, every wheel's Q, ...), so that a wheelset
+    # near the centreline is not judged by its own near-zero value
+    group = {n: curve_quantity(n) for n in names}
+    mean_scale: dict[str, float] = {}
+    rms_scale: dict[str, float] = {}
+    for n in names:
+        g = group[n]
+        mean_scale[g] = max(mean_scale.get(g, 0.0), abs(means[n][0]))
+        rms_scale[g] = max(rms_scale.get(g, 0.0), rms(r.channels[n]))
+    ok = True
+    for n in names:
+        ma, mb = means[n]
+        d_mean = abs(mb - ma) / max(mean_scale[group[n]], 1e-12)
+        d_rms = rms(e.channels[n] - r.channels[n]) / max(rms_scale[group[n]], 1e-12)
+        out["channels"][n] = (ma, mb, d_mean, d_rms)
+        ok &= d_mean <= CURVE_MEAN_TOL and d_rms <= CURVE_RMS_TOL
+    out["ok"] = bool(ok)
     return out
 
 
@@ -186,7 +282,20 @@ def print_hunting(res: dict) -> None:
     print(f"{'freq Hz':>10} {fr:12.4f} {fe:12.4f} {df:10.2e}")
 
 
-CHECKS = ("eig", "time", "hunt")
+def print_curve(res: dict, scene: Scene) -> None:
+    print(f"\nCurved route, {scene.name} without the irregularity, {scene.simulation.duration:g} s (mean in the "
+          f"curve's body within {CURVE_MEAN_TOL:.0%}, r.m.s. of the difference within {CURVE_RMS_TOL:.0%}): "
+          f"{_mark(res['ok'])}")
+    if "message" in res:
+        print("  " + res["message"])
+        return
+    print(f"mean over {res['window']}")
+    print(f"{'channel':>20} {'mean ref':>12} {'mean exu':>12} {'rel diff':>9} {'rms diff':>9}")
+    for name, (ma, mb, dm, dr) in res["channels"].items():
+        print(f"{name:>20} {ma:12.5g} {mb:12.5g} {dm:9.2e} {dr:9.2e}")
+
+
+CHECKS = ("eig", "time", "hunt", "curve")
 
 
 def _speed(text: str, option: str) -> float:
@@ -212,7 +321,8 @@ def _speed(text: str, option: str) -> float:
 def check_args(args) -> tuple[set[str], list[float]]:
     """The checks and eigenvalue speeds asked for; :class:`InputError` (exit 2) naming the option
     and what it accepts (issue 9: an unknown check used to pass with nothing checked)."""
-    checks = [c.strip() for c in args.checks.split(",") if c.strip()]
+    text = args.checks if args.checks is not None else "eig,time,hunt"
+    checks = [c.strip() for c in text.split(",") if c.strip()]
     unknown = [c for c in checks if c not in CHECKS]
     if unknown or not checks:
         what = f"unknown check '{unknown[0]}'" if unknown else "no check given"
@@ -230,7 +340,8 @@ def check_args(args) -> tuple[set[str], list[float]]:
 def build_parser(prog: str = "mbsrail crosscheck") -> argparse.ArgumentParser:
     p = kit.parser(prog, (__doc__ or "").splitlines()[0], "scenes/ref.yaml --checks eig,time --speeds 100,200",
                    scene="scene YAML file", out=None, quiet="no progress bar")
-    p.add_argument("--checks", default="eig,time,hunt", help="comma list of eig, time, hunt")
+    p.add_argument("--checks", default=None,
+                   help="comma list of eig, time, hunt, curve (default: eig,time,hunt, and curve on a curved route)")
     p.add_argument("--speeds", default="100,200", help="eigenvalue speeds [km/h]")
     p.add_argument("--hunting-speed", type=float, default=300.0, help="speed above critical [km/h]")
     p.add_argument("--exudyn-step", type=float, default=None, help="Exudyn step [s] (default: the scene's)")
@@ -245,17 +356,23 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail crosscheck") -> int
 def _main(args, work: kit.Work) -> int:
     checks, speeds = check_args(args)
     scene = load_scene(args.scene, args.overrides)
+    curved = scene.track.route is not None and build_model(scene, alignment=False).curved
+    if curved and args.checks is None:
+        checks.add("curve")
+    if "curve" in checks and not curved:
+        raise InputError(f"--checks curve: {scene.name} has no curved track.route; accepted on a scene with one")
+    straight = with_changes(scene, {"track.route": None}) if curved else scene  # eig, hunt: about straight running
     step = args.exudyn_step if args.exudyn_step is not None else scene.simulation.step
     print(f"Exudyn formulation '{scene.simulation.exudyn_formulation}', step {step:g} s")
     stop = work.stop
-    steps = len(speeds) * ("eig" in checks) + ("time" in checks) + ("hunt" in checks)
+    steps = len(speeds) * ("eig" in checks) + ("time" in checks) + ("hunt" in checks) + ("curve" in checks)
     bar = kit.progress(steps, "cross-check", "checks", quiet=args.quiet)
     ok = True
     try:
         if "eig" in checks:
             for v in speeds:
                 with stop.interruptible():
-                    res = eigen_check(scene, v)
+                    res = eigen_check(straight, v)
                 print_eigen(res)
                 ok &= res["ok"]
                 bar.update(1)
@@ -265,8 +382,13 @@ def _main(args, work: kit.Work) -> int:
             ok &= res["ok"]
             bar.update(1)
         if "hunt" in checks:
-            res = hunting_check(scene, args.hunting_speed, exudyn_step=args.exudyn_step, should_stop=stop)
+            res = hunting_check(straight, args.hunting_speed, exudyn_step=args.exudyn_step, should_stop=stop)
             print_hunting(res)
+            ok &= res["ok"]
+            bar.update(1)
+        if "curve" in checks:
+            res = curve_check(scene, args.exudyn_step, should_stop=stop)
+            print_curve(res, scene)
             ok &= res["ok"]
             bar.update(1)
     finally:
