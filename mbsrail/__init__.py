@@ -44,11 +44,11 @@ _WHERE = {"load_scene": "api", "simulate": "api", "linearize": "api", "steady_cu
           "LinearModel": "linear", "Modes": "linear", "Scene": "scene", "SceneError": "scene", "Status": "results"}
 
 if TYPE_CHECKING:
-    from .api import Run, linearize, load_scene, simulate, steady_curving
-    from .linear import LinearModel, Modes
-    from .results import Status
-    from .scene import Scene, SceneError
-    from .summary import Summary
+    from mbsrail.api import Run, linearize, load_scene, simulate, steady_curving
+    from mbsrail.linear import LinearModel, Modes
+    from mbsrail.results import Status
+    from mbsrail.scene import Scene, SceneError
+    from mbsrail.summary import Summary
 
 
 def __getattr__(name: str) -> Any:

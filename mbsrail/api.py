@@ -20,15 +20,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .channels import unit_of
-from .linear import LinearModel
-from .results import RunResult, Status
-from .scene import Scene, SceneError, apply_overrides, scene_dict, scene_from_dict
-from .scene import load_scene as _load_file
-from .summary import Summary
+from mbsrail.channels import unit_of
+from mbsrail.linear import LinearModel
+from mbsrail.results import RunResult, Status
+from mbsrail.scene import Scene, SceneError, apply_overrides, scene_dict, scene_from_dict
+from mbsrail.scene import load_scene as _load_file
+from mbsrail.summary import Summary
 
 if TYPE_CHECKING:
-    from .analyses.curving_cases import CurvingCase
+    from mbsrail.analyses.curving_cases import CurvingCase
 
 
 def load_scene(path_or_dict: str | Path | Mapping[str, Any] | Scene,
@@ -113,7 +113,7 @@ class Run:
         writes its log while the run goes, and a finished Run holds no log. A folder that holds another run is
         refused (:class:`~mbsrail.output.RunFolderError`, an input error) unless ``overwrite``.
         Returns the paths."""
-        from .output import open_run_dir, write_run
+        from mbsrail.output import open_run_dir, write_run
 
         if not isinstance(run_dir, (str, Path)):
             raise SceneError(f"run_dir: a folder path, got {type(run_dir).__name__} {run_dir!r:.60}")
@@ -135,8 +135,8 @@ def step_limit(scene: Scene) -> dict:
     """The scene engine's fixed-step stability limit (``rk4_step_limit_s``) and fastest
     eigenvalue (``max_abs_eigenvalue_1_s``) about centred running; pass it on to :func:`simulate`
     as ``step_info`` to avoid computing it twice."""
-    from .model import build_model
-    from .runner import stability
+    from mbsrail.model import build_model
+    from mbsrail.runner import stability
 
     return stability(build_model(scene))
 
@@ -150,12 +150,12 @@ def simulate(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | Non
     :class:`~mbsrail.scene.SceneError` before anything runs; a failed or interrupted run
     returns normally with its ``status`` and everything computed up to then. Arguments of the
     wrong kind (a progress that is not callable, a sink without ``write``) are refused up front."""
-    from .runner import prepare, run_model
+    from mbsrail.runner import prepare, run_model
 
     sinks = _check_run_args(sinks, progress, should_stop)
     scene = _with_engine(load_scene(scene) if not isinstance(scene, Scene) else scene, engine)
     if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
-        from .frequency_run import simulate_frequency
+        from mbsrail.frequency_run import simulate_frequency
 
         return simulate_frequency(scene)
     model, checks = prepare(scene, stability_info=step_info)
@@ -185,8 +185,8 @@ def linearize(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | No
     """The vehicle linearised about centred running on the design alignment at the scene's speed
     (or ``speed_kmh``) by its engine (or ``engine``): M, C, K (21 coordinates), the 38-state A,
     the alignment input matrices where the engine provides them, and ``eigen()``."""
-    from .engines import get_engine
-    from .model import build_model
+    from mbsrail.engines import get_engine
+    from mbsrail.model import build_model
 
     if speed_kmh is not None and (isinstance(speed_kmh, bool) or not isinstance(speed_kmh, (int, float))):
         raise SceneError(f"speed_kmh: a speed in km/h (a number), got {type(speed_kmh).__name__} {speed_kmh!r:.60}")
@@ -209,9 +209,9 @@ def steady_curving(scene: Scene | str | Path | Mapping[str, Any], *, radius: flo
     there is no valid steady state: no convergence, a wheel lifting, flange climbing beyond
     Nadal; the last state is kept). Arguments out of range raise
     :class:`~mbsrail.scene.SceneError` naming them."""
-    from .analyses.curving_cases import check_case, check_direction, solve_case
-    from .errors import InputError
-    from .model import build_model
+    from mbsrail.analyses.curving_cases import check_case, check_direction, solve_case
+    from mbsrail.errors import InputError
+    from mbsrail.model import build_model
 
     scene = load_scene(scene) if not isinstance(scene, Scene) else scene
     speed = scene.track.speed_kmh if speed_kmh is None else speed_kmh

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .layout import LOAD, SEED_LAYOUT, Layout
+from mbsrail.layout import LOAD, SEED_LAYOUT, Layout
 
 FLOOR_POINTS = ("centre", "front", "rear")
 WHEEL_QUANTITIES = ("X", "Y", "Q", "N", "flange", "Y_Q", "Tgamma")

@@ -6,7 +6,7 @@ import importlib
 import inspect
 import sys
 
-from .errors import EXIT_INPUT
+from mbsrail.errors import EXIT_INPUT
 
 COMMANDS = {
     "run": ("mbsrail.commands.run", "run one scene and write its run folder"),
@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     from_command_line = argv is None
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--version":
-        from . import __version__
+        from mbsrail import __version__
 
         print(f"mbsrail {__version__}")
         return 0
@@ -47,13 +47,13 @@ def main(argv: list[str] | None = None) -> int:
     if from_command_line and hasattr(module, "exit_process"):  # e.g. the study's quick exit after Ctrl-C
         module.exit_process(code)
     if from_command_line:  # the console script's wrapper exits with the code next
-        from ._exit import prepare_exit
+        from mbsrail._exit import prepare_exit
 
         prepare_exit()
     return code
 
 
 if __name__ == "__main__":
-    from ._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .yamlio import YamlInputError, load_file
+from mbsrail.yamlio import YamlInputError, load_file
 
 # the sub-folder of an example names the command that reads it; the top level holds run scenes
 COMMAND_OF_FOLDER = {"": "run", "studies": "study", "designs": "design"}

@@ -18,21 +18,30 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .analyses.criteria import assess_spectrum
-from .api import Run
-from .channels import FLOOR_POINTS, unit_of
-from .engines import get_engine
-from .engines.base import Samples
-from .engines.frequency import FrequencyResponse, UnstableError, expected_max, model_of, respond
-from .linear import LinearModel, modes_of
-from .model import build_model
-from .output import SUMMARY, atomic_write, open_run_dir, release_run_dir, sync_dir, temporary_name, write_run, write_summary
-from .output import _float_column as float_column
-from .plots import psd_figure
-from .results import RunResult, Status
-from .scene import Scene, provenance
-from .stability.modes import hunting_frequency
-from .summary import Summary
+from mbsrail.analyses.criteria import assess_spectrum
+from mbsrail.api import Run
+from mbsrail.channels import FLOOR_POINTS, unit_of
+from mbsrail.engines import get_engine
+from mbsrail.engines.base import Samples
+from mbsrail.engines.frequency import FrequencyResponse, UnstableError, expected_max, model_of, respond
+from mbsrail.linear import LinearModel, modes_of
+from mbsrail.model import build_model
+from mbsrail.output import (
+    SUMMARY,
+    atomic_write,
+    open_run_dir,
+    release_run_dir,
+    sync_dir,
+    temporary_name,
+    write_run,
+    write_summary,
+)
+from mbsrail.output import _float_column as float_column
+from mbsrail.plots import psd_figure
+from mbsrail.results import RunResult, Status
+from mbsrail.scene import Scene, provenance
+from mbsrail.stability.modes import hunting_frequency
+from mbsrail.summary import Summary
 
 SPECTRA = "spectra.parquet"
 PSD_FIGURE = "psd.png"
@@ -112,7 +121,7 @@ def summary_of(scene: Scene, resp, model) -> Summary:
         "derived": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in derived.items()},
         "engine_info": {"frequencies": resp.info.get("frequencies")},
     }
-    from .runner import warnings  # the command layer (runner imports this module): not at the top
+    from mbsrail.runner import warnings  # the command layer (runner imports this module): not at the top
 
     d["warnings"] = warnings(scene, d)
     p_max = max(d["flange_contact_probability"].values())

@@ -13,7 +13,7 @@ MIN_STAT_SAMPLES = 10  # output samples after the transient needed for an r.m.s.
 
 
 def _channels() -> int:
-    from .channels import channel_names
+    from mbsrail.channels import channel_names
 
     return len(channel_names())
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .layout import SEED_LAYOUT, Layout
+from mbsrail.layout import SEED_LAYOUT, Layout
 
 
 def coord_names(lay: Layout) -> tuple[str, ...]:

@@ -28,11 +28,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .channels import unit_of
-from .errors import InputError
-from .recording.html_report import page_for_folder
-from .results import RunResult
-from .scene import Scene, dump_scene, provenance
+from mbsrail.channels import unit_of
+from mbsrail.errors import InputError
+from mbsrail.recording.html_report import page_for_folder
+from mbsrail.results import RunResult
+from mbsrail.scene import Scene, dump_scene, provenance
 
 TIMESERIES = "timeseries.parquet"
 SUMMARY, SCENE_FILE, FIGURE = "summary.json", "scene.yaml", "floor_acceleration.png"
@@ -329,7 +329,7 @@ def write_run(run_dir: Path, scene: Scene, result: RunResult, summary, figure=No
                 figure.submit(temporary_name(run_dir / FIGURE), scene, result, sd)
                 drawing = figure
             else:
-                from .plots import floor_figure
+                from mbsrail.plots import floor_figure
 
                 try:
                     atomic_write(run_dir / FIGURE, lambda tmp: floor_figure(tmp, scene, result, sd))

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .channels import FLOOR_POINTS
-from .results import RunResult
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.results import RunResult
 
 COLOURS = {"centre": "tab:blue", "front": "tab:red", "rear": "tab:green"}
 # (colour, line style) of wheelsets 1-4: the hue tells the axle's place in its bogie (leading
@@ -45,7 +45,7 @@ def parameter_unit(key: str) -> str | None:
 
     # here, not at the top: the figure worker imports this module and must not pay for the
     # schema (pydantic, 0.2 s); the callers that label axes by scene key have it loaded already
-    from .scene import Scene
+    from mbsrail.scene import Scene
 
     model: object = Scene
     field = None
@@ -327,6 +327,6 @@ def _serve() -> int:
 
 
 if __name__ == "__main__":
-    from ._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(_serve())

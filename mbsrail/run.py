@@ -7,11 +7,11 @@ written). The command itself is :mod:`mbsrail.commands.run`.
 """
 from __future__ import annotations
 
-from .commands.run import build_parser, main, print_table
+from mbsrail.commands.run import build_parser, main, print_table
 
 __all__ = ["build_parser", "main", "print_table"]
 
 if __name__ == "__main__":
-    from ._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

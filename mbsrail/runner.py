@@ -11,17 +11,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .analyses.criteria import assess_run
-from .analyses.curving_outputs import curving_summary
-from .analyses.metrics import statistics
-from .analyses.safety import assess_run as assess_safety
-from .engines import get_engine
-from .engines.base import rk4_stability_limit  # noqa: F401 (part of the runner's interface)
-from .model import Model, build_model
-from .results import RunResult
-from .scene import Scene, SceneError, provenance
-from .stability.modes import hunting_frequency
-from .summary import Summary
+from mbsrail.analyses.criteria import assess_run
+from mbsrail.analyses.curving_outputs import curving_summary
+from mbsrail.analyses.metrics import statistics
+from mbsrail.analyses.safety import assess_run as assess_safety
+from mbsrail.engines import get_engine
+from mbsrail.engines.base import rk4_stability_limit  # noqa: F401 (part of the runner's interface)
+from mbsrail.model import Model, build_model
+from mbsrail.results import RunResult
+from mbsrail.scene import Scene, SceneError, provenance
+from mbsrail.stability.modes import hunting_frequency
+from mbsrail.summary import Summary
 
 
 def stability(model: Model) -> dict:
@@ -153,7 +153,7 @@ def run_model(
     """Simulate a model prepared from ``scene`` with its engine through the one driver; the result
     and its summary (whose provenance is the scene's). The sinks are closed with the summary, also
     after a failure or an interruption."""
-    from .engines.base import drive
+    from mbsrail.engines.base import drive
 
     engine = get_engine(model.run.engine)
     feed = _SinkFeed(sinks or [])
@@ -178,7 +178,7 @@ def execute(
 ) -> tuple[Model, RunResult, Summary]:
     """Build, check and simulate ``scene`` (no sinks). Raises :class:`SceneError` for invalid input."""
     if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
-        from .frequency_run import simulate_frequency
+        from mbsrail.frequency_run import simulate_frequency
 
         run = simulate_frequency(scene)
         return run.model, run.result, run.summary

@@ -19,11 +19,11 @@ import yaml
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
-from . import __version__
-from .errors import InputError
-from .limits import MIN_STAT_SAMPLES
-from .limits import check as check_resources
-from .yamlio import YamlInputError, clip, clip_repr, load_file, load_text
+from mbsrail import __version__
+from mbsrail.errors import InputError
+from mbsrail.limits import MIN_STAT_SAMPLES
+from mbsrail.limits import check as check_resources
+from mbsrail.yamlio import YamlInputError, clip, clip_repr, load_file, load_text
 
 SCHEMA_VERSION = 1
 

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .layout import SEED_LAYOUT, Layout
-from .recording.decimate import decimation, keep_mask
-from .recording.geometry import plan_of, vehicle_layout
+from mbsrail.layout import SEED_LAYOUT, Layout
+from mbsrail.recording.decimate import decimation, keep_mask
+from mbsrail.recording.geometry import plan_of, vehicle_layout
 
 MCAP_NAME = "run.mcap"
 PARTIAL_SUFFIX = ".partial"
@@ -36,7 +36,7 @@ def logged_channels(lay: Layout = SEED_LAYOUT, curved: bool = False) -> list[str
     accelerations, per wheelset the alignment zeta, y - zeta and, per wheel, X/Y/Q and the flange force.
     ``curved`` (a curved route): also per wheelset s, kappa and cant, and the carbody's a_nc (the
     viewer places the bodies on the curve from s); straight runs log exactly what they did before."""
-    from .channels import channel_names, curving_channel_names
+    from mbsrail.channels import channel_names, curving_channel_names
 
     skip = set() if curved else set(curving_channel_names(lay))
 
@@ -52,8 +52,8 @@ def logged_channels(lay: Layout = SEED_LAYOUT, curved: bool = False) -> list[str
 
 
 def run_metadata(scene, every: int) -> dict[str, str]:
-    from .channels import unit_of
-    from .scene import provenance
+    from mbsrail.channels import unit_of
+    from mbsrail.scene import provenance
 
     prov = provenance(scene)
     return {**{k: str(v) for k, v in prov.items()},
@@ -67,9 +67,9 @@ class McapSink:
     """The run log: poses of the 7 bodies (``/tf``) and every channel, in one chunked MCAP file."""
 
     def __init__(self, scene, path: Path, chunk_size: int | None = None) -> None:
-        from .channels import unit_of
-        from .recording.mcap_log import DEFAULT_CHUNK_SIZE, McapLogWriter
-        from .scene import dump_scene
+        from mbsrail.channels import unit_of
+        from mbsrail.recording.mcap_log import DEFAULT_CHUNK_SIZE, McapLogWriter
+        from mbsrail.scene import dump_scene
 
         self.scene = scene
         self.path = Path(path)  # the finished log; written as <path>.partial until close
@@ -85,7 +85,7 @@ class McapSink:
             metadata={"run": run_metadata(scene, self.every)},
             attachments=[("scene.yaml", "application/yaml", dump_scene(scene).encode())],
             chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
-        from .recording.schema import POSE_KEYS, VEHICLE_FRAME
+        from mbsrail.recording.schema import POSE_KEYS, VEHICLE_FRAME
 
         # where each of the writer's double slots comes from in [channels | poses]
         source: dict[str | tuple[str, str], int] = {c: i for i, c in enumerate(self.channels)}
@@ -95,7 +95,7 @@ class McapSink:
         self._columns = np.array([source[key] for key in self.writer.double_keys], dtype=np.intp)
 
     def write(self, t: np.ndarray, channels: dict) -> None:
-        from .recording.geometry import pose_matrix, vehicle_pose
+        from mbsrail.recording.geometry import pose_matrix, vehicle_pose
 
         m = keep_mask(self.scene, t)
         if not m.any():
@@ -112,7 +112,7 @@ class McapSink:
         self.samples += mat.shape[0]
 
     def close(self, summary: dict) -> None:
-        from .output import json_safe
+        from mbsrail.output import json_safe
 
         result = {k: str(summary.get(k, "")) for k in ("status", "message", "simulated_s", "wall_time_s")}
         try:
@@ -137,7 +137,7 @@ def make_sinks(scene, run_dir: Path, live: bool = False, pace: float | None = No
     if scene.output.mcap:
         sinks.append(McapSink(scene, Path(run_dir) / MCAP_NAME))
     if live:
-        from .recording.live import LiveSink
+        from mbsrail.recording.live import LiveSink
 
         sinks.append(LiveSink(scene, pace=pace, should_stop=should_stop, keep_serving=True))
     return sinks

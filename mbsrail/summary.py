@@ -5,7 +5,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from .results import Status
+from mbsrail.results import Status
 
 
 @dataclass(frozen=True)

@@ -26,11 +26,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..physics.speed import evaluate as speed_evaluate
-from . import filters
+from mbsrail.analyses import filters
+from mbsrail.physics.speed import evaluate as speed_evaluate
 
 if TYPE_CHECKING:
-    from ..model import CriteriaSettings, Model
+    from mbsrail.model import CriteriaSettings, Model
 
 WINDOW_M = 100.0
 STEP_M = 10.0

@@ -15,11 +15,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._jit import njit
-from ..layout import LOAD, N_LOAD
-from ..model import Model
-from ..model.rhs import make_work, rhs, system
-from ..physics import route as rt
+from mbsrail._jit import njit
+from mbsrail.layout import LOAD, N_LOAD
+from mbsrail.model import Model
+from mbsrail.model.rhs import make_work, rhs, system
+from mbsrail.physics import route as rt
 
 MAX_ITER = 60
 TOL = 1e-6  # N (and N m): the residual's largest entry; 1e-10 of the wheel load

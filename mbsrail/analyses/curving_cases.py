@@ -24,13 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..channels import flange_share
-from ..errors import InputError
-from ..layout import LOAD
-from ..model import Model
-from ..scene import MAX_CANT, MIN_RADIUS
-from . import curving
-from .safety import FLANGE_ANGLE_CIRCULAR_DEG, nadal_limit
+from mbsrail.analyses import curving
+from mbsrail.analyses.safety import FLANGE_ANGLE_CIRCULAR_DEG, nadal_limit
+from mbsrail.channels import flange_share
+from mbsrail.errors import InputError
+from mbsrail.layout import LOAD
+from mbsrail.model import Model
+from mbsrail.scene import MAX_CANT, MIN_RADIUS
 
 MAX_RADIUS = 1e6  # m, as track.route's curves
 MIN_SPEED_KMH, MAX_SPEED_KMH = 1.0, 600.0  # as track.speed_kmh

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter  # noqa: E402
 
-from .curving_cases import CurvingCase, WheelsetCurving  # noqa: E402
+from mbsrail.analyses.curving_cases import CurvingCase, WheelsetCurving  # noqa: E402
 
 WHEELSET_STYLES = (("-", 2.6), ((0, (4, 2)), 1.3), ((0, (1, 1.2)), 2.8), ((0, (6, 2, 1, 2)), 1.2))
 MAX_LEGEND_GROUPS = 12

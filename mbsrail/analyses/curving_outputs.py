@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.route import Route, evaluate, uncompensated
-from ..physics.speed import evaluate as speed_evaluate
-from .criteria import sum_y
+from mbsrail.analyses.criteria import sum_y
+from mbsrail.physics.route import Route, evaluate, uncompensated
+from mbsrail.physics.speed import evaluate as speed_evaluate
 
 
 def design_geometry(route: Route, s: np.ndarray) -> dict[str, np.ndarray]:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..channels import FLOOR_POINTS
-from ..results import RunResult
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.results import RunResult
 
 
 def rms(x: np.ndarray) -> float:
@@ -25,7 +25,7 @@ def statistics(result: RunResult, transient: float) -> dict:
     out["rms_lateral_acceleration"] = r
     out["critical_point"] = max(r, key=lambda p: r[p])
     if result.t.size > 1:
-        from .comfort import comfort_indices
+        from mbsrail.analyses.comfort import comfort_indices
 
         fs = 1.0 / (result.t[1] - result.t[0])
         out["comfort"] = {p: comfort_indices(ch[f"floor/{p}/a_y"][m], fs) for p in FLOOR_POINTS}

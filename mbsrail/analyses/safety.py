@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from ..channels import flange_share
-from . import filters
-from .criteria import _numbers, prudhomme_limit_N, sum_y
+from mbsrail.analyses import filters
+from mbsrail.analyses.criteria import _numbers, prudhomme_limit_N, sum_y
+from mbsrail.channels import flange_share
 
 LOW_PASS_HZ = 20.0
 WINDOW_M = 2.0
@@ -252,7 +252,7 @@ def flange_angle_deg(scene, model) -> tuple[float, str]:
         return cfg.flange_angle_deg, "output.safety.flange_angle_deg"
     tab = getattr(model.contact, "tab", None)
     if tab is not None:
-        from ..physics.profile_contact import NPT, PT_G  # the table's layout; the model has built it already
+        from mbsrail.physics.profile_contact import NPT, PT_G  # the table's layout; the model has built it already
 
         gamma = np.asarray(tab)[:, [p * NPT + PT_G for p in range(4)]]
         return float(np.degrees(np.max(np.abs(gamma)))), "the steepest contact angle of the profiles' contact table"
@@ -280,7 +280,7 @@ def run_sections(route_sections: list[dict] | None, s_start: float, s_end: float
 def assess_run(scene, model, result, warnings: list[str], sections: Sequence[Section] | None = None) -> dict:
     """:func:`assess` on a finished run (the summary's ``safety`` entry); every exceeded limit is
     appended to ``warnings``. Never fails the run: an error in the assessment is reported in it."""
-    from ..physics.speed import distance_travelled
+    from mbsrail.physics.speed import distance_travelled
 
     try:
         t = result.t
@@ -295,7 +295,7 @@ def assess_run(scene, model, result, warnings: list[str], sections: Sequence[Sec
                         q_qst_N=cfg.q_qst_max, unloading=cfg.unloading_max, flange_angle_deg=beta, mu=mu)
         Q0 = model.derived.get("Q_0_N") or scene.contact.Q_0
         if Q0 is None:
-            from ..model import static_wheel_load
+            from mbsrail.model import static_wheel_load
 
             Q0 = static_wheel_load(scene.vehicle)
         s = distance_travelled(scene, t)

@@ -16,16 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from ..channels import FLOOR_POINTS
-from ..errors import RunFailed
-from . import kit
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.commands import kit
+from mbsrail.errors import RunFailed
 
 MAX_SIMULATED_S = 2.0e5  # realisations x duration: simulated seconds of time domain (about an hour)
 
 
 def _time_scene_overrides(scene, duration: float | None) -> dict[str, Any]:
     """Overrides so that the synthesised alignment does not repeat within the run."""
-    from ..model import track_length
+    from mbsrail.model import track_length
 
     ov: dict[str, Any] = {}
     if duration is not None:
@@ -42,8 +42,8 @@ def _time_scene_overrides(scene, duration: float | None) -> dict[str, Any]:
 def auto_step(scene) -> float:
     """The studies' step rule: the largest output-interval divisor <= 2.5 ms and <= 0.8 x the RK4
     stability limit of the scene (the r.m.s. agrees with 1 ms to < 0.06 %, scenes/studies/speed.yaml)."""
-    from ..api import step_limit
-    from ..studies.worker import auto_step as rule_step
+    from mbsrail.api import step_limit
+    from mbsrail.studies.worker import auto_step as rule_step
 
     return rule_step(scene, {"max": 0.0025, "safety": 0.8}, step_limit(scene))
 
@@ -89,8 +89,7 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
 
 def frequency(scene, method: str) -> dict[str, Any]:
     import mbsrail
-
-    from ..engines.frequency import model_of, respond
+    from mbsrail.engines.frequency import model_of, respond
 
     sc = mbsrail.load_scene(scene, {"simulation.engine": "frequency", "simulation.linearisation": method})
     r = respond(model_of(sc))
@@ -149,8 +148,8 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail compare") -> int:
 
 
 def _main(args, work: kit.Work) -> int:
-    from ..engines.frequency import UnstableError
-    from ..scene import load_scene
+    from mbsrail.engines.frequency import UnstableError
+    from mbsrail.scene import load_scene
 
     if not 2 <= args.realisations <= 10000:
         raise kit.InputError(f"--realisations: need 2 to 10000 (at least 2 for an interval), got {args.realisations}")
@@ -173,7 +172,7 @@ def _main(args, work: kit.Work) -> int:
     if args.json:
         import json
 
-        from ..output import json_safe
+        from mbsrail.output import json_safe
 
         print(json.dumps(json_safe(res), indent=2))
     else:
@@ -182,6 +181,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

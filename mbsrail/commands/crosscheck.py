@@ -40,14 +40,14 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..analyses.metrics import rms
-from ..api import linearize, simulate
-from ..channels import FLOOR_POINTS
-from ..errors import InputError, Interrupted, RunFailed
-from ..model import build_model
-from ..physics.speed import evaluate as speed_evaluate
-from ..scene import Scene, apply_overrides, load_scene, scene_dict, scene_from_dict
-from . import kit
+from mbsrail.analyses.metrics import rms
+from mbsrail.api import linearize, simulate
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.commands import kit
+from mbsrail.errors import InputError, Interrupted, RunFailed
+from mbsrail.model import build_model
+from mbsrail.physics.speed import evaluate as speed_evaluate
+from mbsrail.scene import Scene, apply_overrides, load_scene, scene_dict, scene_from_dict
 
 FREQ_TOL = 0.01
 DAMP_TOL = 0.01
@@ -302,7 +302,7 @@ def _speed(text: str, option: str) -> float:
     """A speed [km/h] from the command line, valid as ``track.speed_kmh`` (the scene's bounds)."""
     from pydantic import ValidationError
 
-    from ..scene import Track
+    from mbsrail.scene import Track
 
     try:
         v = float(text)
@@ -401,6 +401,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

@@ -28,10 +28,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import kit
+from mbsrail.commands import kit
 
 if TYPE_CHECKING:
-    from ..analyses.curving_cases import CurvingCase, WheelsetCurving
+    from mbsrail.analyses.curving_cases import CurvingCase, WheelsetCurving
 
 MAX_CASES = 20000  # about 5-15 ms each: at most a few minutes
 MAX_LISTED_FAILURES = 50  # failed cases whose last state summary.json keeps in full
@@ -58,9 +58,9 @@ def _numbers(option: str, unit: str) -> Callable[[str], float]:
 
 
 def build_parser(prog: str = "mbsrail curving") -> argparse.ArgumentParser:
-    from ..analyses.curving_cases import MAX_SPEED_KMH, MIN_SPEED_KMH
-    from ..analyses.safety import FLANGE_ANGLE_CIRCULAR_DEG as FLANGE_ANGLE_DEG
-    from ..scene import MAX_CANT, MIN_RADIUS
+    from mbsrail.analyses.curving_cases import MAX_SPEED_KMH, MIN_SPEED_KMH
+    from mbsrail.analyses.safety import FLANGE_ANGLE_CIRCULAR_DEG as FLANGE_ANGLE_DEG
+    from mbsrail.scene import MAX_CANT, MIN_RADIUS
 
     p = kit.parser(prog, "Quasi-static curving: the steady state of the scene's vehicle in constant curves.",
                    "scenes/ref.yaml --radius 3000 1200 600 --speed 120 160 --cant 120 --out logs/curving",
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail curving") -> int:
 
 def check_args(args, speeds: list[float]) -> None:
     """Every value checked, and the number of cases bounded, before anything is computed."""
-    from ..analyses.curving_cases import check_case, check_value
+    from mbsrail.analyses.curving_cases import check_case, check_value
 
     for r in args.radius:
         check_case(r, 0.0, speeds[0], ("--radius", "--cant", "--speed"))
@@ -103,10 +103,10 @@ def check_args(args, speeds: list[float]) -> None:
 
 
 def _main(args, work: kit.Work) -> int:
-    from ..analyses.curving_cases import COLUMNS, sweep
-    from ..analyses.safety import nadal_limit
-    from ..model import build_model
-    from ..scene import load_scene, provenance
+    from mbsrail.analyses.curving_cases import COLUMNS, sweep
+    from mbsrail.analyses.safety import nadal_limit
+    from mbsrail.model import build_model
+    from mbsrail.scene import load_scene, provenance
 
     scene = load_scene(args.scene, args.overrides)
     speeds = [float(scene.track.speed_kmh)] if args.speed is None else list(args.speed)
@@ -172,7 +172,7 @@ def _main(args, work: kit.Work) -> int:
 
 
 def _figure(tmp: Path, cases: list[CurvingCase], x: str, nadal: float, title: str) -> None:
-    from ..analyses.curving_figures import curving_figure  # matplotlib: only where a figure is drawn
+    from mbsrail.analyses.curving_figures import curving_figure  # matplotlib: only where a figure is drawn
 
     curving_figure(tmp, cases, x, nadal, title)
 
@@ -208,6 +208,6 @@ def _print(valid, failed, mx, path) -> None:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

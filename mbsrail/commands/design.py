@@ -23,12 +23,12 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..output import atomic_write, atomic_write_text, write_report
-from . import kit
-from .folder import OutputFolder
+from mbsrail.commands import kit
+from mbsrail.commands.folder import OutputFolder
+from mbsrail.output import atomic_write, atomic_write_text, write_report
 
 if TYPE_CHECKING:
-    from ..design.execute import DaskExecutor, SerialExecutor
+    from mbsrail.design.execute import DaskExecutor, SerialExecutor
 
 META = "design.json"
 ROOT = "logs/designs"
@@ -81,8 +81,8 @@ def check_work(loaded) -> None:
 def open_dir(loaded, out: Path | None, resume: bool, overwrite: bool = False) -> OutputFolder:
     """The design's folder, locked: a new one, or (``resume``) the earlier run's, checked to be
     this design's. A folder holding other output is refused unless ``overwrite``."""
-    from ..design.execute import JOURNAL, read_journal
-    from ..design.schema import DesignError
+    from mbsrail.design.execute import JOURNAL, read_journal
+    from mbsrail.design.schema import DesignError
 
     if resume:
         d = out if out is not None else _latest(loaded.name)
@@ -149,7 +149,7 @@ def journal_frame(book):
 
 
 def book_quantities(book) -> tuple[str, ...]:
-    from ..design.evaluate import quantities_of
+    from mbsrail.design.evaluate import quantities_of
 
     return quantities_of(book.loaded.design.evaluator, tuple(book.loaded.design.curves))
 
@@ -157,7 +157,7 @@ def book_quantities(book) -> tuple[str, ...]:
 def _best_scene_yaml(loaded, values: dict) -> str:
     """The chosen design as a ready-to-run scene: the base file, the design's ``set`` and the
     variables (engine: the design's if it is a time-domain one, else the verification engine)."""
-    from ..scene import apply_overrides, dump_scene, read_yaml, scene_from_dict
+    from mbsrail.scene import apply_overrides, dump_scene, read_yaml, scene_from_dict
 
     d = loaded.design
     base_path = (loaded.path.resolve().parent / d.base).resolve()
@@ -181,7 +181,7 @@ def _row_brief(lo, r: dict | None) -> dict | None:
         return None
     out = {"values": r["values"], "objectives": dict(zip([o.label for o in lo.design.objectives], r["objectives"])),
            "status": r["status"], "reason": r.get("reason", ""), "violation": r["violation"]}
-    from ..design.evaluate import quantities_of
+    from mbsrail.design.evaluate import quantities_of
 
     out["quantities"] = {q: r.get(q) for q in quantities_of(lo.design.evaluator, tuple(lo.design.curves))}
     if r.get("critical_point"):
@@ -196,9 +196,9 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
     once); the tables, ``best.yaml`` and ``summary.json`` (last) are written atomically after it."""
     import numpy as np
 
-    from ..design.execute import JOURNAL as JOURNAL_NAME
-    from ..design.execute import Book, least_violating, pareto_rows, run_optimiser, run_sensitivity
-    from ..output import json_safe
+    from mbsrail.design.execute import JOURNAL as JOURNAL_NAME
+    from mbsrail.design.execute import Book, least_violating, pareto_rows, run_optimiser, run_sensitivity
+    from mbsrail.output import json_safe
 
     d = loaded.design
     book = Book(loaded, out_dir, executor, progress=progress)
@@ -278,7 +278,7 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
                 imp[q] = 100.0 * (a - b) / a
         summary["improvement_percent"] = imp
     if status == "done" and verify and d.verify.enabled and d.evaluator == "scene" and best is not None:
-        from ..design.verify import verify as do_verify
+        from mbsrail.design.verify import verify as do_verify
 
         picks = [("best", best)]
         if front:
@@ -317,7 +317,7 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
 
 
 def _figures(loaded, book, out_dir: Path, rows, front, ref_row, best, summary) -> dict:
-    from ..design import figures as FG
+    from mbsrail.design import figures as FG
 
     d = loaded.design
     out = {}
@@ -415,7 +415,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail design") -> int:
 
 
 def _main(args, work: kit.Work) -> int:
-    from ..design.schema import load_design
+    from mbsrail.design.schema import load_design
 
     loaded = load_design(args.design, args.overrides)
     check_work(loaded)
@@ -428,21 +428,21 @@ def _main(args, work: kit.Work) -> int:
     client = cluster = None
     try:
         if args.serial:
-            from ..design.execute import SerialExecutor
+            from mbsrail.design.execute import SerialExecutor
 
             executor: SerialExecutor | DaskExecutor = SerialExecutor()
         else:
             import warnings
 
-            from ..design.execute import DaskExecutor
-            from ..studies.execute import start_client
+            from mbsrail.design.execute import DaskExecutor
+            from mbsrail.studies.execute import start_client
 
             warnings.filterwarnings("ignore", message=".*already in use")  # distributed's dashboard port notice
             try:
                 with work.stop.interruptible():
                     client, cluster = start_client(args.scheduler, args.workers)
                     if loaded.design.evaluator == "scene":
-                        from ..studies import worker as W
+                        from mbsrail.studies import worker as W
 
                         client.run(W.warmup)  # the numba code once per worker, outside every evaluation
             except (ConnectionError, OSError) as exc:
@@ -453,7 +453,7 @@ def _main(args, work: kit.Work) -> int:
         folder.close()  # run_design wrote summary.json last
     finally:
         if client is not None:
-            from ..studies.execute import stop_client
+            from mbsrail.studies.execute import stop_client
 
             stop_client(client, cluster)
     if not args.quiet:
@@ -466,6 +466,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

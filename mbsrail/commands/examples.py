@@ -11,10 +11,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ..errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK
-from ..examples import command_of, description, examples_root, list_examples
-from ..yamlio import clip
-from . import kit
+from mbsrail.commands import kit
+from mbsrail.errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK
+from mbsrail.examples import command_of, description, examples_root, list_examples
+from mbsrail.yamlio import clip
 
 
 def build_parser(prog: str = "mbsrail examples") -> argparse.ArgumentParser:
@@ -125,6 +125,6 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

@@ -18,8 +18,8 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
-from ..output import (
+from mbsrail.errors import InputError
+from mbsrail.output import (
     LOCK_NAME,
     RUN_FILES,
     SUMMARY,

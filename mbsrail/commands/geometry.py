@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302, conicity_harmonic
-from . import kit
-from .folder import OutputFolder
+from mbsrail.commands import kit
+from mbsrail.commands.folder import OutputFolder
+from mbsrail.profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302, conicity_harmonic
 
 FILES = ("geometry.parquet", "conicity.csv", "delta_r.png", "contact_angle.png", "contact_map.png", "profiles.png")
 
@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail geometry") -> int:
 
 
 def _main(args, work: kit.Work) -> int:
-    from ..profiles.geometry import default_cache, geometry_table, setup_from_scene
-    from ..scene import load_scene
+    from mbsrail.profiles.geometry import default_cache, geometry_table, setup_from_scene
+    from mbsrail.scene import load_scene
 
     scene = load_scene(args.scene, args.overrides)
     t0 = time.perf_counter()
@@ -204,6 +204,6 @@ def figures(folder: OutputFolder, df, setup, con, stop: kit.StopFlag) -> None:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

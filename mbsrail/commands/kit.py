@@ -24,8 +24,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from ..errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError, Interrupted, MbsrailError, RunFailed
-from .folder import OutputFolder
+from mbsrail.commands.folder import OutputFolder
+from mbsrail.errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError, Interrupted, MbsrailError, RunFailed
 
 __all__ = ["EXIT_OK", "EXIT_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "InputError", "Interrupted",
            "RunFailed", "StopFlag", "Work", "execute", "parser", "progress", "refuse_work", "exit_code", "message_of"]
@@ -75,7 +75,7 @@ def parser(prog: str, description: str, example: str, *, scene: str | None = "sc
 
 
 def _version() -> str:
-    from .. import __version__
+    from mbsrail import __version__
 
     return __version__
 

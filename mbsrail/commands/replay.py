@@ -28,10 +28,10 @@ import time
 import uuid
 from pathlib import Path
 
-from ..errors import InputError
-from ..output import temporary_name
-from ..recording.pace import pace_value
-from . import kit
+from mbsrail.commands import kit
+from mbsrail.errors import InputError
+from mbsrail.output import temporary_name
+from mbsrail.recording.pace import pace_value
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -50,8 +50,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 def load(path: Path):
     """(LogData, Scene or None, alignment grid or None) of a run log."""
-    from ..recording.mcap_log import read_log
-    from ..scene import SceneError, scene_from_dict
+    from mbsrail.recording.mcap_log import read_log
+    from mbsrail.scene import SceneError, scene_from_dict
 
     log = read_log(path)
     scene = track = None
@@ -65,7 +65,7 @@ def load(path: Path):
             scene = scene_from_dict(data)
         else:
             try:
-                from ..model import build_model
+                from mbsrail.model import build_model
 
                 track = build_model(scene).track
             except Exception:  # the rails then follow the wheelsets' logged alignment
@@ -78,10 +78,10 @@ def send(rec, path: Path, log, scene, track, magnify: float) -> None:
     import rerun as rr
     from rerun.chunk import McapReader
 
-    from ..channels import channel_names
-    from ..layout import SEED_LAYOUT
-    from ..recording.geometry import vehicle_layout
-    from ..recording.layout import log_motion, log_static, replay_lenses
+    from mbsrail.channels import channel_names
+    from mbsrail.layout import SEED_LAYOUT
+    from mbsrail.recording.geometry import vehicle_layout
+    from mbsrail.recording.layout import log_motion, log_static, replay_lenses
 
     stream = McapReader(path, timeline_type="duration", recover=not log.salvage.complete).stream()
     lay = vehicle_layout(scene) if scene is not None else SEED_LAYOUT  # the log's vehicle
@@ -95,7 +95,7 @@ def send(rec, path: Path, log, scene, track, magnify: float) -> None:
 def _check_paths(log: Path, rrd: Path | None) -> Path:
     """The log to read (a run folder gives its run.mcap, or the run.mcap.partial a killed run
     left), after checking it is an MCAP file and that ``rrd`` can be written (issue 9)."""
-    from ..recording.mcap_log import NotMcapError, check_magic
+    from mbsrail.recording.mcap_log import NotMcapError, check_magic
 
     path = log
     if log.is_dir() and log.suffix == ".mcap":
@@ -135,7 +135,7 @@ def _check_paths(log: Path, rrd: Path | None) -> Path:
 
 
 def _play_paced(args, log, scene, magnify: float, stop: kit.StopFlag) -> int:
-    from ..recording.live import play_paced
+    from mbsrail.recording.live import play_paced
 
     if scene is None or log.t.size == 0:
         raise InputError(f"--pace: '{args.log}' holds no {'scene' if scene is None else 'samples'} to play back; "
@@ -164,8 +164,8 @@ def _main(args, stop: kit.StopFlag) -> int:
         raise InputError(f"cannot use '{shown}': {exc.strerror or exc}") from None
     import rerun as rr
 
-    from ..recording.layout import APP_ID, blueprint, default_magnify
-    from ..recording.live import ViewerServer, has_display
+    from mbsrail.recording.layout import APP_ID, blueprint, default_magnify
+    from mbsrail.recording.live import ViewerServer, has_display
 
     try:
         log, scene, track = load(path)
@@ -225,6 +225,6 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

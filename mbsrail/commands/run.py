@@ -13,8 +13,8 @@ import os
 import sys
 from pathlib import Path
 
-from ..recording.pace import pace_value
-from . import kit
+from mbsrail.commands import kit
+from mbsrail.recording.pace import pace_value
 
 
 def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser:
@@ -85,7 +85,7 @@ def print_safety(con, safety: dict | None) -> None:
     peak beside it, the limit and the result; then the verdict."""
     from rich.table import Table
 
-    from ..analyses.safety import fmt
+    from mbsrail.analyses.safety import fmt
 
     if not safety:
         return
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> 
 def _main(args, stop: kit.StopFlag) -> int:
     # the figure's process first, before the scene is even read: it imports matplotlib and warms
     # its renderer up while this one imports numba and runs; ended at once if no figure is wanted
-    from ..plots import FigureWorker
+    from mbsrail.plots import FigureWorker
 
     figure = FigureWorker()
     try:
@@ -129,9 +129,9 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 def _run(args, stop: kit.StopFlag, figure) -> int:
-    from ..examples import resolve_scene
-    from ..output import finish_run, open_run_dir, release_run_dir, write_run
-    from ..scene import load_scene
+    from mbsrail.examples import resolve_scene
+    from mbsrail.output import finish_run, open_run_dir, release_run_dir, write_run
+    from mbsrail.scene import load_scene
 
     scene = load_scene(resolve_scene(args.scene), args.overrides)
     if not scene.output.figure:
@@ -139,8 +139,8 @@ def _run(args, stop: kit.StopFlag, figure) -> int:
         figure = None
     if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
         return _run_frequency(args, scene, figure)
-    from ..runner import prepare, run_model
-    from ..sinks import make_sinks, serve_after_run
+    from mbsrail.runner import prepare, run_model
+    from mbsrail.sinks import make_sinks, serve_after_run
 
     if not args.quiet and not _compiled_cache_present():
         print("first run in this checkout: compiling the model (about 10-20 s, cached afterwards) ...",
@@ -217,7 +217,7 @@ def refuse_time_outputs(scene, live: bool = False, overrides: list[str] | tuple[
     """An input error for what asks for a time history the frequency engine does not have: ``--live``,
     and ``--set output.mcap=true`` (not the scene's own ``output.mcap``: its default, on, is for the
     time-domain engines, and every resolved scene.yaml of a run spells it out)."""
-    from ..scene import parse_override
+    from mbsrail.scene import parse_override
 
     if live:
         raise kit.InputError("--live: the frequency engine has no time history to stream; drop --live, or use "
@@ -231,9 +231,9 @@ def _run_frequency(args, scene, figure) -> int:
     """The run on the frequency engine (:mod:`mbsrail.frequency_run`): 0, or invalid input, or
     failed (unstable: there is no stationary response). ``figure``: the command's
     :class:`~mbsrail.plots.FigureWorker`, or None (drawn here)."""
-    from ..engines.frequency import UnstableError
-    from ..frequency_run import simulate_frequency, write_frequency_run
-    from ..output import open_run_dir
+    from mbsrail.engines.frequency import UnstableError
+    from mbsrail.frequency_run import simulate_frequency, write_frequency_run
+    from mbsrail.output import open_run_dir
 
     refuse_time_outputs(scene, args.live, args.overrides)
     try:
@@ -260,6 +260,6 @@ def _run_frequency(args, scene, figure) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

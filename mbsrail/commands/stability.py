@@ -19,7 +19,7 @@ import csv
 import io
 import time
 
-from . import kit
+from mbsrail.commands import kit
 
 MAX_LOCUS_SPEEDS = 5000  # eigenproblems of a root locus: ~5 ms each, so at most about 30 s
 MAX_BIFURCATION_SPEEDS = 400  # time-domain runs per branch of the bifurcation diagram (seconds each)
@@ -104,8 +104,8 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail stability") -> int:
 
 def check_work(args, do_locus: bool, nonlinear: bool) -> None:
     """Every option checked, and the work it asks for bounded, before anything is computed."""
-    from ..stability.locus import speed_grid_size, validate_range
-    from ..stability.nonlinear import HOLD_S, MAX_SPEED_KMH, MIN_SPEED_KMH, validate_ramp
+    from mbsrail.stability.locus import speed_grid_size, validate_range
+    from mbsrail.stability.nonlinear import HOLD_S, MAX_SPEED_KMH, MIN_SPEED_KMH, validate_ramp
 
     if args.speed is not None and not (MIN_SPEED_KMH <= args.speed <= MAX_SPEED_KMH):
         raise kit.InputError(f"--speed: must be a speed of {MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h "
@@ -137,10 +137,9 @@ def _main(args, work: kit.Work) -> int:
     import numpy as np
 
     import mbsrail
-
-    from ..scene import provenance
-    from ..stability.locus import SpeedFamily, critical_speed, root_locus, speed_grid
-    from ..stability.modes import mode_table
+    from mbsrail.scene import provenance
+    from mbsrail.stability.locus import SpeedFamily, critical_speed, root_locus, speed_grid
+    from mbsrail.stability.modes import mode_table
 
     stop = work.stop
     con = kit.console(quiet=args.quiet, width=max(120, kit.console().width))
@@ -167,7 +166,7 @@ def _main(args, work: kit.Work) -> int:
         summary["modes"] = {"speed_kmh": speed, "list": [m.to_dict() for m in table]}
         _print_modes(con, table, speed, engine)
         if not args.no_rrd:
-            from ..stability.recording import write_modes_rrd
+            from mbsrail.stability.recording import write_modes_rrd
 
             try:
                 out.write("modes.rrd", lambda tmp: write_modes_rrd(tmp, scene, modes, table, speed, engine),
@@ -200,7 +199,7 @@ def _main(args, work: kit.Work) -> int:
         finally:
             bar.close()
         summary["timing_s"]["locus"] = time.perf_counter() - t0
-        from ..stability.figures import locus_figure
+        from mbsrail.stability.figures import locus_figure
 
         out.write("root_locus.png", lambda tmp: locus_figure(
             tmp, locus, crit, f"{scene.name}: modes against speed ({engine} engine, tracked by eigenvector "
@@ -217,7 +216,7 @@ def _main(args, work: kit.Work) -> int:
         _print_critical(con, crit)
         stop.check()
     if nonlinear:
-        from ..stability import nonlinear as nl
+        from mbsrail.stability import nonlinear as nl
 
         vc = crit.get("critical_speed_kmh")
         if args.ramp:
@@ -232,7 +231,7 @@ def _main(args, work: kit.Work) -> int:
             hist = r.pop("history", None)
             summary["ramp_down"] = r
             if hist is not None:  # the ramp's time history and its figure (also when interrupted: what ran)
-                from ..stability.figures import ramp_figure, write_ramp_history
+                from mbsrail.stability.figures import ramp_figure, write_ramp_history
 
                 out.write("ramp_down.parquet", lambda tmp: write_ramp_history(tmp, hist, r), "ramp_down_parquet")
                 out.write("ramp_down.png", lambda tmp: ramp_figure(
@@ -253,7 +252,7 @@ def _main(args, work: kit.Work) -> int:
             finally:
                 bar.close()
             summary["timing_s"]["bifurcation"] = time.perf_counter() - t0
-            from ..stability.figures import bifurcation_figure
+            from mbsrail.stability.figures import bifurcation_figure
 
             out.write("bifurcation.png", lambda tmp: bifurcation_figure(
                 tmp, bif["downward"], bif["upward"], bif["result"],
@@ -270,6 +269,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

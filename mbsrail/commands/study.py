@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import kit
+from mbsrail.commands import kit
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail study") -> int:
 
 
 def _main(args, stop: kit.StopFlag) -> int:
-    from ..studies.schema import StudyError, load_study
+    from mbsrail.studies.schema import StudyError, load_study
 
     batch: int | str = args.batch
     if batch != "auto":
@@ -105,10 +105,10 @@ def _main(args, stop: kit.StopFlag) -> int:
     # studies load and run, and draws each study's figure as soon as its tables are in
     worker = None
     if not args.no_figures:
-        from ..plots import FigureWorker
+        from mbsrail.plots import FigureWorker
 
         worker = FigureWorker(preload=("mbsrail.studies.figures",), warm_up=False)  # busy from the first study on
-    from ..studies import execute as X
+    from mbsrail.studies import execute as X
 
     runs = []
     try:
@@ -130,7 +130,7 @@ def _main(args, stop: kit.StopFlag) -> int:
     execution = X.Execution()
     t0 = time.perf_counter()
     try:
-        from ..studies import local as L  # frequency engine: milliseconds per run, no cluster
+        from mbsrail.studies import local as L  # frequency engine: milliseconds per run, no cluster
 
         with stop.interruptible():  # Dask's waits and the local pool block: a signal raises at once
 
@@ -205,7 +205,7 @@ def exit_process(code: int) -> None:
     flushed; the interpreter's own teardown (numba, Dask, Arrow state: 1-2 s on a loaded
     machine) is skipped so that the study stops within 2 s (issue 9). Otherwise the usual exit,
     without the final garbage collection (:mod:`mbsrail._exit`)."""
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     if code == kit.EXIT_INTERRUPTED:
         for stream in (sys.stdout, sys.stderr):

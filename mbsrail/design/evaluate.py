@@ -24,8 +24,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..analyses.curving_cases import CASE_QUANTITIES
-from ..errors import InputError
+from mbsrail.analyses.curving_cases import CASE_QUANTITIES
+from mbsrail.errors import InputError
 
 SCENE_QUANTITIES = (
     "rms_centre", "rms_front", "rms_rear", "rms_max", "wd_rms_critical", "wd_rms_max",
@@ -52,7 +52,7 @@ def quantities_of(evaluator: str, curves=()) -> tuple[str, ...]:
     the curve cases' (scene evaluator)."""
     if evaluator == "scene":
         return SCENE_QUANTITIES + curve_quantities(curves)
-    from .synthetic import SYNTHETIC
+    from mbsrail.design.synthetic import SYNTHETIC
 
     if not evaluator.startswith("synthetic."):
         raise KeyError(evaluator)
@@ -65,7 +65,7 @@ def make_evaluator(loaded) -> Evaluator:
         return SceneEvaluator(loaded.base_scene, stability=d.stability.model_dump(),
                               packaging=d.packaging.model_dump(), service_speed_kmh=loaded.service_speed_kmh,
                               curves={k: c.model_dump() for k, c in d.curves.items()})
-    from .synthetic import SYNTHETIC
+    from mbsrail.design.synthetic import SYNTHETIC
 
     return SYNTHETIC[d.evaluator.removeprefix("synthetic.")]()
 
@@ -103,7 +103,7 @@ def stability_quantities(scene, v_min: float, v_max: float, scan: float, tol: fl
     """(linear critical speed [km/h], least damping ratio of the oscillating modes at
     ``speed_kmh``) from :mod:`mbsrail.stability.locus` (modes tracked over speed, Brent's method).
     The critical speed is ``inf`` when stable up to ``v_max``, ``v_min`` when already unstable there."""
-    from ..stability.locus import SpeedFamily, first_critical_speed, min_damping
+    from mbsrail.stability.locus import SpeedFamily, first_critical_speed, min_damping
 
     family = SpeedFamily(scene, engine=_lin_engine(scene))
     vc, state = first_critical_speed(family, v_min, v_max, step=scan, xtol=tol)
@@ -132,8 +132,8 @@ def secondary_deflection(vehicle, a_q: float) -> dict[str, float]:
     lateral relative displacement of the secondary suspension at the secondary plane of each bogie
     y_c + h_c phi_c +- a_c alpha_c - y_b + h_b2 phi_b (the model's sign convention, read off the
     secondary spring terms of K) and the largest magnitude."""
-    from ..layout import AC, PC, YC, bogie_index
-    from ..physics.suspension import stiffness_damping
+    from mbsrail.layout import AC, PC, YC, bogie_index
+    from mbsrail.physics.suspension import stiffness_damping
 
     if getattr(vehicle, "type", "bogie_coach") != "bogie_coach":  # the seed's secondary suspension only
         raise ValueError(f"vehicle.type '{vehicle.type}' has no secondary suspension: set packaging.enabled: false")

@@ -23,8 +23,8 @@ from typing import Any, cast
 
 import numpy as np
 
-from .evaluate import Evaluator, safe_evaluate
-from .schema import DesignError, LoadedDesign
+from mbsrail.design.evaluate import Evaluator, safe_evaluate
+from mbsrail.design.schema import DesignError, LoadedDesign
 
 JOURNAL = "journal.jsonl"
 BIG = 1e12  # objective of a failed design: worse than any real one, still finite for the optimiser

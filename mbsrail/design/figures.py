@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analyses.curving_cases import CASE_UNITS
-from ..plots import parameter_unit, pyplot
+from mbsrail.analyses.curving_cases import CASE_UNITS
+from mbsrail.plots import parameter_unit, pyplot
 
 QUANTITY_UNITS = {"rms_centre": "m/s²", "rms_front": "m/s²", "rms_rear": "m/s²", "rms_max": "m/s²",
                   "wd_rms_critical": "m/s²", "wd_rms_max": "m/s²", "critical_speed_kmh": "km/h",

@@ -16,8 +16,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
-from ..errors import InputError
-from ..scene import (
+from mbsrail.errors import InputError
+from mbsrail.scene import (
     MAX_CANT,
     MIN_RADIUS,
     SceneError,
@@ -29,7 +29,7 @@ from ..scene import (
     scene_dict,
     scene_from_dict,
 )
-from ..studies.schema import StudyError, _check_key
+from mbsrail.studies.schema import StudyError, _check_key
 
 ENGINES = ("frequency", "reference", "exudyn")
 
@@ -250,14 +250,14 @@ class LoadedDesign:
         return hashlib.sha256(blob).hexdigest()
 
     def make_evaluator(self):
-        from .evaluate import make_evaluator
+        from mbsrail.design.evaluate import make_evaluator
 
         return make_evaluator(self)
 
 
 def frequency_available() -> bool:
-    from ..engines import ENGINES as _E
-    from ..scene import Simulation
+    from mbsrail.engines import ENGINES as _E
+    from mbsrail.scene import Simulation
 
     ann = Simulation.model_fields["engine"].annotation
     return "frequency" in _E and "frequency" in getattr(ann, "__args__", ())
@@ -281,12 +281,12 @@ def load_design(path: str | Path, overrides: list[str] | None = None) -> LoadedD
     except ValidationError as err:
         raise DesignError(_format(err, source)) from None
 
-    from .evaluate import quantities_of
+    from mbsrail.design.evaluate import quantities_of
 
     try:
         known = quantities_of(design.evaluator, tuple(design.curves))
     except KeyError:
-        from .synthetic import SYNTHETIC
+        from mbsrail.design.synthetic import SYNTHETIC
 
         raise DesignError(f"{source}: evaluator: unknown evaluator '{design.evaluator}'; accepted: scene, "
                           + ", ".join(f"synthetic.{k}" for k in SYNTHETIC)) from None

@@ -9,7 +9,7 @@ import time
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from .evaluate import Evaluator
+    from mbsrail.design.evaluate import Evaluator
 
 
 class Quadratic:

@@ -27,11 +27,11 @@ import math
 
 import numpy as np
 
-from .._jit import njit
-from ..physics.polach import polach_creep
-from ..physics.profile_contact import NPT, PT_C11, PT_C22, PT_C23, ProfileContact
-from ._linearised import assemble, input_matrices_of, output_matrices, spectral
-from ._stability_probe import stable_or_raise
+from mbsrail._jit import njit
+from mbsrail.engines._linearised import assemble, input_matrices_of, output_matrices, spectral
+from mbsrail.engines._stability_probe import stable_or_raise
+from mbsrail.physics.polach import polach_creep
+from mbsrail.physics.profile_contact import NPT, PT_C11, PT_C22, PT_C23, ProfileContact
 
 GH_NODES = 48
 _GH_X, _GH_W = np.polynomial.hermite_e.hermegauss(GH_NODES)  # probabilists': weight exp(-x^2/2)

@@ -29,10 +29,10 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
-from ..layout import N_LOAD
-from ..model import Model
-from ..physics.suspension import VehicleData
-from ._exudyn_loads import WheelRailArgs, exudyn_wheelrail, loads_history, scratch, tree_layout, wheelrail_args
+from mbsrail.engines._exudyn_loads import WheelRailArgs, exudyn_wheelrail, loads_history, scratch, tree_layout, wheelrail_args
+from mbsrail.layout import N_LOAD
+from mbsrail.model import Model
+from mbsrail.physics.suspension import VehicleData
 
 
 def layout(model: Model) -> VehicleData:

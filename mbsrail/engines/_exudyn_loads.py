@@ -22,9 +22,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import njit
-from ..layout import N_LOAD, SEED_LAYOUT, Layout
-from ..model.rhs import (
+from mbsrail._jit import njit
+from mbsrail.layout import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.model.rhs import (
     PrimaryRows,
     System,
     Work,
@@ -36,9 +36,9 @@ from ..model.rhs import (
     twist_roll_forces,
     wheelrail,
 )
-from ..physics.route import PoseTable, cant_angle, pose_at, route_at
-from ..physics.speed import SpeedLaw, kinematics
-from ..physics.track import AlignmentGrid, track_under
+from mbsrail.physics.route import PoseTable, cant_angle, pose_at, route_at
+from mbsrail.physics.speed import SpeedLaw, kinematics
+from mbsrail.physics.track import AlignmentGrid, track_under
 
 
 class TreeLayout(NamedTuple):

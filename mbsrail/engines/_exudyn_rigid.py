@@ -24,16 +24,16 @@ wheelsets: F_y on y, M_z (with the explicit gyroscopic moment) on yaw, M_spin on
 """
 from __future__ import annotations
 
-from . import _exudyn_common  # noqa: F401  (first: it selects Exudyn's compiled module)
+from mbsrail.engines import _exudyn_common  # noqa: F401  (first: it selects Exudyn's compiled module)
 
 # isort: split
 import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from ..layout import Layout
-from ..model import Model
-from ._exudyn_common import ExudynVehicle, layout, tree_initial
+from mbsrail.engines._exudyn_common import ExudynVehicle, layout, tree_initial
+from mbsrail.layout import Layout
+from mbsrail.model import Model
 
 # NodeRigidBodyRxyz coordinates, and NodeRigidBody2D coordinates
 X, Y, Z, ROLL, PITCH, YAW = range(6)

@@ -20,21 +20,16 @@ coordinate accelerations, as the reference engine reports them.
 """
 from __future__ import annotations
 
-from . import _exudyn_common  # noqa: F401  (first: it selects Exudyn's compiled module)
+from mbsrail.engines import _exudyn_common  # noqa: F401  (first: it selects Exudyn's compiled module)
 
 # isort: split
 import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from ..channels import floor_acceleration
-from ..layout import N_LOAD, Layout
-from ..model import Model
-from ..model.rhs import system
-from ..physics.route import pose_table
-from ..physics.speed import evaluate as speed_evaluate
-from ._exudyn_common import ExudynVehicle, add_kinematic_tree, compiled_entry, layout
-from ._exudyn_loads import (
+from mbsrail.channels import floor_acceleration
+from mbsrail.engines._exudyn_common import ExudynVehicle, add_kinematic_tree, compiled_entry, layout
+from mbsrail.engines._exudyn_loads import (
     RouteArgs,
     base_reference,
     exudyn_route_wheelrail,
@@ -43,6 +38,11 @@ from ._exudyn_loads import (
     tree_layout,
     wheelrail_args,
 )
+from mbsrail.layout import N_LOAD, Layout
+from mbsrail.model import Model
+from mbsrail.model.rhs import system
+from mbsrail.physics.route import pose_table
+from mbsrail.physics.speed import evaluate as speed_evaluate
 
 BASE = ("track_x", "track_y", "track_psi", "track_roll")
 # the large-mass drive: 1e10 kg (kg m2) against the vehicle's 1e3-1e5, its error decaying at 100 rad/s

@@ -8,8 +8,8 @@ from __future__ import annotations
 import exudyn as exu
 from exudyn import itemInterface as ei
 
-from ..model import Model
-from ._exudyn_common import ExudynVehicle, add_kinematic_tree, layout, tree_initial
+from mbsrail.engines._exudyn_common import ExudynVehicle, add_kinematic_tree, layout, tree_initial
+from mbsrail.model import Model
 
 
 class TreeVehicle(ExudynVehicle):

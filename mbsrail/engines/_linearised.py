@@ -10,12 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._jit import njit
-from ..layout import LOAD, N_LOAD, SEED_LAYOUT, Layout
-from ..model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, reference_table
-from ..physics.profile_contact import NPT, PT_R, ProfileContact
-from ..physics.wheelrail import ContactConstants, creepages
-from .reference import rhs_at
+from mbsrail._jit import njit
+from mbsrail.engines.reference import rhs_at
+from mbsrail.layout import LOAD, N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, reference_table
+from mbsrail.physics.profile_contact import NPT, PT_R, ProfileContact
+from mbsrail.physics.wheelrail import ContactConstants, creepages
 
 # the Jacobians' columns: the state (n_state, 38 for the seed), then zeta, zeta', zeta'' under
 # each wheelset (3 x 4 for the seed): 50 columns for the seed

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._linearised import assemble
+from mbsrail.engines._linearised import assemble
 
 
 class UnstableError(Exception):

@@ -23,10 +23,10 @@ from typing import Protocol
 
 import numpy as np
 
-from ..analyses.curving_outputs import curving_channels
-from ..channels import FLOOR_POINTS, build_channels
-from ..layout import N_LOAD, SEED_LAYOUT, Layout
-from ..results import RunResult, Status
+from mbsrail.analyses.curving_outputs import curving_channels
+from mbsrail.channels import FLOOR_POINTS, build_channels
+from mbsrail.layout import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.results import RunResult, Status
 
 ProgressFn = Callable[[float], None]
 ChunkFn = Callable[[np.ndarray, dict], None]

@@ -15,17 +15,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..linear import LinearModel
-from ..model import Model
-from ..physics.speed import evaluate as speed_evaluate
-from ..results import Status
-from ..scene import SceneError
-from ._exudyn_common import ExudynVehicle
-from ._exudyn_loads import tree_layout
-from ._exudyn_rigid import RigidVehicle
-from ._exudyn_route import RouteTreeVehicle
-from ._exudyn_tree import TreeVehicle
-from .base import EngineFunctions, Failure, Samples, step_limit_over_speeds, steps_of
+from mbsrail.engines._exudyn_common import ExudynVehicle
+from mbsrail.engines._exudyn_loads import tree_layout
+from mbsrail.engines._exudyn_rigid import RigidVehicle
+from mbsrail.engines._exudyn_route import RouteTreeVehicle
+from mbsrail.engines._exudyn_tree import TreeVehicle
+from mbsrail.engines.base import EngineFunctions, Failure, Samples, step_limit_over_speeds, steps_of
+from mbsrail.linear import LinearModel
+from mbsrail.model import Model
+from mbsrail.physics.speed import evaluate as speed_evaluate
+from mbsrail.results import Status
+from mbsrail.scene import SceneError
 
 NAME = "exudyn"
 FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}

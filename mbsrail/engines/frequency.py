@@ -40,16 +40,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analyses.comfort import sperling_lateral_gain, wd_gain
-from ..channels import FLOOR_POINTS
-from ..model import AlignmentSpectrum, Model, build_model
-from ..physics.profile_contact import ProfileContact
-from ..physics.track import SPECTRUM_LEVELS, ore_b176_psd
-from ..scene import SceneError
-from . import reference
-from ._equivalent import statistical_solution
-from ._linearised import input_matrices_of, jacobians, output_matrices, spectral, table_conicity
-from ._stability_probe import UnstableError, stable_or_raise
+from mbsrail.analyses.comfort import sperling_lateral_gain, wd_gain
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.engines import reference
+from mbsrail.engines._equivalent import statistical_solution
+from mbsrail.engines._linearised import input_matrices_of, jacobians, output_matrices, spectral, table_conicity
+from mbsrail.engines._stability_probe import UnstableError, stable_or_raise
+from mbsrail.model import AlignmentSpectrum, Model, build_model
+from mbsrail.physics.profile_contact import ProfileContact
+from mbsrail.physics.track import SPECTRUM_LEVELS, ore_b176_psd
+from mbsrail.scene import SceneError
 
 __all__ = ["ENGINE", "NAME", "FrequencyResponse", "UnstableError", "expected_max", "model_of", "respond"]
 

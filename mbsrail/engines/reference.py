@@ -12,19 +12,19 @@ import math
 
 import numpy as np
 
-from .._jit import njit
-from ..analyses import curving
-from ..channels import floor_acceleration
-from ..errors import RunFailed
-from ..layout import N_LOAD
-from ..linear import LinearModel, second_order_form
-from ..model import Model
-from ..model.rhs import R_Y, frame_kicks, make_work, reference_table, rhs, rhs_at, system, work
-from ..physics.route import cant_rate_jump
-from ..physics.speed import kinematics
-from ..results import Status
-from ..scene import SceneError
-from .base import EngineFunctions, Failure, Samples, derail_bound, step_limit_over_speeds, steps_of
+from mbsrail._jit import njit
+from mbsrail.analyses import curving
+from mbsrail.channels import floor_acceleration
+from mbsrail.engines.base import EngineFunctions, Failure, Samples, derail_bound, step_limit_over_speeds, steps_of
+from mbsrail.errors import RunFailed
+from mbsrail.layout import N_LOAD
+from mbsrail.linear import LinearModel, second_order_form
+from mbsrail.model import Model
+from mbsrail.model.rhs import R_Y, frame_kicks, make_work, reference_table, rhs, rhs_at, system, work
+from mbsrail.physics.route import cant_rate_jump
+from mbsrail.physics.speed import kinematics
+from mbsrail.results import Status
+from mbsrail.scene import SceneError
 
 NAME = "reference"
 # kernel status codes (numba returns ints): 0 fine, 1 non-finite state, 2 + j wheelset j derailed

@@ -26,11 +26,11 @@ from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 from matplotlib.colors import to_hex  # the run figures' point colours (tab:blue ...) as #rrggbb
 
-from ..channels import FLOOR_POINTS
-from ..output import atomic_write_text
-from ..plots import COLOURS
-from ..scene import SceneError, dump_scene
-from .compute import PARAMS, Explorer, Response, Stability, design_scene, initial_values, scene_value, slider_range
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.explore.compute import PARAMS, Explorer, Response, Stability, design_scene, initial_values, scene_value, slider_range
+from mbsrail.output import atomic_write_text
+from mbsrail.plots import COLOURS
+from mbsrail.scene import SceneError, dump_scene
 
 POLL_MS = 100
 MARGIN_ZETA = 0.05  # the 5 % damping line of the root locus (as mbsrail.stability.locus.DAMPING_MARGIN)
@@ -208,7 +208,7 @@ class ExplorerPage:
     def _start_time_domain(self) -> None:
         if self.td is not None:
             return
-        from .compute import time_domain_worker
+        from mbsrail.explore.compute import time_domain_worker
 
         scene = design_scene(self.explorer.base, self.values)
         ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no fork of the server's threads

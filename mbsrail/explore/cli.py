@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail explore") -> int:
         args = build_parser(prog).parse_args(argv)
     except SystemExit as exc:  # argparse printed the usage and its message
         return EXIT_OK if exc.code == 0 else EXIT_INPUT
-    from ..scene import SceneError, load_scene
+    from mbsrail.scene import SceneError, load_scene
 
     try:
         scene = load_scene(args.scene, args.overrides)
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail explore") -> int:
     except OSError as exc:
         print(f"error: --port {args.port}: cannot listen on 127.0.0.1:{args.port}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_INPUT
-    from .compute import Explorer, initial_values
+    from mbsrail.explore.compute import Explorer, initial_values
 
     explorer = Explorer(scene)
     try:  # the first evaluation checks the frequency engine takes the scene (and compiles/loads its kernels)
@@ -95,7 +95,7 @@ def serve(explorer, sockets: list, export_dir: Path, serve_seconds: float | None
     from tornado.httpserver import HTTPServer
     from tornado.ioloop import IOLoop
 
-    from .app import build_document, stop_workers
+    from mbsrail.explore.app import build_document, stop_workers
 
     port = sockets[0].getsockname()[1]
     app = Application(FunctionHandler(lambda doc: build_document(doc, explorer, export_dir)))
@@ -126,6 +126,6 @@ def serve(explorer, sockets: list, export_dir: Path, serve_seconds: float | None
 
 
 if __name__ == "__main__":
-    from .._exit import exit_command
+    from mbsrail._exit import exit_command
 
     exit_command(main())

@@ -12,15 +12,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..channels import floor_points
-from ..layout import LAYOUTS, Layout
-from ..physics import suspension
-from ..physics.contact_constants import contact_constants as _contact_constants
-from ..physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
-from ..physics.route import Route
-from ..physics.speed import SpeedLaw, constant_speed, scene_law
-from ..physics.speed import evaluate as speed_evaluate
-from ..physics.track import (
+from mbsrail.channels import floor_points
+from mbsrail.layout import LAYOUTS, Layout
+from mbsrail.model.route import build_route
+from mbsrail.physics import suspension
+from mbsrail.physics.contact_constants import contact_constants as _contact_constants
+from mbsrail.physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
+from mbsrail.physics.route import Route
+from mbsrail.physics.speed import SpeedLaw, constant_speed, scene_law
+from mbsrail.physics.speed import evaluate as speed_evaluate
+from mbsrail.physics.track import (
     SPECTRUM_LEVELS,
     AlignmentGrid,
     apply_fade_in,
@@ -28,10 +29,9 @@ from ..physics.track import (
     grid_from_samples,
     harmonics,
 )
-from ..physics.wheelrail import ContactConstants
-from ..scene import Scene, SceneError
-from ..yamlio import clip
-from .route import build_route
+from mbsrail.physics.wheelrail import ContactConstants
+from mbsrail.scene import Scene, SceneError
+from mbsrail.yamlio import clip
 
 TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at the 3 m band edge
 
@@ -273,9 +273,9 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
     """The table-based contact constants (:mod:`mbsrail.physics.profile_contact`) of a scene with
     ``contact.geometry: profiles``; the geometry table is built or read from the cache, and the
     EN 15302 equivalent conicity joins ``derived``."""
-    from ..physics.profile_contact import contact_from_table
-    from ..profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302
-    from ..profiles.geometry import GeometryError, default_cache, geometry_table, setup_from_scene
+    from mbsrail.physics.profile_contact import contact_from_table
+    from mbsrail.profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302
+    from mbsrail.profiles.geometry import GeometryError, default_cache, geometry_table, setup_from_scene
 
     c = scene.contact
     try:
@@ -289,7 +289,7 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
             f"vehicle.flangeback = {scene.vehicle.flangeback:g} m cannot be built: {exc}") from None
     table = df
     if c.equivalent_amplitude is not None:  # linear analyses at a chosen amplitude
-        from ..physics.profile_contact import equivalent_table
+        from mbsrail.physics.profile_contact import equivalent_table
 
         table = equivalent_table(df, c.equivalent_amplitude)
     pc, d = contact_from_table(cc, table, c.E, c.nu, (c.kalker.C11, c.kalker.C22, c.kalker.C23))

@@ -22,13 +22,13 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .._jit import njit
-from ..layout import N_LOAD, SEED_LAYOUT, Layout
-from ..physics import suspension
-from ..physics.profile_contact import contact_loads
-from ..physics.route import Route, cant_angle, cant_rate_jump, first_boundary_after, frame_offsets, route_at
-from ..physics.speed import SpeedLaw, kinematics
-from ..physics.track import AlignmentGrid, track_under
+from mbsrail._jit import njit
+from mbsrail.layout import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.physics import suspension
+from mbsrail.physics.profile_contact import contact_loads
+from mbsrail.physics.route import Route, cant_angle, cant_rate_jump, first_boundary_after, frame_offsets, route_at
+from mbsrail.physics.speed import SpeedLaw, kinematics
+from mbsrail.physics.track import AlignmentGrid, track_under
 
 # columns of an index table (one row per wheelset): what the kernel reads from q, q' and the
 # spin-rate array, and where it adds F_y, M_z and the spin moment in the force vector

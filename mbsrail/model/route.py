@@ -6,9 +6,9 @@ import warnings
 
 import numpy as np
 
-from ..physics import route as rt
-from ..scene import MAX_CANT, MIN_RADIUS, Scene, SceneError
-from ..yamlio import clip
+from mbsrail.physics import route as rt
+from mbsrail.scene import MAX_CANT, MIN_RADIUS, Scene, SceneError
+from mbsrail.yamlio import clip
 
 JUMP_TOL = 1e-12  # 1/m and m: what counts as continuous between two sections
 

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from .hertz import hertz_coefficients
-from .kalker import kalker_coefficients
-from .wheelrail import ContactConstants
+from mbsrail.physics.hertz import hertz_coefficients
+from mbsrail.physics.kalker import kalker_coefficients
+from mbsrail.physics.wheelrail import ContactConstants
 
 
 def equivalent_conicity(r_0: float, e_0: float, gamma_0: float, rho_w: float, rho_r: float) -> float:

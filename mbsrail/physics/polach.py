@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import njit
+from mbsrail._jit import njit
 
 _TINY = 1e-14
 

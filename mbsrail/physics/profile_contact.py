@@ -50,12 +50,12 @@ import math
 
 import numpy as np
 
-from .._jit import njit
-from .fastsim import fastsim_creep
-from .hertz import ellipke_array
-from .kalker import _C11, _C22, _C23, _S, _lagrange_nu
-from .polach import linear_creep, polach_factors, polach_scaled
-from .wheelrail import ContactConstants, _cbrt, wheelset_loads
+from mbsrail._jit import njit
+from mbsrail.physics.fastsim import fastsim_creep
+from mbsrail.physics.hertz import ellipke_array
+from mbsrail.physics.kalker import _C11, _C22, _C23, _S, _lagrange_nu
+from mbsrail.physics.polach import linear_creep, polach_factors, polach_scaled
+from mbsrail.physics.wheelrail import ContactConstants, _cbrt, wheelset_loads
 
 FLANGE_ANGLE = 0.35  # [rad] (20 deg) a contact steeper than this is on the flange (reporting only)
 FLANGE_SIN = math.sin(FLANGE_ANGLE)

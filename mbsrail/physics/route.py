@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import njit
+from mbsrail._jit import njit
 
 LINEAR, BLOSS = 0, 1
 SHAPES = {"clothoid": LINEAR, "bloss": BLOSS}

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import njit
+from mbsrail._jit import njit
 
 
 class SpeedLaw(NamedTuple):

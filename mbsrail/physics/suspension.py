@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..layout import LAYOUTS, SEED_LAYOUT, TWO_AXLE_LAYOUT, Layout
+from mbsrail.layout import LAYOUTS, SEED_LAYOUT, TWO_AXLE_LAYOUT, Layout
 
 AXES = ("x", "y", "z")
 

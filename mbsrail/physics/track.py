@@ -17,8 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import layout
-from .._jit import njit
+from mbsrail import layout
+from mbsrail._jit import njit
 
 # ORE B176 (ERRI) lateral alignment, one-sided in angular wavenumber (DOMAIN.md sec. 1.1)
 OMEGA_C = 0.8246  # rad/m

@@ -21,9 +21,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import njit
-from .fastsim import fastsim_creep
-from .polach import linear_creep, polach_creep, polach_factors, polach_scaled
+from mbsrail._jit import njit
+from mbsrail.physics.fastsim import fastsim_creep
+from mbsrail.physics.polach import linear_creep, polach_creep, polach_factors, polach_scaled
 
 
 class ContactConstants(NamedTuple):

@@ -4,9 +4,9 @@ Pure functions on numpy/scipy; no engine imports. See :mod:`.core` for the profi
 :mod:`.geometry` for the contact-geometry table, :mod:`.locate` for CONTACT's contact reference
 location at a prescribed wheelset pose and :mod:`.conicity` for EN 15302.
 """
-from .core import Profile, ProfileError, incline, make_profile, rail_top_and_gauge_point
-from .io import read_profile
-from .standard import rail_60e1, s1002, s1002_F
+from mbsrail.profiles.core import Profile, ProfileError, incline, make_profile, rail_top_and_gauge_point
+from mbsrail.profiles.io import read_profile
+from mbsrail.profiles.standard import rail_60e1, s1002, s1002_F
 
 __all__ = [
     "Profile", "ProfileError", "incline", "make_profile", "rail_top_and_gauge_point",

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
-from ..errors import InputError
+from mbsrail.errors import InputError
 
 MIN_POINTS = 20          # fewer points cannot carry a curvature
 MAX_MEDIAN_SPACING = 1.0e-3  # [m] median point spacing above which a profile is too coarse

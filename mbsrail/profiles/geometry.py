@@ -65,7 +65,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from .core import Profile, ProfileError, incline, rail_top_and_gauge_point
+from mbsrail.profiles.core import Profile, ProfileError, incline, rail_top_and_gauge_point
 
 TABLE_VERSION = 1  # bump when the columns or the method change: old cache entries are then unused
 FAST = 5e-4  # [m] a contact point moving more than this in one step of y is examined for a jump
@@ -478,8 +478,8 @@ def geometry_table(
 def setup_from_scene(scene) -> Setup:
     """The table inputs of a scene's ``contact.wheel/rail/inclination/nominal_radius``,
     ``track.gauge`` and ``vehicle.flangeback`` (one wheel and one rail profile, both sides)."""
-    from .io import read_profile
-    from .standard import standard_rail, standard_wheel
+    from mbsrail.profiles.io import read_profile
+    from mbsrail.profiles.standard import standard_rail, standard_wheel
 
     c = scene.contact
     wheel = standard_wheel(c.wheel) or read_profile(c.wheel, "wheel")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import Profile, ProfileError, make_profile
+from mbsrail.profiles.core import Profile, ProfileError, make_profile
 
 SUFFIXES = {".csv": None, ".txt": None, ".dat": None, ".prw": "wheel", ".prr": "rail"}
 

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .core import Profile, make_profile
+from mbsrail.profiles.core import Profile, make_profile
 
 # --- S1002 -------------------------------------------------------------------------------------
 _B = (0.0, 3.358537058e-02, 1.565681624e-03, 2.810427944e-05, 5.844240864e-08,

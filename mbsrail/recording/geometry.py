@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..layout import LAYOUTS, Layout
-from ..physics import route as rt
-from ..physics.speed import evaluate as speed_evaluate
-from .schema import POSE_KEYS
+from mbsrail.layout import LAYOUTS, Layout
+from mbsrail.physics import route as rt
+from mbsrail.physics.speed import evaluate as speed_evaluate
+from mbsrail.recording.schema import POSE_KEYS
 
 PLAN_STEP = 1.0  # m between the plan-view nodes (Hermite between them: sub-micrometre on R >= 150 m)
 PLAN_MARGIN = 200.0  # m of centreline drawn beyond the vehicle's ends at the start and end of the run
@@ -67,7 +67,7 @@ def body_angles(scene, channels: dict, body: str) -> tuple[np.ndarray, np.ndarra
     y = channels[f"{body}/y"]
     alpha = channels[f"{body}/alpha"]
     if body.startswith("wheelset") and getattr(scene.contact, "geometry", "circular") == "profiles":
-        from .profiles import wheelset_roll  # the table's roll (issue 13)
+        from mbsrail.recording.profiles import wheelset_roll  # the table's roll (issue 13)
 
         phi = wheelset_roll(scene, y - channels[f"{body}/zeta"])
     elif body.startswith("wheelset"):
@@ -83,7 +83,7 @@ class Plan:
     derivatives being cos/sin theta and kappa, so the nodes' exactness carries over)."""
 
     def __init__(self, scene, route: rt.Route) -> None:
-        from ..model import scene_law
+        from mbsrail.model import scene_law
 
         lay = vehicle_layout(scene)
         v = scene.vehicle
@@ -122,8 +122,8 @@ _plans: dict[str, Plan | None] = {}
 
 def plan_of(scene) -> Plan | None:
     """The scene's :class:`Plan`, None on straight, level track (cached per resolved scene)."""
-    from ..model.route import build_route
-    from ..scene import scene_hash
+    from mbsrail.model.route import build_route
+    from mbsrail.scene import scene_hash
 
     if getattr(scene.track, "route", None) is None:
         return None

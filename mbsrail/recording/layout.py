@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..channels import FLOOR_POINTS
-from ..layout import SEED_LAYOUT, Layout
-from .geometry import (
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.layout import SEED_LAYOUT, Layout
+from mbsrail.recording.geometry import (
     bodies_of,
     carbody_arc_length,
     in_local_frame,
@@ -31,8 +31,8 @@ from .geometry import (
     reference_positions,
     vehicle_layout,
 )
-from .profiles import log_motion_profiles, log_static_profiles, uses_profiles
-from .schema import scalar_topics, split_channel
+from mbsrail.recording.profiles import log_motion_profiles, log_static_profiles, uses_profiles
+from mbsrail.recording.schema import scalar_topics, split_channel
 
 APP_ID = "mbsrail"
 TIMELINE = "message_log_time"

@@ -28,7 +28,7 @@ from urllib.parse import quote
 
 import numpy as np
 
-from .pace import Pacer
+from mbsrail.recording.pace import Pacer
 
 HOST = "127.0.0.1"
 
@@ -148,8 +148,8 @@ class LiveSink:
                  keep_serving: bool = False, note: str = "live run", web_port: int | None = None) -> None:
         import multiprocessing as mp
 
-        from ..scene import scene_dict
-        from .layout import default_magnify
+        from mbsrail.recording.layout import default_magnify
+        from mbsrail.scene import scene_dict
 
         self.scene = scene
         self.magnify = default_magnify(scene) if magnify is None else magnify
@@ -175,7 +175,7 @@ class LiveSink:
     def write(self, t: np.ndarray, channels: dict) -> None:
         import queue
 
-        from .decimate import keep_mask
+        from mbsrail.recording.decimate import keep_mask
 
         m = keep_mask(self.scene, t)
         if not m.any():
@@ -254,10 +254,10 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q, note: str = "liv
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the run, which closes us
     import rerun as rr
 
-    from ..model import build_alignment
-    from ..scene import scene_from_dict
-    from .geometry import vehicle_layout
-    from .layout import APP_ID, blueprint, log_motion, log_plots, log_static
+    from mbsrail.model import build_alignment
+    from mbsrail.recording.geometry import vehicle_layout
+    from mbsrail.recording.layout import APP_ID, blueprint, log_motion, log_plots, log_static
+    from mbsrail.scene import scene_from_dict
 
     scene = scene_from_dict(scene_data)
     track, _ = build_alignment(scene)  # the rails follow the alignment

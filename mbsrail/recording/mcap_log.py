@@ -48,7 +48,7 @@ from mcap.records import (
     SummaryOffset,
 )
 
-from . import schema as S
+from mbsrail.recording import schema as S
 
 MAGIC = b"\x89MCAP0\r\n"
 PROFILE = ""
@@ -479,7 +479,7 @@ def read_log(path: Path | str) -> LogData:
     poses = {k: v[:n] for k, v in poses.items()}
     scene = None
     if "scene.yaml" in attachments:  # bounded like a scene file: a crafted log must not hang replay
-        from ..yamlio import load_text
+        from mbsrail.yamlio import load_text
 
         att = attachments["scene.yaml"]
         scene = load_text(att.decode() if isinstance(att, bytes) else att, "the log's scene.yaml attachment")

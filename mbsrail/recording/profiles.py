@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import carbody_arc_length, in_local_frame, local_frames, plan_of, vehicle_layout
+from mbsrail.recording.geometry import carbody_arc_length, in_local_frame, local_frames, plan_of, vehicle_layout
 
 PROFILE_POINTS = 60  # points per drawn profile (decimated: the view shows shapes, not microns)
 WHEEL_PROFILE_COLOR = (40, 40, 40)
@@ -26,7 +26,7 @@ def uses_profiles(scene) -> bool:
 
 def table(scene):
     """(geometry table, left Side, right Side) of the scene, built or read from the run's cache."""
-    from ..profiles.geometry import default_cache, geometry_table, input_hash, place, setup_from_scene
+    from mbsrail.profiles.geometry import default_cache, geometry_table, input_hash, place, setup_from_scene
 
     setup = setup_from_scene(scene)
     key = input_hash(setup)

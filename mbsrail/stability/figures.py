@@ -20,8 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..plots import WHEELSET_STYLES  # noqa: E402
-from .locus import DAMPING_MARGIN, Locus  # noqa: E402
+from mbsrail.plots import WHEELSET_STYLES  # noqa: E402
+from mbsrail.stability.locus import DAMPING_MARGIN, Locus  # noqa: E402
 
 OSC_TOL = 1e-3  # |Im| / |lambda| above which an eigenvalue oscillates (as the locus module counts it)
 # (dashes, width) of a family's modes: a light dashed line over a dark thick one stays visible

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, RunFailed
-from ..scene import Scene
+from mbsrail.errors import InputError, RunFailed
+from mbsrail.scene import Scene
 
 FIT_SPEEDS_KMH = (60.0, 180.0, 360.0)
 CHECK_SPEED_KMH = 247.0
@@ -161,7 +161,7 @@ def root_locus(family: SpeedFamily, speeds_kmh: np.ndarray, name_at_kmh: float |
     (default: the scene's speed if in the range, else the middle of it), where it is matched by
     eigenvalue to :func:`mbsrail.stability.modes.mode_table`. ``on_speed(k)`` after the k-th
     speed (a progress bar; it may raise to stop)."""
-    from .modes import mode_table
+    from mbsrail.stability.modes import mode_table
 
     speeds_kmh = np.asarray(speeds_kmh, float)
     eigs, limit = eigs_while_steady(family, speeds_kmh, on_speed)
@@ -244,7 +244,7 @@ def critical_speed(family: SpeedFamily, v_from: float = 20.0, v_to: float = 400.
     modes does); the least damping ratio found."""
     from scipy.optimize import brentq
 
-    from .modes import mode_table
+    from mbsrail.stability.modes import mode_table
 
     grid = speed_grid(v_from, v_to, step)
     eigs, limit = eigs_while_steady(family, grid)

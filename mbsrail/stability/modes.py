@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..layout import SEED_LAYOUT, Layout
-from ..linear import LinearModel, Modes
+from mbsrail.layout import SEED_LAYOUT, Layout
+from mbsrail.linear import LinearModel, Modes
 
 
 def body_dofs(lay: Layout) -> dict[str, list[int]]:

@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
-from ..layout import LAYOUTS
-from ..scene import Track
+from mbsrail.errors import InputError
+from mbsrail.layout import LAYOUTS
+from mbsrail.scene import Track
 
 
 def _speed_range() -> tuple[float, float]:
@@ -68,8 +68,7 @@ def _step_for(scene, speeds_kmh) -> float:
     """The scene's step, or a smaller one dividing the output interval if the RK4 limit at any of
     ``speeds_kmh`` is below 1.25 times it."""
     import mbsrail
-
-    from ..runner import rk4_stability_limit
+    from mbsrail.runner import rk4_stability_limit
 
     h = scene.simulation.step
     lim = math.inf
@@ -97,8 +96,7 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     ``keep_history``: the result's ``history`` holds the time, speed, envelope and every
     wheelset's y - zeta (what :func:`mbsrail.stability.figures.ramp_figure` draws)."""
     import mbsrail
-
-    from ..physics.speed import SpeedProfile
+    from mbsrail.physics.speed import SpeedProfile
 
     validate_ramp(v_from, v_to, rate_kmh_s)
     t_ramp = (v_from - v_to) / rate_kmh_s
@@ -179,7 +177,7 @@ def steady_state(scene_data: dict, v_kmh: float, initial: dict, duration: float 
     # and ln(growth)/MEASURE_S is its real part. Band-passed to the bogie modes' 2-10 Hz: the slow
     # carbody sway the disturbance also excites would otherwise dominate a small response.
     early = (t >= t[-1] - 2 * MEASURE_S) & (t < t[-1] - MEASURE_S)
-    from ..analyses.criteria import band_pass
+    from mbsrail.analyses.criteria import band_pass
 
     fs0 = 1.0 / (t[1] - t[0])
     bp = [band_pass(run[f"{w}/y_rel"], fs0, 6.0, 4.0) for w in lay.wheelsets]
@@ -214,7 +212,7 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     sequential by nature; the upward sweep's speeds are independent (each from the same small
     disturbance), so they run in parallel on Dask, next to the continuation. ``progress(k)`` after
     the k-th of the ``n_speeds + 1`` tasks (the continuation is one) has finished."""
-    from ..scene import scene_dict
+    from mbsrail.scene import scene_dict
 
     if n_speeds < 2:
         raise InputError(f"--speeds {n_speeds}: need at least 2 speeds per branch")
@@ -224,7 +222,7 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     speeds = list(np.linspace(v_high, v_low, n_speeds))
     kick = {f"{w}/y": KICK_M for w in _wheelsets(scene)}
     small = {f"{w}/y": SMALL_M for w in _wheelsets(scene)}
-    from ..studies.execute import start_client, stop_client
+    from mbsrail.studies.execute import start_client, stop_client
 
     client, cluster = start_client(scheduler, workers)
     try:

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..linear import Modes
-from ..recording.geometry import bodies_of, poses, vehicle_layout
-from ..recording.layout import APP_ID, log_geometry
-from ..recording.schema import POSE_KEYS
-from .modes import ModeInfo
+from mbsrail.linear import Modes
+from mbsrail.recording.geometry import bodies_of, poses, vehicle_layout
+from mbsrail.recording.layout import APP_ID, log_geometry
+from mbsrail.recording.schema import POSE_KEYS
+from mbsrail.stability.modes import ModeInfo
 
 TIMELINE = "mode_phase"
 CYCLE_S = 2.0

@@ -1,8 +1,8 @@
 """Grouping short runs into Dask tasks, so the per-task cost (~3 ms) stays small against the work."""
 from __future__ import annotations
 
-from .journal import StudyRun
-from .schema import LoadedStudy
+from mbsrail.studies.journal import StudyRun
+from mbsrail.studies.schema import LoadedStudy
 
 TARGET_TASK_S = 0.2  # batch short runs up to about this much work per task (Dask costs ~3 ms a task)
 

@@ -111,7 +111,7 @@ def _preload_in_background() -> None:
 
     def load():
         try:
-            from . import figures, stats  # noqa: F401
+            from mbsrail.studies import figures, stats  # noqa: F401
         except Exception:  # noqa: BLE001 - finalise imports them again and reports
             pass
 

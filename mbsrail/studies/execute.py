@@ -19,12 +19,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from . import worker as W
-from .batching import TARGET_TASK_S, TASKS_PER_WORKER, _item, make_batches  # noqa: F401
-from .cluster import QUIET_WORKER, _preload_in_background, default_workers, start_client, stop_client  # noqa: F401
+from mbsrail.studies import worker as W
+from mbsrail.studies.batching import TARGET_TASK_S, TASKS_PER_WORKER, _item, make_batches  # noqa: F401
+from mbsrail.studies.cluster import QUIET_WORKER, _preload_in_background, default_workers, start_client, stop_client  # noqa: F401
 
 # the study machinery by responsibility; re-exported here, the one entry point of the studies
-from .journal import (  # noqa: F401
+from mbsrail.studies.journal import (  # noqa: F401
     JOURNAL,
     POINTS_PQ,
     STABILITY_COLUMNS,
@@ -36,7 +36,7 @@ from .journal import (  # noqa: F401
     prepare,
     repair_tail,
 )
-from .report import complete, finalise  # noqa: F401
+from mbsrail.studies.report import complete, finalise  # noqa: F401
 
 
 @dataclass

@@ -13,12 +13,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..plots import COLOURS, parameter_unit, pyplot
+from mbsrail.plots import COLOURS, parameter_unit, pyplot
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from .schema import LoadedStudy
+    from mbsrail.studies.schema import LoadedStudy
 
 LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 MARKERS = {"centre": "o", "front": "s", "rear": "^"}
@@ -50,7 +50,7 @@ def _log_ticks(ax, x: np.ndarray) -> None:
 def figure_data(loaded: LoadedStudy, pts: pd.DataFrame, summary: dict) -> dict | None:
     """Everything :func:`render_study_figure` draws, as plain values; None when the study has
     no figure (:func:`~.stats.has_figure`)."""
-    from .stats import _groups, has_figure
+    from mbsrail.studies.stats import _groups, has_figure
 
     if not has_figure(loaded):
         return None

@@ -14,13 +14,13 @@ from typing import IO
 
 import pandas as pd
 
-from ..output import (
+from mbsrail.output import (
     RunFolderError,
     atomic_write_text,
     lock_run_dir,
     new_run_dir,
 )
-from .schema import FLOOR_POINTS, LoadedStudy, StudyError
+from mbsrail.studies.schema import FLOOR_POINTS, LoadedStudy, StudyError
 
 JOURNAL, TABLE_PQ, TABLE_CSV = "results.jsonl", "results.parquet", "results.csv"
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import worker as W
-from .execute import Execution, _item, default_workers
+from mbsrail.studies import worker as W
+from mbsrail.studies.execute import Execution, _item, default_workers
 
 PARALLEL_FROM = 200  # runs: below this a process pool costs more than it saves
 
@@ -105,8 +105,8 @@ def contour_figure(run) -> Path | None:
         for p in Zp:
             Zp[p][i, j] = vals[p]
         Z[i, j] = max(vals.values())
-    from ..plots import pyplot
-    from .figures import key_label
+    from mbsrail.plots import pyplot
+    from mbsrail.studies.figures import key_label
 
     plt = pyplot()
 

@@ -8,7 +8,7 @@ import sys
 
 import pandas as pd
 
-from ..output import (
+from mbsrail.output import (
     REPORT,
     atomic_write,
     atomic_write_text,
@@ -17,8 +17,8 @@ from ..output import (
     temporary_name,
     write_report,
 )
-from .journal import META, POINTS_CSV, POINTS_PQ, SUMMARY, TABLE_CSV, TABLE_PQ, StudyRun
-from .schema import LoadedStudy
+from mbsrail.studies.journal import META, POINTS_CSV, POINTS_PQ, SUMMARY, TABLE_CSV, TABLE_PQ, StudyRun
+from mbsrail.studies.schema import LoadedStudy
 
 
 def _typed(df: pd.DataFrame) -> pd.DataFrame:
@@ -58,7 +58,7 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
     temporary file, while this process goes on; summary.json and study.json wait for it in
     :func:`complete` (a folder with a summary.json holds complete files only, issue 9). Without a
     worker the figure is drawn here and the study is complete on return."""
-    from . import stats
+    from mbsrail.studies import stats
 
     run.journal.close()
     loaded = run.loaded
@@ -92,13 +92,13 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
     summary["figure"] = None
     if figures and loaded.study.report.figure and len(rows) and "statistics_error" not in summary:
         if worker is not None and stats.has_figure(loaded):
-            from .figures import figure_data
+            from mbsrail.studies.figures import figure_data
 
             tmp = temporary_name(fig_path)
             worker.submit_job(tmp, "mbsrail.studies.figures:render_study_figure", figure_data(loaded, pts, summary))
             run.pending = (tmp, fig_path, errors)
             return summary
-        from .figures import study_figure
+        from mbsrail.studies.figures import study_figure
 
         try:
             summary["figure"] = str(study_figure(fig_path, loaded, pts, summary) or "") or None

@@ -21,9 +21,9 @@ from typing import Annotated, Any, Literal, cast
 
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
-from ..channels import FLOOR_POINTS
-from ..errors import InputError
-from ..scene import (
+from mbsrail.channels import FLOOR_POINTS
+from mbsrail.errors import InputError
+from mbsrail.scene import (
     Int,
     Pos,
     Real,
@@ -40,7 +40,7 @@ from ..scene import (
     scene_from_dict,
     scene_hash,
 )
-from ..yamlio import clip, clip_repr
+from mbsrail.yamlio import clip, clip_repr
 
 SEED_KEY = "track.irregularity.seed"
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .schema import FLOOR_POINTS, LoadedStudy
+from mbsrail.studies.schema import FLOOR_POINTS, LoadedStudy
 
 OK = "ok"
 
