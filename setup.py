@@ -2,7 +2,7 @@
 
 The example scenes live in the repository's top-level ``scenes/`` (the documented entry point is
 ``python -m mbsrail.run scenes/ref.yaml``) and ship as the package data ``mbsrail/scenes/`` so that
-an installed mbsrail finds them (mbsrail/examples.py). pyproject.toml's tables can either discover
+an installed mbsrail finds them (mbsrail/scene/examples.py). pyproject.toml's tables can either discover
 packages or map one to another folder, not both: hence this file.
 """
 from setuptools import find_namespace_packages, find_packages, setup

@@ -1,12 +1,12 @@
 """mkdocs hooks: the pages and figures that are generated, not written, on every build.
 
 - ``reference/scene.md`` from the scene schema (tools/gen_scene_reference.py), so the scene
-  reference cannot drift from mbsrail/scene.py;
+  reference cannot drift from mbsrail/scene/schema.py;
 - ``figures/*.png``, drawn by the commands themselves on the shipped scenes (FIGURES), so every
   figure shown is one the current code writes. They are cached in build/docs-figures/ under a hash
   of the package's sources and the scenes, and redrawn when either changes;
 - ``notebooks/<name>.md`` and its figures from each example notebook of docs/notebooks/, executed
-  (the copy tests/test_notebooks.py left for the current sources, else executed here) and converted
+  (the copy tests/project/test_notebooks.py left for the current sources, else executed here) and converted
   to Markdown (tools/notebooks.py); the .ipynb itself is copied beside the page for download.
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import notebooks  # noqa: E402
 from gen_scene_reference import render  # noqa: E402
 
-# output folder -> the command (arguments of `python -m mbsrail.cli`) and the figures it writes
+# output folder -> the command (arguments of `python -m mbsrail.commands.cli`) and the figures it writes
 FIGURES = {
     "ref": (["run", "scenes/ref.yaml", "--set", "simulation.engine=reference", "--quiet"], ["floor_acceleration.png"]),
     "freq": (["run", "scenes/ref.yaml", "--set", "simulation.engine=frequency", "--quiet"], ["psd.png"]),
@@ -67,7 +67,7 @@ def _figures() -> dict[str, Path]:
         here.mkdir(parents=True)
         env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(ROOT))
         for folder, (args, _) in FIGURES.items():
-            cmd = [sys.executable, "-m", "mbsrail.cli", *args, "--out", str(here / folder)]
+            cmd = [sys.executable, "-m", "mbsrail.commands.cli", *args, "--out", str(here / folder)]
             proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
             if proc.returncode != 0:
                 raise RuntimeError(f"docs figures: {' '.join(args)} exited {proc.returncode}:\n{proc.stderr[-2000:]}")

@@ -7,12 +7,13 @@ so ``import mbsrail`` stays cheap.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from mbsrail.core.version import __version__
 
 
 def _key_numba_cache() -> None:
@@ -40,20 +41,20 @@ _key_numba_cache()
 __all__ = ["load_scene", "simulate", "linearize", "steady_curving", "Run", "Summary", "LinearModel", "Modes", "Scene",
            "SceneError", "Status", "__version__"]
 
-_WHERE = {"load_scene": "api", "simulate": "api", "linearize": "api", "steady_curving": "api", "Run": "api", "Summary": "summary",
-          "LinearModel": "linear", "Modes": "linear", "Scene": "scene", "SceneError": "scene", "Status": "results"}
+_WHERE = {"load_scene": "api", "simulate": "api", "linearize": "api", "steady_curving": "api", "Run": "api",
+          "Summary": "outputs.summary", "LinearModel": "model.linear", "Modes": "model.linear",
+          "Scene": "scene.schema", "SceneError": "scene.schema", "Status": "core.results"}
 
 if TYPE_CHECKING:
     from mbsrail.api import Run, linearize, load_scene, simulate, steady_curving
-    from mbsrail.linear import LinearModel, Modes
-    from mbsrail.results import Status
-    from mbsrail.scene import Scene, SceneError
-    from mbsrail.summary import Summary
+    from mbsrail.core.results import Status
+    from mbsrail.model.linear import LinearModel, Modes
+    from mbsrail.outputs.summary import Summary
+    from mbsrail.scene.schema import Scene, SceneError
 
 
 def __getattr__(name: str) -> Any:
     if name in _WHERE:
-        import importlib
 
         return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
     raise AttributeError(f"module 'mbsrail' has no attribute '{name}'")

@@ -14,18 +14,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from mbsrail.channels import unit_of
-from mbsrail.linear import LinearModel
-from mbsrail.results import RunResult, Status
-from mbsrail.scene import Scene, SceneError, apply_overrides, scene_dict, scene_from_dict
-from mbsrail.scene import load_scene as _load_file
-from mbsrail.summary import Summary
+from mbsrail.analyses.curving_cases import check_case, check_direction, solve_case
+from mbsrail.engines import get_engine
+from mbsrail.errors import InputError
+from mbsrail.model import build_model
+from mbsrail.model.linear import LinearModel
+from mbsrail.runs.driver import prepare, run_model, stability
+from mbsrail.runs.frequency_run import simulate_frequency
+from mbsrail.runs.handle import Run
+from mbsrail.scene.schema import Scene, SceneError, apply_overrides, scene_dict, scene_from_dict
+from mbsrail.scene.schema import load_scene as _load_file
 
 if TYPE_CHECKING:
     from mbsrail.analyses.curving_cases import CurvingCase
@@ -33,9 +34,9 @@ if TYPE_CHECKING:
 
 def load_scene(path_or_dict: str | Path | Mapping[str, Any] | Scene,
                overrides: Mapping[str, Any] | list[str] | None = None) -> Scene:
-    """A validated :class:`~mbsrail.scene.Scene` from a YAML file, a plain dict or a scene, with
+    """A validated :class:`~mbsrail.scene.schema.Scene` from a YAML file, a plain dict or a scene, with
     dotted-key ``overrides`` (``{"track.speed_kmh": 160}`` or ``["track.speed_kmh=160"]``).
-    Raises :class:`~mbsrail.scene.SceneError` with the same messages as the command line."""
+    Raises :class:`~mbsrail.scene.schema.SceneError` with the same messages as the command line."""
     if isinstance(path_or_dict, Scene):
         if not overrides:
             return path_or_dict
@@ -59,69 +60,6 @@ def _as_overrides(overrides: Mapping[str, Any] | list[str]) -> dict[str, Any] | 
     return list(overrides) if isinstance(overrides, (list, tuple)) else dict(overrides)
 
 
-@dataclass
-class Run:
-    """A finished (or failed, or interrupted) run: time, named channels with units, summary."""
-
-    scene: Scene
-    result: RunResult
-    summary: Summary
-    model: Any = None
-
-    @property
-    def t(self) -> np.ndarray:
-        return self.result.t
-
-    @property
-    def status(self) -> Status:
-        return self.result.status
-
-    @property
-    def message(self) -> str:
-        return self.result.message
-
-    @property
-    def ok(self) -> bool:
-        return self.result.ok
-
-    @property
-    def channels(self) -> dict[str, np.ndarray]:
-        return self.result.channels
-
-    def __getitem__(self, channel: str) -> np.ndarray:
-        try:
-            return self.result.channels[channel]
-        except KeyError:
-            some = ", ".join(list(self.result.channels)[:6])
-            raise KeyError(f"no channel '{channel}'; channels are e.g. {some}, ...") from None
-
-    def __contains__(self, channel: str) -> bool:
-        return channel in self.result.channels
-
-    def unit(self, channel: str) -> str:
-        return unit_of(channel)
-
-    def to_dataframe(self):
-        """The channels as a pandas DataFrame indexed by time t [s]."""
-        import pandas as pd
-
-        return pd.DataFrame(self.result.channels, index=pd.Index(self.result.t, name="t"))
-
-    def save(self, run_dir: str | Path, overwrite: bool = False) -> dict[str, Path]:
-        """Write the run folder as the command line does (summary.json, timeseries, resolved scene,
-        figure, report.html; locked, each file atomically), but without ``run.mcap``: the command
-        writes its log while the run goes, and a finished Run holds no log. A folder that holds another run is
-        refused (:class:`~mbsrail.output.RunFolderError`, an input error) unless ``overwrite``.
-        Returns the paths."""
-        from mbsrail.output import open_run_dir, write_run
-
-        if not isinstance(run_dir, (str, Path)):
-            raise SceneError(f"run_dir: a folder path, got {type(run_dir).__name__} {run_dir!r:.60}")
-        d = open_run_dir(Path(run_dir), self.scene.name, overwrite=overwrite, option="run_dir",
-                         overwrite_option="overwrite=True")
-        return write_run(d, self.scene, self.result, self.summary)
-
-
 def _with_engine(scene: Scene, engine: str | None, speed_kmh: float | None = None) -> Scene:
     changes: dict[str, Any] = {}
     if engine is not None and engine != scene.simulation.engine:
@@ -135,8 +73,6 @@ def step_limit(scene: Scene) -> dict:
     """The scene engine's fixed-step stability limit (``rk4_step_limit_s``) and fastest
     eigenvalue (``max_abs_eigenvalue_1_s``) about centred running; pass it on to :func:`simulate`
     as ``step_info`` to avoid computing it twice."""
-    from mbsrail.model import build_model
-    from mbsrail.runner import stability
 
     return stability(build_model(scene))
 
@@ -147,15 +83,13 @@ def simulate(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | Non
     """Run a scene on its engine (or ``engine``). ``sinks`` get every output sample once
     (``write(t, channels)``) and the summary at the end (``close(summary_dict)``); a sink that
     fails is dropped with a warning and the run goes on. Invalid input raises
-    :class:`~mbsrail.scene.SceneError` before anything runs; a failed or interrupted run
+    :class:`~mbsrail.scene.schema.SceneError` before anything runs; a failed or interrupted run
     returns normally with its ``status`` and everything computed up to then. Arguments of the
     wrong kind (a progress that is not callable, a sink without ``write``) are refused up front."""
-    from mbsrail.runner import prepare, run_model
 
     sinks = _check_run_args(sinks, progress, should_stop)
     scene = _with_engine(load_scene(scene) if not isinstance(scene, Scene) else scene, engine)
-    if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
-        from mbsrail.frequency_run import simulate_frequency
+    if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/runs/frequency_run.py
 
         return simulate_frequency(scene)
     model, checks = prepare(scene, stability_info=step_info)
@@ -185,8 +119,6 @@ def linearize(scene: Scene | str | Path | Mapping[str, Any], *, engine: str | No
     """The vehicle linearised about centred running on the design alignment at the scene's speed
     (or ``speed_kmh``) by its engine (or ``engine``): M, C, K (21 coordinates), the 38-state A,
     the alignment input matrices where the engine provides them, and ``eigen()``."""
-    from mbsrail.engines import get_engine
-    from mbsrail.model import build_model
 
     if speed_kmh is not None and (isinstance(speed_kmh, bool) or not isinstance(speed_kmh, (int, float))):
         raise SceneError(f"speed_kmh: a speed in km/h (a number), got {type(speed_kmh).__name__} {speed_kmh!r:.60}")
@@ -208,10 +140,7 @@ def steady_curving(scene: Scene | str | Path | Mapping[str, Any], *, radius: flo
     (the rows of ``mbsrail curving``'s curving.csv, in its units), ``ok`` and ``failure`` (why
     there is no valid steady state: no convergence, a wheel lifting, flange climbing beyond
     Nadal; the last state is kept). Arguments out of range raise
-    :class:`~mbsrail.scene.SceneError` naming them."""
-    from mbsrail.analyses.curving_cases import check_case, check_direction, solve_case
-    from mbsrail.errors import InputError
-    from mbsrail.model import build_model
+    :class:`~mbsrail.scene.schema.SceneError` naming them."""
 
     scene = load_scene(scene) if not isinstance(scene, Scene) else scene
     speed = scene.track.speed_kmh if speed_kmh is None else speed_kmh

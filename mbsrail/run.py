@@ -12,6 +12,6 @@ from mbsrail.commands.run import build_parser, main, print_table
 __all__ = ["build_parser", "main", "print_table"]
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

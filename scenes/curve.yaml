@@ -2,7 +2,7 @@
 # curve with 120 mm cant and clothoid transitions (issue 19 item 8): straight, transition,
 # circular curve long enough for the body to settle, transition, straight. a_nc = V^2/R -
 # g h / 2l_r = 0.86 m/s^2, a cant deficiency of 132 mm.
-# Every key not written here takes its documented default (see mbsrail/scene.py); the fully
+# Every key not written here takes its documented default (see mbsrail/scene/schema.py); the fully
 # resolved scene is written to each run folder as scene.yaml.
 schema_version: 1
 name: curve

@@ -1,6 +1,6 @@
 # scenes/curve.yaml on S1002 wheels and 60E1 rails inclined 1:40 (issue 19 item 8; the contact as
 # scenes/ref_profiles.yaml: every contact quantity from the contact-geometry table).
-# Every key not written here takes its documented default (see mbsrail/scene.py); the fully
+# Every key not written here takes its documented default (see mbsrail/scene/schema.py); the fully
 # resolved scene is written to each run folder as scene.yaml.
 schema_version: 1
 name: curve_profiles

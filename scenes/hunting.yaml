@@ -8,7 +8,7 @@
 # feeds energy into it. Linearised about centred running (eigenvalues of the reference engine's
 # Jacobian), the least-damped mode, a bogie/wheelset hunting mode at about 4.6 Hz, loses its
 # damping at about 255 km/h with these parameters; with Polach's non-linear creep law a 3 mm start
-# grows only from about 267 km/h on (a speed scan; tests/test_dynamics.py checks decay at 230 km/h
+# grows only from about 267 km/h on (a speed scan; tests/engines/test_dynamics.py checks decay at 230 km/h
 # and growth at 300 km/h). At 320 km/h it grows with about +3 1/s
 # (5 Hz) until the wheelsets use up the flange clearance (+-sigma/2 = 6 mm): the flange force
 # (rail stiffness k_yr) and the saturating Polach creep forces then cap the motion in a limit

@@ -1,5 +1,5 @@
 # The seed's reference vehicle (Dumitriu, Table 1) at 200 km/h on an ORE B176 alignment.
-# Every key not written here takes its documented default (see mbsrail/scene.py); the fully
+# Every key not written here takes its documented default (see mbsrail/scene/schema.py); the fully
 # resolved scene is written to each run folder as scene.yaml.
 schema_version: 1
 name: ref
@@ -65,8 +65,8 @@ simulation:
   duration: 25.0
   transient: 5.0
   step: 0.005      # s, fixed-step RK4; the stability limit here is 8.9 ms, halving the step changes
-                   # the floor RMS by < 1e-5 relative (tests/test_dynamics.py) and the engines agree
-                   # to 1e-5 at this step (tests/test_exudyn.py)
+                   # the floor RMS by < 1e-5 relative (tests/engines/test_dynamics.py) and the engines agree
+                   # to 1e-5 at this step (tests/engines/test_exudyn.py)
   output_rate: 200.0
 output:
   floor_height: -0.96

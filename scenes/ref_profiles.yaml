@@ -1,7 +1,7 @@
 # The seed's reference vehicle (Dumitriu, Table 1) on S1002 wheels and 60E1 rails inclined 1:40
 # (issue 13): every contact quantity from the contact-geometry table (mbsrail geometry), at
 # 200 km/h on an ORE B176 alignment. Same vehicle and track as scenes/ref.yaml.
-# Every key not written here takes its documented default (see mbsrail/scene.py); the fully
+# Every key not written here takes its documented default (see mbsrail/scene/schema.py); the fully
 # resolved scene is written to each run folder as scene.yaml.
 schema_version: 1
 name: ref_profiles

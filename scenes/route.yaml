@@ -1,7 +1,7 @@
 # The seed's reference vehicle (as scenes/ref.yaml) at 120 km/h on a reverse curve (issue 19
 # item 8): an 800 m curve to the left, one clothoid transition through straight track into an
 # 800 m curve to the right, both with 100 mm cant (a_nc = 0.74 m/s^2, 112 mm deficiency).
-# Every key not written here takes its documented default (see mbsrail/scene.py); the fully
+# Every key not written here takes its documented default (see mbsrail/scene/schema.py); the fully
 # resolved scene is written to each run folder as scene.yaml.
 schema_version: 1
 name: route

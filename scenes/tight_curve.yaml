@@ -3,7 +3,7 @@
 # difference cannot steer the wheelsets round it within the flange clearance (a free wheelset's
 # pure-rolling line lies r0 e0 / (gamma_e R) = 9.3 mm out, beyond sigma/2 = 6 mm), so the
 # leading wheelsets run in flange contact.
-# Every key not written here takes its documented default (see mbsrail/scene.py); the fully
+# Every key not written here takes its documented default (see mbsrail/scene/schema.py); the fully
 # resolved scene is written to each run folder as scene.yaml.
 schema_version: 1
 name: tight_curve

@@ -9,13 +9,13 @@ Upper signs of the seed belong to the front bogie (at +a_c) and to the leading w
 bogie (at +a_b). The transcription is deliberately literal: its symmetry, and its agreement with
 an element-by-element energy assembly, are checked by the tests, not built in. mbsrail assembles
 K and C from its list of suspension elements (:mod:`mbsrail.physics.suspension`);
-tests/test_suspension.py checks that assembly against this transcription.
+tests/physics/test_suspension.py checks that assembly against this transcription.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from mbsrail.layout import AC, DOF_NAMES, N_DOF, PC, SPIN_NAMES, YC, bogie_index, wheelset_index  # noqa: F401
+from mbsrail.core.coordinates import AC, DOF_NAMES, N_DOF, PC, SPIN_NAMES, YC, bogie_index, wheelset_index  # noqa: F401
 
 
 def mass_diagonal(v) -> np.ndarray:

@@ -10,12 +10,8 @@ import os
 import signal
 import sys
 
-import mbsrail.output
-import mbsrail.runner
-import mbsrail.scene
-import mbsrail.sinks
-from mbsrail._exit import exit_command
 from mbsrail.commands import run as run_command
+from mbsrail.core.process import exit_command
 
 PHASE, _, NTH = sys.argv[1].partition(":")
 SEEN: dict[str, int] = {}
@@ -73,13 +69,14 @@ def writing(kw):
     return dict(kw, on_file=lambda name: hit("writing"))
 
 
-wrap(mbsrail.scene, "load_scene", before="start")
-wrap(mbsrail.runner, "prepare", after="prepared")
-wrap(mbsrail.runner, "run_model", after="simulated", kwargs=chunk_progress)
-wrap(mbsrail.output, "write_run", kwargs=writing)
-wrap(mbsrail.output, "finish_run", kwargs=writing)
-real_sinks = mbsrail.sinks.make_sinks
-mbsrail.sinks.make_sinks = lambda *a, **kw: [HookedSink(s) for s in real_sinks(*a, **kw)]
+# the command binds these names at its import: wrapped where it looks them up
+wrap(run_command, "load_scene", before="start")
+wrap(run_command, "prepare", after="prepared")
+wrap(run_command, "run_model", after="simulated", kwargs=chunk_progress)
+wrap(run_command, "write_run", kwargs=writing)
+wrap(run_command, "finish_run", kwargs=writing)
+real_sinks = run_command.make_sinks
+run_command.make_sinks = lambda *a, **kw: [HookedSink(s) for s in real_sinks(*a, **kw)]
 
 if __name__ == "__main__":
     exit_command(run_command.main(sys.argv[2:]))

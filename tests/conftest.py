@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from mbsrail.core.results import RunResult
 from mbsrail.engines import reference
 from mbsrail.model import Model, build_model
-from mbsrail.results import RunResult
-from mbsrail.scene import Scene, apply_overrides, scene_dict, scene_from_dict
+from mbsrail.scene.schema import Scene, apply_overrides, scene_dict, scene_from_dict
 
 # A short run on the default irregular track: 3 s at 200 km/h, 1 s discarded.
 SHORT = {"simulation.duration": 3.0, "simulation.transient": 1.0}

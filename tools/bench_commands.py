@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 SEED_STUDIES = [f"scenes/studies/{name}.yaml" for name in ("speed", "k_yc", "c_yc", "k_yb", "c_yb")]
 COMMANDS = {
-    "help": ["-c", "import sys; from mbsrail.cli import main; sys.exit(main(['--help']))"],
+    "help": ["-c", "import sys; from mbsrail.commands.cli import main; sys.exit(main(['--help']))"],
     "reference": ["-m", "mbsrail.run", "scenes/ref.yaml", "--set", "simulation.engine=reference"],
     "exudyn": ["-m", "mbsrail.run", "scenes/ref.yaml"],
     "studies": ["-m", "mbsrail.commands.study", *SEED_STUDIES, "--set", "engine=frequency", "--no-figures"],
@@ -108,14 +108,14 @@ def compare(root: Path, base: Path, repeat: int = 5, names=("reference", "exudyn
 FLOOR = {
     "interpreter": "pass",
     "numpy": "import numpy",
-    "numba import + CPU target": "import mbsrail._jit",
+    "numba import + CPU target": "import mbsrail.core.jit",
     "+ the cached reference kernels": (
-        "import mbsrail; from mbsrail.api import load_scene; from mbsrail.runner import prepare; "
+        "import mbsrail; from mbsrail.api import load_scene; from mbsrail.runs.driver import prepare; "
         "import mbsrail.engines.reference as R; m, _ = prepare(load_scene('scenes/ref.yaml', "
         "{'simulation.engine': 'reference'})); R.evaluate(m, 0.0, m.x0)"),
     "pandas": "import pandas",
     "pyarrow.parquet": "import pyarrow.parquet",
-    "pydantic + the scene schema": "import mbsrail.scene",
+    "pydantic + the scene schema": "import mbsrail.scene.schema",
     "matplotlib.pyplot": "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot",
     "exudyn": "import exudyn",
 }

@@ -91,7 +91,7 @@ def main() -> None:
 
     def cold() -> None:
         with tempfile.TemporaryDirectory() as d:
-            subprocess.run([sys.executable, "-m", "mbsrail.cli", "curving", REF, "--radius", *RADII, "--speed", *SPEEDS,
+            subprocess.run([sys.executable, "-m", "mbsrail.commands.cli", "curving", REF, "--radius", *RADII, "--speed", *SPEEDS,
                             "--cant", "100", "--out", f"{d}/o", "--quiet"], cwd=ROOT, check=False,
                            env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True)
 

@@ -19,22 +19,21 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import mbsrail  # noqa: E402 (after the path: the tool runs from a checkout)
 
 
 def _real_run(scene) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """A real run of the reference engine (what the log compresses matters for its cost)."""
-    from mbsrail.runner import execute
-
-    _model, result, _summary = execute(scene)
+    result = mbsrail.simulate(scene).result
     return result.t, result.channels
 
 
 def bench_logging(seconds: float = 20.0, repeats: int = 3) -> dict:
     """Microseconds per logged sample for the MCAP log (and the live sink), on a real run of the
     reference scene at 200 km/h (``seconds`` simulated, 200 Hz output, 100 Hz log)."""
+    from mbsrail.outputs.sinks import McapSink
     from mbsrail.recording.decimate import keep_mask
-    from mbsrail.scene import load_scene
-    from mbsrail.sinks import McapSink
+    from mbsrail.scene.schema import load_scene
 
     root = Path(__file__).resolve().parent.parent
     scene = load_scene(root / "scenes" / "ref.yaml", [f"simulation.duration={seconds}", "simulation.transient=0"])
@@ -71,8 +70,8 @@ def _bench_live(scene, t, ch, step, logged) -> float:
     import rerun as rr
 
     from mbsrail.model import build_model
+    from mbsrail.recording.blueprint import DEFAULT_MAGNIFY, log_motion, log_plots
     from mbsrail.recording.decimate import keep_mask
-    from mbsrail.recording.layout import DEFAULT_MAGNIFY, log_motion, log_plots
 
     model = build_model(scene)
     rec = rr.RecordingStream("mbsrail-bench")

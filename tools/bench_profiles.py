@@ -39,7 +39,7 @@ def interpolation_cost(n_cols: int = 52, n_calls: int = 200_000) -> tuple[float,
     13 per contact point) by linear and by cubic (Catmull-Rom) interpolation on the 5 um grid."""
     import numpy as np
 
-    from mbsrail._jit import njit
+    from mbsrail.core.jit import njit
 
     @njit
     def lin(tab, us, u0, du):

@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 import mbsrail  # noqa: E402
 from mbsrail.engines import exudyn_engine, reference  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402
-from mbsrail.scene import load_scene  # noqa: E402
+from mbsrail.scene.schema import load_scene  # noqa: E402
 
 REF = ROOT / "scenes" / "ref.yaml"
 ROUTE = ("track.route.sections=[{{type: straight, length: 40}}, {{type: transition, length: 120}}, "

@@ -28,8 +28,8 @@ def main() -> None:
     args = ap.parse_args()
 
     import mbsrail
+    from mbsrail.analyses.modes import mode_table
     from mbsrail.stability.locus import SpeedFamily, critical_speed, root_locus, speed_grid
-    from mbsrail.stability.modes import mode_table
 
     scene = mbsrail.load_scene(args.scene, overrides={"simulation.engine": args.engine})
     mode_table(mbsrail.linearize(scene))  # warm-up

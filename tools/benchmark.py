@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
 from mbsrail.model import build_model  # noqa: E402
-from mbsrail.scene import load_scene  # noqa: E402
+from mbsrail.scene.schema import load_scene  # noqa: E402
 
 REF = ROOT / "scenes" / "ref.yaml"
 
@@ -49,7 +49,7 @@ def import_plain_python():
     try:
         model_mod = importlib.import_module("mbsrail.model")
         ref_mod = importlib.import_module("mbsrail.engines.reference")
-        scene_mod = importlib.import_module("mbsrail.scene")
+        scene_mod = importlib.import_module("mbsrail.scene.schema")
     finally:
         numba.config.DISABLE_JIT = False
         for k in [k for k in sys.modules if k == "mbsrail" or k.startswith("mbsrail.")]:

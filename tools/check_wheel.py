@@ -36,7 +36,7 @@ RUN_ARGS = ["--set", "simulation.duration=2", "--set", "simulation.transient=0.5
 LOAD_ALL = """
 import sys
 from pathlib import Path
-from mbsrail.scene import load_scene
+from mbsrail.scene.schema import load_scene
 from mbsrail.studies.schema import load_study
 from mbsrail.design.schema import load_design
 loaders = {"studies": load_study, "designs": load_design}

@@ -33,16 +33,16 @@ CASES: dict[str, tuple[str, list[str], bool]] = {
                                               "simulation.transient=2"], False),
     "speedlaw_reference": ("ref.yaml", ["simulation.engine=reference", "simulation.duration=8",
                                         "simulation.transient=2",
-                                        "track.speed_profile=[[0,120],[8,220]]"], False),
+                                        "track.speed_law=[[0,120],[8,220]]"], False),
     "speedlaw_exudyn": ("ref.yaml", ["simulation.engine=exudyn", "simulation.duration=8",
                                      "simulation.transient=2",
-                                     "track.speed_profile=[[0,120],[8,220]]"], False),
+                                     "track.speed_law=[[0,120],[8,220]]"], False),
     "profiles_speedlaw_reference": ("ref_profiles.yaml", ["simulation.engine=reference", "simulation.duration=8",
                                                           "simulation.transient=2",
-                                                          "track.speed_profile=[[0,120],[8,220]]"], False),
+                                                          "track.speed_law=[[0,120],[8,220]]"], False),
     "profiles_speedlaw_exudyn": ("ref_profiles.yaml", ["simulation.engine=exudyn", "simulation.duration=8",
                                                        "simulation.transient=2",
-                                                       "track.speed_profile=[[0,120],[8,220]]"], False),
+                                                       "track.speed_law=[[0,120],[8,220]]"], False),
 }
 
 

@@ -50,7 +50,7 @@ def approximations(scene) -> None:
     from scipy.integrate import quad
 
     from mbsrail.analyses import curving
-    from mbsrail.layout import LOAD
+    from mbsrail.core.coordinates import LOAD
     from mbsrail.model import build_model
     from mbsrail.model.rhs import curve_geometry, make_work, system
     from mbsrail.physics import route as rt

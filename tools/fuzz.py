@@ -1,6 +1,6 @@
 """Long profile of the scene fuzzer (issue 9): ``python tools/fuzz.py --examples 2000``.
 
-Runs the properties of tests/test_fuzz_scene.py on many more examples than CI does and reports
+Runs the properties of tests/scene/test_fuzz_scene.py on many more examples than CI does and reports
 the case count, the exit codes seen, the slowest example (a hang would show here, and one over
 ``--hang-seconds`` counts as a hang) and the first failure, shrunk by hypothesis.
 Exit code 0 when every example held, 1 otherwise.

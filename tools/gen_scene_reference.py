@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""The scene reference of the documentation, generated from the schema itself (mbsrail/scene.py).
+"""The scene reference of the documentation, generated from the schema itself (mbsrail/scene/schema.py).
 
 ``python tools/gen_scene_reference.py [OUT.md]`` prints (or writes) one table per section of a
 scene: every key with its type, unit, accepted range, default and description. The docs build
 (docs/hooks.py) calls :func:`render` on every build, so the page cannot drift from the schema;
-tests/test_docs.py checks with :func:`keys` that every key has a description and, when it holds
+tests/project/test_docs.py checks with :func:`keys` that every key has a description and, when it holds
 numbers, a unit.
 
 The unit is the last ``[...]`` of a key's description (the schema's convention, ``[-]`` for a
-dimensionless number); the range comes from :func:`mbsrail.scene.accepted_range`, which also
+dimensionless number); the range comes from :func:`mbsrail.scene.schema.accepted_range`, which also
 words the range in error messages.
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 from pydantic import BaseModel  # noqa: E402
 
-from mbsrail.scene import Scene, accepted_range  # noqa: E402
+from mbsrail.scene.schema import Scene, accepted_range  # noqa: E402
 
 UNIT = re.compile(r"\s*\[([^\[\]]+)\](?!.*\[[^\[\]]+\])")  # the last [..] group, not nested
 
@@ -116,7 +116,7 @@ def render() -> str:
     lines = [
         "# Scene reference",
         "",
-        "Every key a scene file accepts, generated from the schema (`mbsrail/scene.py`) when this site",
+        "Every key a scene file accepts, generated from the schema (`mbsrail/scene/schema.py`) when this site",
         "was built by `tools/gen_scene_reference.py`. Units are SI except `track.speed_kmh`; `[-]` is a",
         "dimensionless number. Vehicle parameters are given **per element**. An unknown key, a wrong type",
         "or a value outside its range is an error naming the key (exit code 2). Override any key on the",

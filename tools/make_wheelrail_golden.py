@@ -2,7 +2,7 @@
 """Write tests/data/wheelrail_golden.npz: outputs of ``wheelset_loads`` for fixed random inputs.
 
 Run once against the code *before* a refactoring of :mod:`mbsrail.physics.wheelrail`; the test
-``tests/test_wheelrail_golden.py`` then requires the refactored code to give the same numbers
+``tests/physics/test_wheelrail_golden.py`` then requires the refactored code to give the same numbers
 (1e-12). The inputs cover centred running, large creepages (Polach saturation), flange contact,
 a lifted wheel on either side, Kalker's linear law, no spin, and an iteration cut at max_iter.
 
@@ -20,7 +20,7 @@ sys.path.insert(0, str(ROOT))
 
 from mbsrail.model import build_model  # noqa: E402
 from mbsrail.physics.wheelrail import wheelset_loads  # noqa: E402
-from mbsrail.scene import load_scene  # noqa: E402
+from mbsrail.scene.schema import load_scene  # noqa: E402
 
 OUT = ROOT / "tests" / "data" / "wheelrail_golden.npz"
 N_PER_CASE = 40

@@ -26,7 +26,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TESTS = ["tests/test_fastsim.py", "tests/test_contact.py"]
+TESTS = ["tests/physics/test_fastsim.py", "tests/physics/test_contact.py"]
 # engine runs do not exercise anything polach-specific and are slow without numba
 DESELECT = "not engine_run"
 

@@ -1,4 +1,4 @@
-"""The example notebooks of docs/notebooks/: executed (tests/test_notebooks.py) and rendered into the
+"""The example notebooks of docs/notebooks/: executed (tests/project/test_notebooks.py) and rendered into the
 documentation site (docs/hooks.py) from the same executed copies.
 
 The notebooks are stored without outputs. ``execute`` runs one in a fresh python3 kernel (nbclient,
@@ -6,7 +6,7 @@ ipykernel) in a temporary working folder and raises on the first cell that fails
 the executed copy in ``build/docs-notebooks/<hash>/``, keyed by a hash of the notebook, the
 package's sources, the scenes and the locked versions, so the docs build renders what the test
 executed and runs a notebook itself only when no copy for the current sources exists; and the
-test executes each notebook once per session, whether the docs build (tests/test_docs.py runs
+test executes each notebook once per session, whether the docs build (tests/project/test_docs.py runs
 first) or the test itself does it.
 ``to_markdown`` converts an executed notebook to a Markdown page and its figures (nbconvert), so
 the theme, the search and ``mkdocs --strict``'s link checks apply to it like to any other page.
@@ -26,8 +26,8 @@ NOTEBOOKS = ROOT / "docs" / "notebooks"
 CACHE = ROOT / "build" / "docs-notebooks"
 CELL_TIMEOUT_S = 300
 # Which run executed a copy: set once per test session (the first import in the pytest process) and
-# inherited by the docs build it starts, so a notebook the site build of tests/test_docs.py executed
-# is not executed a second time by tests/test_notebooks.py in the same session.
+# inherited by the docs build it starts, so a notebook the site build of tests/project/test_docs.py executed
+# is not executed a second time by tests/project/test_notebooks.py in the same session.
 SESSION = os.environ.setdefault("MBSRAIL_NOTEBOOK_SESSION", f"{os.getpid()}-{time.time_ns()}")
 
 

@@ -45,7 +45,7 @@ def _one(variant: str, duration: float) -> dict:
     import exudyn as exu
 
     from mbsrail.model import build_model
-    from mbsrail.scene import load_scene
+    from mbsrail.scene.schema import load_scene
 
     scene = load_scene(ROOT / "scenes" / "ref.yaml", [f"simulation.duration={duration}", "simulation.transient=0.5"])
     model = build_model(scene)

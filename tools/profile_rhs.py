@@ -40,8 +40,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from mbsrail.core.coordinates import N_STATE  # noqa: E402
 from mbsrail.engines import reference as R  # noqa: E402
-from mbsrail.layout import N_STATE  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402
 from mbsrail.model.rhs import system, work  # noqa: E402
 from mbsrail.physics import profile_contact as PC  # noqa: E402
@@ -55,7 +55,7 @@ from mbsrail.physics.wheelrail import (  # noqa: E402
     wheel_creep,
     wheelset_loads,
 )
-from mbsrail.scene import load_scene  # noqa: E402
+from mbsrail.scene.schema import load_scene  # noqa: E402
 
 NQ = 17
 jit = numba.njit(cache=False, error_model="numpy")

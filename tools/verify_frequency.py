@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mbsrail  # noqa: E402
 from mbsrail.commands.compare import compare  # noqa: E402
-from mbsrail.output import json_safe  # noqa: E402
+from mbsrail.outputs.run_folder import json_safe  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXACT = {f"{v} km/h": {"track.speed_kmh": v, "contact.creep_law": "linear", "contact.sigma": 1.0} for v in (60, 120, 200)}

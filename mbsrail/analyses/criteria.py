@@ -14,7 +14,7 @@ the commonly cited forms; not checked against the standard's text).
 Pure functions of arrays and of the model's :class:`~mbsrail.model.CriteriaSettings`;
 :func:`assess` applies them to a run's channels, :func:`assess_spectrum` to a stationary
 response. The band's centre f0 comes from the caller (the linearisation is the engine's, its
-modes are named by :func:`mbsrail.stability.modes.hunting_frequency`), asked only when the
+modes are named by :func:`mbsrail.analyses.modes.hunting_frequency`), asked only when the
 settings give none and the record is long enough.
 """
 from __future__ import annotations

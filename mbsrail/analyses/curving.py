@@ -15,8 +15,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mbsrail._jit import njit
-from mbsrail.layout import LOAD, N_LOAD
+from mbsrail.core.coordinates import LOAD, N_LOAD
+from mbsrail.core.jit import njit
 from mbsrail.model import Model
 from mbsrail.model.rhs import make_work, rhs, system
 from mbsrail.physics import route as rt

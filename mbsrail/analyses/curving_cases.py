@@ -9,7 +9,7 @@ A wheel's Y is the whole lateral force of the rail on it: the creep and normal-f
 (load column Y1/Y2) and, on the wheel whose flange touches, the flange force (wheel 1's flange
 for Y_sigma > 0, acting on the wheelset as -Y_sigma; wheel 2's for Y_sigma < 0), so that
 Y_left + Y_right = Sigma Y = Y1 + Y2 - Y_sigma (:func:`mbsrail.analyses.criteria.sum_y`) and Y/Q is the
-channels' ``Y_Q`` (:func:`mbsrail.channels.build_channels`).
+channels' ``Y_Q`` (:func:`mbsrail.core.channels.build_channels`).
 
 A case *fails* when it has no steady state (Newton did not converge, also after continuation),
 when a wheel lifts (Q <= 0), or when a flanging wheel's Y/Q exceeds Nadal's limit
@@ -26,11 +26,11 @@ import numpy as np
 
 from mbsrail.analyses import curving
 from mbsrail.analyses.safety import FLANGE_ANGLE_CIRCULAR_DEG, nadal_limit
-from mbsrail.channels import flange_share
+from mbsrail.core.channels import flange_share
+from mbsrail.core.coordinates import LOAD
 from mbsrail.errors import InputError
-from mbsrail.layout import LOAD
 from mbsrail.model import Model
-from mbsrail.scene import MAX_CANT, MIN_RADIUS
+from mbsrail.scene.schema import MAX_CANT, MIN_RADIUS
 
 MAX_RADIUS = 1e6  # m, as track.route's curves
 MIN_SPEED_KMH, MAX_SPEED_KMH = 1.0, 600.0  # as track.speed_kmh

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mbsrail.channels import FLOOR_POINTS
-from mbsrail.results import RunResult
+from mbsrail.analyses.comfort import comfort_indices
+from mbsrail.core.channels import FLOOR_POINTS
+from mbsrail.core.results import RunResult
 
 
 def rms(x: np.ndarray) -> float:
@@ -25,7 +26,6 @@ def statistics(result: RunResult, transient: float) -> dict:
     out["rms_lateral_acceleration"] = r
     out["critical_point"] = max(r, key=lambda p: r[p])
     if result.t.size > 1:
-        from mbsrail.analyses.comfort import comfort_indices
 
         fs = 1.0 / (result.t[1] - result.t[0])
         out["comfort"] = {p: comfort_indices(ch[f"floor/{p}/a_y"][m], fs) for p in FLOOR_POINTS}

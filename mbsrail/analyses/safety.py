@@ -41,7 +41,9 @@ import numpy as np
 
 from mbsrail.analyses import filters
 from mbsrail.analyses.criteria import _numbers, prudhomme_limit_N, sum_y
-from mbsrail.channels import flange_share
+from mbsrail.core.channels import flange_share
+from mbsrail.model import static_wheel_load
+from mbsrail.physics.speed import distance_travelled
 
 LOW_PASS_HZ = 20.0
 WINDOW_M = 2.0
@@ -280,7 +282,6 @@ def run_sections(route_sections: list[dict] | None, s_start: float, s_end: float
 def assess_run(scene, model, result, warnings: list[str], sections: Sequence[Section] | None = None) -> dict:
     """:func:`assess` on a finished run (the summary's ``safety`` entry); every exceeded limit is
     appended to ``warnings``. Never fails the run: an error in the assessment is reported in it."""
-    from mbsrail.physics.speed import distance_travelled
 
     try:
         t = result.t
@@ -295,10 +296,9 @@ def assess_run(scene, model, result, warnings: list[str], sections: Sequence[Sec
                         q_qst_N=cfg.q_qst_max, unloading=cfg.unloading_max, flange_angle_deg=beta, mu=mu)
         Q0 = model.derived.get("Q_0_N") or scene.contact.Q_0
         if Q0 is None:
-            from mbsrail.model import static_wheel_load
 
             Q0 = static_wheel_load(scene.vehicle)
-        s = distance_travelled(scene, t)
+        s = distance_travelled(scene.speed, scene.track.speed_law, t)
         sections = sections or run_sections(model.derived.get("route_sections"), float(s[start]), float(s[-1]))
         out = assess(t, result.channels, s, sections, Q0, limits, start)
         out["flange_angle_source"] = beta_src

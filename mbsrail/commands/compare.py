@@ -10,22 +10,28 @@ stationary response) or a realisation failed, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 from typing import Any
 
 import numpy as np
+from rich.table import Table
 
-from mbsrail.channels import FLOOR_POINTS
 from mbsrail.commands import kit
+from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.errors import RunFailed
+from mbsrail.outputs.run_folder import json_safe
+from mbsrail.scene.schema import load_scene
 
 MAX_SIMULATED_S = 2.0e5  # realisations x duration: simulated seconds of time domain (about an hour)
 
 
 def _time_scene_overrides(scene, duration: float | None) -> dict[str, Any]:
     """Overrides so that the synthesised alignment does not repeat within the run."""
-    from mbsrail.model import track_length
+    from mbsrail.model import (  # lazy: numba's compiled model, after the input checks
+        track_length,
+    )
 
     ov: dict[str, Any] = {}
     if duration is not None:
@@ -42,8 +48,10 @@ def _time_scene_overrides(scene, duration: float | None) -> dict[str, Any]:
 def auto_step(scene) -> float:
     """The studies' step rule: the largest output-interval divisor <= 2.5 ms and <= 0.8 x the RK4
     stability limit of the scene (the r.m.s. agrees with 1 ms to < 0.06 %, scenes/studies/speed.yaml)."""
-    from mbsrail.api import step_limit
-    from mbsrail.studies.worker import auto_step as rule_step
+    from mbsrail.api import step_limit  # lazy: numba's compiled model, after the input checks
+    from mbsrail.studies.worker import (  # lazy: numba's compiled model, after the input checks
+        auto_step as rule_step,
+    )
 
     return rule_step(scene, {"max": 0.0025, "safety": 0.8}, step_limit(scene))
 
@@ -53,20 +61,21 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
     """Mean, standard deviation and 95 % interval of the floor r.m.s. over ``realisations`` seeds
     (``step`` 'auto': the studies' rule for the reference engine's RK4; None: the scene's).
     ``progress(k)`` after the k-th realisation; ``should_stop()`` polled within each."""
-    from scipy import stats
+    from scipy import stats  # lazy: scipy 170 ms at import (tools/import_costs.py)
 
-    import mbsrail
+    from mbsrail import api  # lazy: numba's compiled model, after the input checks
 
-    base = mbsrail.load_scene(scene, {"simulation.engine": engine, **_time_scene_overrides(scene, duration)})
+
+    base = api.load_scene(scene, {"simulation.engine": engine, **_time_scene_overrides(scene, duration)})
     if step == "auto" and engine == "reference" and base.simulation.integrator == "rk4":
-        base = mbsrail.load_scene(base, {"simulation.step": auto_step(base)})
+        base = api.load_scene(base, {"simulation.step": auto_step(base)})
     elif isinstance(step, float):
-        base = mbsrail.load_scene(base, {"simulation.step": step})
+        base = api.load_scene(base, {"simulation.step": step})
     seed0 = base.track.irregularity.seed
     rows = []
     t0 = time.perf_counter()
     for k in range(realisations):
-        run = mbsrail.simulate(mbsrail.load_scene(base, {"track.irregularity.seed": seed0 + k}),
+        run = api.simulate(api.load_scene(base, {"track.irregularity.seed": seed0 + k}),
                                should_stop=should_stop)
         if run.status == "interrupted":
             raise kit.Interrupted(f"after {k} of {realisations} time-domain realisations")
@@ -88,10 +97,12 @@ def time_domain(scene, realisations: int, engine: str = "reference", duration: f
 
 
 def frequency(scene, method: str) -> dict[str, Any]:
-    import mbsrail
-    from mbsrail.engines.frequency import model_of, respond
-
-    sc = mbsrail.load_scene(scene, {"simulation.engine": "frequency", "simulation.linearisation": method})
+    from mbsrail import api  # lazy: numba's compiled model, after the input checks
+    from mbsrail.engines.frequency import (  # lazy: numba's compiled model, after the input checks
+        model_of,
+        respond,
+    )
+    sc = api.load_scene(scene, {"simulation.engine": "frequency", "simulation.linearisation": method})
     r = respond(model_of(sc))
     return {"rms": r.rms_floor, "wall_time_s": r.wall_time_s, "iterations": r.gains.get("iterations"),
             "gains": r.gains.get("per_wheelset")}
@@ -111,8 +122,6 @@ def compare(scene, realisations: int = 10, engine: str = "reference", duration: 
 
 
 def print_comparison(res: dict, title: str) -> None:
-    from rich.table import Table
-
     td = res["time"]
     tab = Table(title=title)
     for c in ("floor point", "tangent", "gap", "statistical", "gap", f"time mean (N={td['realisations']})", "95 % interval"):
@@ -148,9 +157,9 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail compare") -> int:
 
 
 def _main(args, work: kit.Work) -> int:
-    from mbsrail.engines.frequency import UnstableError
-    from mbsrail.scene import load_scene
-
+    from mbsrail.engines.frequency import (  # lazy: numba's compiled model, after the input checks
+        UnstableError,
+    )
     if not 2 <= args.realisations <= 10000:
         raise kit.InputError(f"--realisations: need 2 to 10000 (at least 2 for an interval), got {args.realisations}")
     if args.duration is not None and not (math.isfinite(args.duration) and 0 < args.duration <= 86400):
@@ -170,9 +179,7 @@ def _main(args, work: kit.Work) -> int:
     finally:
         bar.close()
     if args.json:
-        import json
 
-        from mbsrail.output import json_safe
 
         print(json.dumps(json_safe(res), indent=2))
     else:
@@ -181,6 +188,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

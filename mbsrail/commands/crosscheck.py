@@ -19,7 +19,7 @@ quasi-static curving state; the run's last second if it never is) within 1 % and
 the difference within 5 % (the transitions), each relative to its quantity's scale: the largest
 |mean| and r.m.s. among the channels of the same quantity (every wheelset's y, every wheel's Q).
 Measured: on an 80 m transition into 1200 m with 120 mm cant at 160 km/h, 4 s at 1 ms
-(tests/test_exudyn_curve.py runs it at 2.5 ms), 0.34 % and 1.6 % at most through Bloss, 0.46 % and
+(tests/engines/test_exudyn_curve.py runs it at 2.5 ms), 0.34 % and 1.6 % at most through Bloss, 0.46 % and
 3.2 % through a clothoid (whose kinks the reference engine applies as kicks, mbsrail.model.rhs.frame_kicks);
 0.58 % and 4.0 % through a 40 m Bloss transition, the r.m.s. growing about as 1/L^2 like the
 error of the reference engine's offsets between bodies (curvature linear between them). On
@@ -38,16 +38,14 @@ import argparse
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 from scipy.optimize import linear_sum_assignment
 
 from mbsrail.analyses.metrics import rms
-from mbsrail.api import linearize, simulate
-from mbsrail.channels import FLOOR_POINTS
 from mbsrail.commands import kit
+from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.errors import InputError, Interrupted, RunFailed
-from mbsrail.model import build_model
-from mbsrail.physics.speed import evaluate as speed_evaluate
-from mbsrail.scene import Scene, apply_overrides, load_scene, scene_dict, scene_from_dict
+from mbsrail.scene.schema import Scene, Track, apply_overrides, load_scene, scene_dict, scene_from_dict
 
 FREQ_TOL = 0.01
 DAMP_TOL = 0.01
@@ -83,6 +81,7 @@ def match_eigenvalues(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def eigen_check(scene: Scene, speed_kmh: float) -> dict:
+    from mbsrail.api import linearize  # lazy: numba's compiled model, after the input checks
     ex, ref = match_eigenvalues(np.linalg.eigvals(linearize(scene, engine="exudyn", speed_kmh=speed_kmh).A),
                                 np.linalg.eigvals(linearize(scene, engine="reference", speed_kmh=speed_kmh).A))
     fe, ze = modal(ex)
@@ -100,6 +99,7 @@ def eigen_check(scene: Scene, speed_kmh: float) -> dict:
 
 
 def _run_both(scene: Scene, exudyn_step: float | None, should_stop=None):
+    from mbsrail.api import simulate  # lazy: numba's compiled model, after the input checks
     r = simulate(scene, engine="reference", should_stop=should_stop)
     se = scene if exudyn_step is None else with_changes(scene, {"simulation.step": exudyn_step})
     e = simulate(se, engine="exudyn", should_stop=should_stop)
@@ -150,6 +150,9 @@ def curve_window(model, t: np.ndarray) -> tuple[np.ndarray, str]:
     """The samples where the whole vehicle is in the body of a circular curve (a section of
     constant nonzero curvature and cant), the last second of the longest such stay; else the
     run's last second. With a description for the report."""
+    from mbsrail.physics.speed import (  # lazy: numba's compiled model, after the input checks
+        evaluate as speed_evaluate,
+    )
     r = model.route
     X = speed_evaluate(model.law, t)[0]
     front, rear = model.s_body.max(), model.s_body.min()  # the vehicle spans its wheelsets
@@ -174,6 +177,7 @@ def curve_check(scene: Scene, exudyn_step: float | None = None, should_stop=None
     """Both engines on the scene's curved route without the irregularity (the curve terms only;
     the time check covers the irregularity): per curving channel the mean in the body of the
     curve (:func:`curve_window`) and the r.m.s. of the difference (module docstring)."""
+    from mbsrail.model import build_model  # lazy: numba's compiled model, after the input checks
     scene = with_changes(scene, {"track.irregularity.spectrum": "none"})
     r, e = _run_both(scene, exudyn_step, should_stop)
     out: dict = {"status": (r.status, e.status), "channels": {}}
@@ -300,9 +304,7 @@ CHECKS = ("eig", "time", "hunt", "curve")
 
 def _speed(text: str, option: str) -> float:
     """A speed [km/h] from the command line, valid as ``track.speed_kmh`` (the scene's bounds)."""
-    from pydantic import ValidationError
 
-    from mbsrail.scene import Track
 
     try:
         v = float(text)
@@ -354,6 +356,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail crosscheck") -> int
 
 
 def _main(args, work: kit.Work) -> int:
+    from mbsrail.model import build_model  # lazy: numba's compiled model, after the input checks
     checks, speeds = check_args(args)
     scene = load_scene(args.scene, args.overrides)
     curved = scene.track.route is not None and build_model(scene, alignment=False).curved
@@ -401,6 +404,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mbsrail.commands import kit
+from mbsrail.scene.schema import MAX_CANT, MIN_RADIUS, load_scene, provenance
 
 if TYPE_CHECKING:
     from mbsrail.analyses.curving_cases import CurvingCase, WheelsetCurving
@@ -58,10 +59,13 @@ def _numbers(option: str, unit: str) -> Callable[[str], float]:
 
 
 def build_parser(prog: str = "mbsrail curving") -> argparse.ArgumentParser:
-    from mbsrail.analyses.curving_cases import MAX_SPEED_KMH, MIN_SPEED_KMH
-    from mbsrail.analyses.safety import FLANGE_ANGLE_CIRCULAR_DEG as FLANGE_ANGLE_DEG
-    from mbsrail.scene import MAX_CANT, MIN_RADIUS
-
+    from mbsrail.analyses.curving_cases import (  # lazy: numba's compiled model, after the input checks
+        MAX_SPEED_KMH,
+        MIN_SPEED_KMH,
+    )
+    from mbsrail.analyses.safety import (  # lazy: numba's compiled model, after the input checks
+        FLANGE_ANGLE_CIRCULAR_DEG as FLANGE_ANGLE_DEG,
+    )
     p = kit.parser(prog, "Quasi-static curving: the steady state of the scene's vehicle in constant curves.",
                    "scenes/ref.yaml --radius 3000 1200 600 --speed 120 160 --cant 120 --out logs/curving",
                    scene="scene file (YAML): the vehicle, contact and rail spacing (track.route.rail_spacing); "
@@ -88,7 +92,10 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail curving") -> int:
 
 def check_args(args, speeds: list[float]) -> None:
     """Every value checked, and the number of cases bounded, before anything is computed."""
-    from mbsrail.analyses.curving_cases import check_case, check_value
+    from mbsrail.analyses.curving_cases import (  # lazy: numba's compiled model, after the input checks
+        check_case,
+        check_value,
+    )
 
     for r in args.radius:
         check_case(r, 0.0, speeds[0], ("--radius", "--cant", "--speed"))
@@ -103,11 +110,14 @@ def check_args(args, speeds: list[float]) -> None:
 
 
 def _main(args, work: kit.Work) -> int:
-    from mbsrail.analyses.curving_cases import COLUMNS, sweep
-    from mbsrail.analyses.safety import nadal_limit
-    from mbsrail.model import build_model
-    from mbsrail.scene import load_scene, provenance
-
+    from mbsrail.analyses.curving_cases import (  # lazy: numba's compiled model, after the input checks
+        COLUMNS,
+        sweep,
+    )
+    from mbsrail.analyses.safety import (  # lazy: numba's compiled model, after the input checks
+        nadal_limit,
+    )
+    from mbsrail.model import build_model  # lazy: numba's compiled model, after the input checks
     scene = load_scene(args.scene, args.overrides)
     speeds = [float(scene.track.speed_kmh)] if args.speed is None else list(args.speed)
     check_args(args, speeds)
@@ -208,6 +218,6 @@ def _print(valid, failed, mx, path) -> None:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

@@ -20,12 +20,17 @@ import math
 import re
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+import yaml
+
 from mbsrail.commands import kit
 from mbsrail.commands.folder import OutputFolder
-from mbsrail.output import atomic_write, atomic_write_text, write_report
+from mbsrail.outputs.run_folder import atomic_write, atomic_write_text, json_safe, write_report
+from mbsrail.scene.schema import apply_overrides, dump_scene, read_yaml, scene_from_dict
 
 if TYPE_CHECKING:
     from mbsrail.design.execute import DaskExecutor, SerialExecutor
@@ -81,8 +86,13 @@ def check_work(loaded) -> None:
 def open_dir(loaded, out: Path | None, resume: bool, overwrite: bool = False) -> OutputFolder:
     """The design's folder, locked: a new one, or (``resume``) the earlier run's, checked to be
     this design's. A folder holding other output is refused unless ``overwrite``."""
-    from mbsrail.design.execute import JOURNAL, read_journal
-    from mbsrail.design.schema import DesignError
+    from mbsrail.design.execute import (  # lazy: numba's compiled model, after the input checks
+        JOURNAL,
+        read_journal,
+    )
+    from mbsrail.design.schema import (  # lazy: numba's compiled model, after the input checks
+        DesignError,
+    )
 
     if resume:
         d = out if out is not None else _latest(loaded.name)
@@ -116,8 +126,6 @@ def prepare_dir(loaded, out: Path | None, resume: bool) -> Path:
 
 
 def _write_meta(d: Path, loaded, status: str, extra: dict | None = None) -> None:
-    import yaml
-
     meta = {"design": loaded.name, "design_file": str(loaded.path), "spec_hash": loaded.spec_hash(),
             "mode": loaded.design.mode, "engine": loaded.engine, "engine_note": loaded.engine_note,
             "status": status, "definition": loaded.design.model_dump(mode="json"), **(extra or {})}
@@ -126,7 +134,7 @@ def _write_meta(d: Path, loaded, status: str, extra: dict | None = None) -> None
 
 
 def journal_frame(book):
-    import pandas as pd
+    import pandas as pd  # lazy: pandas 480 ms at import (tools/import_costs.py)
 
     lo = book.loaded
     recs = []
@@ -149,15 +157,15 @@ def journal_frame(book):
 
 
 def book_quantities(book) -> tuple[str, ...]:
-    from mbsrail.design.evaluate import quantities_of
-
+    from mbsrail.design.evaluate import (  # lazy: numba's compiled model, after the input checks
+        quantities_of,
+    )
     return quantities_of(book.loaded.design.evaluator, tuple(book.loaded.design.curves))
 
 
 def _best_scene_yaml(loaded, values: dict) -> str:
     """The chosen design as a ready-to-run scene: the base file, the design's ``set`` and the
     variables (engine: the design's if it is a time-domain one, else the verification engine)."""
-    from mbsrail.scene import apply_overrides, dump_scene, read_yaml, scene_from_dict
 
     d = loaded.design
     base_path = (loaded.path.resolve().parent / d.base).resolve()
@@ -177,11 +185,13 @@ def _best_scene_yaml(loaded, values: dict) -> str:
 
 
 def _row_brief(lo, r: dict | None) -> dict | None:
+    from mbsrail.design.evaluate import (  # lazy: numba's compiled model, after the input checks
+        quantities_of,
+    )
     if r is None:
         return None
     out = {"values": r["values"], "objectives": dict(zip([o.label for o in lo.design.objectives], r["objectives"])),
            "status": r["status"], "reason": r.get("reason", ""), "violation": r["violation"]}
-    from mbsrail.design.evaluate import quantities_of
 
     out["quantities"] = {q: r.get(q) for q in quantities_of(lo.design.evaluator, tuple(lo.design.curves))}
     if r.get("critical_point"):
@@ -194,11 +204,20 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
     """Run one loaded design into ``out_dir`` on ``executor``; returns (exit code, summary).
     ``guard()``: the context the evaluations run in (the command's: a signal interrupts them at
     once); the tables, ``best.yaml`` and ``summary.json`` (last) are written atomically after it."""
-    import numpy as np
+    from mbsrail.design.execute import (  # lazy: numba's compiled model, after the input checks
+        JOURNAL as JOURNAL_NAME,
+    )
+    from mbsrail.design.execute import (  # lazy: numba's compiled model, after the input checks
+        Book,
+        least_violating,
+        pareto_rows,
+        run_optimiser,
+        run_sensitivity,
+    )
+    from mbsrail.design.verify import (  # lazy: numba's compiled model, after the input checks
+        verify as do_verify,
+    )
 
-    from mbsrail.design.execute import JOURNAL as JOURNAL_NAME
-    from mbsrail.design.execute import Book, least_violating, pareto_rows, run_optimiser, run_sensitivity
-    from mbsrail.output import json_safe
 
     d = loaded.design
     book = Book(loaded, out_dir, executor, progress=progress)
@@ -278,7 +297,6 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
                 imp[q] = 100.0 * (a - b) / a
         summary["improvement_percent"] = imp
     if status == "done" and verify and d.verify.enabled and d.evaluator == "scene" and best is not None:
-        from mbsrail.design.verify import verify as do_verify
 
         picks = [("best", best)]
         if front:
@@ -317,8 +335,7 @@ def run_design(loaded, out_dir: Path, executor, progress: bool = True, verify: b
 
 
 def _figures(loaded, book, out_dir: Path, rows, front, ref_row, best, summary) -> dict:
-    from mbsrail.design import figures as FG
-
+    from mbsrail.design import figures as FG  # lazy: numba's compiled model, after the input checks
     d = loaded.design
     out = {}
     try:
@@ -352,7 +369,6 @@ def _figures(loaded, book, out_dir: Path, rows, front, ref_row, best, summary) -
 
 
 def print_report(loaded, summary: dict) -> None:
-
     con = kit.console()
     d = loaded.design
     ev = summary["evaluations"]
@@ -415,8 +431,18 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail design") -> int:
 
 
 def _main(args, work: kit.Work) -> int:
-    from mbsrail.design.schema import load_design
-
+    from mbsrail.design.execute import (  # lazy: numba's compiled model, after the input checks
+        DaskExecutor,
+        SerialExecutor,
+    )
+    from mbsrail.design.schema import (  # lazy: numba's compiled model, after the input checks
+        load_design,
+    )
+    from mbsrail.studies import worker as W  # lazy: numba's compiled model, after the input checks
+    from mbsrail.studies.execute import (  # lazy: numba's compiled model, after the input checks
+        start_client,
+        stop_client,
+    )
     loaded = load_design(args.design, args.overrides)
     check_work(loaded)
     folder = open_dir(loaded, args.out, args.resume, args.overwrite)
@@ -428,21 +454,16 @@ def _main(args, work: kit.Work) -> int:
     client = cluster = None
     try:
         if args.serial:
-            from mbsrail.design.execute import SerialExecutor
 
             executor: SerialExecutor | DaskExecutor = SerialExecutor()
         else:
-            import warnings
 
-            from mbsrail.design.execute import DaskExecutor
-            from mbsrail.studies.execute import start_client
 
             warnings.filterwarnings("ignore", message=".*already in use")  # distributed's dashboard port notice
             try:
                 with work.stop.interruptible():
                     client, cluster = start_client(args.scheduler, args.workers)
                     if loaded.design.evaluator == "scene":
-                        from mbsrail.studies import worker as W
 
                         client.run(W.warmup)  # the numba code once per worker, outside every evaluation
             except (ConnectionError, OSError) as exc:
@@ -453,7 +474,6 @@ def _main(args, work: kit.Work) -> int:
         folder.close()  # run_design wrote summary.json last
     finally:
         if client is not None:
-            from mbsrail.studies.execute import stop_client
 
             stop_client(client, cluster)
     if not args.quiet:
@@ -466,6 +486,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

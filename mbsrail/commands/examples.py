@@ -1,5 +1,5 @@
 """``mbsrail examples [NAME] [--copy DIR]``: list the example scenes, studies and designs that ship
-with the package (:mod:`mbsrail.examples`), print one's path, or copy them all to a folder.
+with the package (:mod:`mbsrail.scene.examples`), print one's path, or copy them all to a folder.
 Exit codes: 0 done, 2 invalid input, 3 the copy failed, 130 interrupted (nothing is left behind).
 """
 from __future__ import annotations
@@ -13,8 +13,8 @@ from pathlib import Path
 
 from mbsrail.commands import kit
 from mbsrail.errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK
-from mbsrail.examples import command_of, description, examples_root, list_examples
-from mbsrail.yamlio import clip
+from mbsrail.scene.examples import command_of, description, examples_root, list_examples
+from mbsrail.scene.yamlio import clip
 
 
 def build_parser(prog: str = "mbsrail examples") -> argparse.ArgumentParser:
@@ -125,6 +125,6 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

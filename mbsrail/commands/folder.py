@@ -1,12 +1,12 @@
 """A command's output folder: created, locked, owned, written atomically, ``summary.json`` last.
 
-- locked: the ``.mbsrail.lock`` flock of :func:`mbsrail.output.lock_run_dir`, held until the
+- locked: the ``.mbsrail.lock`` flock of :func:`mbsrail.outputs.run_folder.lock_run_dir`, held until the
   folder is finished (the lock file then removed) or abandoned (a second writer is refused with exit 2);
 - owned: a folder that already holds a ``summary.json`` or one of the files this command writes
   (its own earlier output, a run's, another command's) is refused unless ``overwrite``, which
   deletes exactly those files and the ones its old ``summary.json`` lists, nothing else;
 - atomic: every file goes to ``.tmp-<pid>-<name>`` and is renamed into place
-  (:func:`mbsrail.output.atomic_write`); ``summary.json``, naming the command and its files,
+  (:func:`mbsrail.outputs.run_folder.atomic_write`); ``summary.json``, naming the command and its files,
   comes last, so a folder with a ``summary.json`` holds only complete files.
 A folder this command created and wrote nothing into is removed when it is abandoned.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from mbsrail.errors import InputError
-from mbsrail.output import (
+from mbsrail.outputs.run_folder import (
     LOCK_NAME,
     RUN_FILES,
     SUMMARY,

@@ -2,7 +2,7 @@
 figures and the EN 15302 equivalent conicity (issue 13).
 
 Writes into ``--out`` (default ``logs/<scene>-geometry-<UTC time>``; locked and atomic, see
-:mod:`.folder`): ``geometry.parquet`` (the table of :mod:`mbsrail.profiles.geometry`, with the
+:mod:`.folder`): ``geometry.parquet`` (the table of :mod:`mbsrail.profiles.contact_table`, with the
 hash of its inputs in its metadata), ``conicity.csv`` (tan gamma_e at 1..7 mm by EN 15302 Annex B
 and by harmonic linearisation), the figures ``delta_r.png``, ``contact_angle.png``,
 ``contact_map.png``, ``profiles.png``, and ``summary.json`` last. Tables are cached under
@@ -17,10 +17,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from rich.table import Table
 
 from mbsrail.commands import kit
 from mbsrail.commands.folder import OutputFolder
 from mbsrail.profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302, conicity_harmonic
+from mbsrail.scene.schema import load_scene
 
 FILES = ("geometry.parquet", "conicity.csv", "delta_r.png", "contact_angle.png", "contact_map.png", "profiles.png")
 
@@ -56,9 +58,11 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail geometry") -> int:
 
 
 def _main(args, work: kit.Work) -> int:
-    from mbsrail.profiles.geometry import default_cache, geometry_table, setup_from_scene
-    from mbsrail.scene import load_scene
-
+    from mbsrail.profiles.contact_table import (  # lazy: pandas, after the input checks
+        default_cache,
+        geometry_table,
+        setup_from_scene,
+    )
     scene = load_scene(args.scene, args.overrides)
     t0 = time.perf_counter()
     setup = setup_from_scene(scene)
@@ -92,8 +96,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 def _print(scene, setup, df, info, con, seconds, out) -> None:
-    from rich.table import Table
-
     t = Table(title=f"{scene.name}: {setup.wheel_L.name} on {setup.rail_L.name} 1:{1 / setup.inclination:g}"
               if setup.inclination else f"{scene.name}: {setup.wheel_L.name} on {setup.rail_L.name}, vertical rails")
     t.add_column("ŷ \\[mm]", justify="right")
@@ -117,10 +119,10 @@ def _print(scene, setup, df, info, con, seconds, out) -> None:
 
 def figures(folder: OutputFolder, df, setup, con, stop: kit.StopFlag) -> None:
     """The four figures, each written atomically into the folder; a signal stops between them."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib 310 ms at import (tools/import_costs.py)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib.pyplot 1.4 s at import (tools/import_costs.py)
 
     y = df["y"].to_numpy() * 1e3
     jumps = df.loc[df["jump"], "y"].to_numpy() * 1e3
@@ -204,6 +206,6 @@ def figures(folder: OutputFolder, df, setup, con, stop: kit.StopFlag) -> None:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

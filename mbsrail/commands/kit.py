@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import select
 import signal
 import sys
 from collections.abc import Callable, Iterator
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from mbsrail.commands.folder import OutputFolder
+from mbsrail.core.version import __version__
 from mbsrail.errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError, Interrupted, MbsrailError, RunFailed
 
 __all__ = ["EXIT_OK", "EXIT_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "InputError", "Interrupted",
@@ -75,8 +77,6 @@ def parser(prog: str, description: str, example: str, *, scene: str | None = "sc
 
 
 def _version() -> str:
-    from mbsrail import __version__
-
     return __version__
 
 
@@ -210,7 +210,6 @@ def _widowed_std_streams() -> bool:
 
 def _pipe_widowed(fd: int) -> bool:
     """The write end of a pipe (or socket) whose reader has gone: poll reports POLLERR for it."""
-    import select
 
     if not hasattr(select, "poll"):  # no poll (Windows): a broken pipe on a std stream is taken as one
         return True
@@ -302,7 +301,7 @@ def console(**kwargs):
 
 def progress(total: float, desc: str, unit: str = "it", quiet: bool = False):
     """A tqdm bar on stderr, closed by the caller; a silent one with ``quiet``."""
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: tqdm 140 ms at import (tools/import_costs.py)
 
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False, disable=quiet, mininterval=0.5,
                 dynamic_ncols=True)

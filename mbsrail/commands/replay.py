@@ -29,9 +29,12 @@ import uuid
 from pathlib import Path
 
 from mbsrail.commands import kit
+from mbsrail.core.channels import channel_names
+from mbsrail.core.coordinates import SEED_LAYOUT
 from mbsrail.errors import InputError
-from mbsrail.output import temporary_name
+from mbsrail.outputs.run_folder import temporary_name
 from mbsrail.recording.pace import pace_value
+from mbsrail.scene.schema import SceneError, scene_from_dict
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -50,8 +53,10 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 def load(path: Path):
     """(LogData, Scene or None, alignment grid or None) of a run log."""
-    from mbsrail.recording.mcap_log import read_log
-    from mbsrail.scene import SceneError, scene_from_dict
+    from mbsrail.model import build_model  # lazy: numba's compiled model, after the input checks
+    from mbsrail.recording.mcap_log import (  # lazy: mcap (0.4 s), after the input checks
+        read_log,
+    )
 
     log = read_log(path)
     scene = track = None
@@ -65,7 +70,6 @@ def load(path: Path):
             scene = scene_from_dict(data)
         else:
             try:
-                from mbsrail.model import build_model
 
                 track = build_model(scene).track
             except Exception:  # the rails then follow the wheelsets' logged alignment
@@ -75,13 +79,18 @@ def load(path: Path):
 
 def send(rec, path: Path, log, scene, track, magnify: float) -> None:
     """Everything of one replay into a recording stream."""
-    import rerun as rr
-    from rerun.chunk import McapReader
+    import rerun as rr  # lazy: rerun 1.8 s at import (tools/import_costs.py)
+    from rerun.chunk import McapReader  # lazy: rerun.chunk 1.1 s at import (tools/import_costs.py)
 
-    from mbsrail.channels import channel_names
-    from mbsrail.layout import SEED_LAYOUT
-    from mbsrail.recording.geometry import vehicle_layout
-    from mbsrail.recording.layout import log_motion, log_static, replay_lenses
+    from mbsrail.recording.blueprint import (  # lazy: numba's compiled model, after the input checks
+        log_motion,
+        log_static,
+        replay_lenses,
+    )
+    from mbsrail.recording.shapes import (  # lazy: numba's compiled model, after the input checks
+        vehicle_layout,
+    )
+
 
     stream = McapReader(path, timeline_type="duration", recover=not log.salvage.complete).stream()
     lay = vehicle_layout(scene) if scene is not None else SEED_LAYOUT  # the log's vehicle
@@ -95,7 +104,10 @@ def send(rec, path: Path, log, scene, track, magnify: float) -> None:
 def _check_paths(log: Path, rrd: Path | None) -> Path:
     """The log to read (a run folder gives its run.mcap, or the run.mcap.partial a killed run
     left), after checking it is an MCAP file and that ``rrd`` can be written (issue 9)."""
-    from mbsrail.recording.mcap_log import NotMcapError, check_magic
+    from mbsrail.recording.mcap_log import (  # lazy: mcap (0.4 s), after the input checks
+        NotMcapError,
+        check_magic,
+    )
 
     path = log
     if log.is_dir() and log.suffix == ".mcap":
@@ -135,8 +147,9 @@ def _check_paths(log: Path, rrd: Path | None) -> Path:
 
 
 def _play_paced(args, log, scene, magnify: float, stop: kit.StopFlag) -> int:
-    from mbsrail.recording.live import play_paced
-
+    from mbsrail.recording.live import (  # lazy: numba's compiled model, after the input checks
+        play_paced,
+    )
     if scene is None or log.t.size == 0:
         raise InputError(f"--pace: '{args.log}' holds no {'scene' if scene is None else 'samples'} to play back; "
                          "replay it without --pace")
@@ -152,6 +165,15 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail replay") -> int:
 
 
 def _main(args, stop: kit.StopFlag) -> int:
+    from mbsrail.recording.blueprint import (  # lazy: numba's compiled model, after the input checks
+        APP_ID,
+        blueprint,
+        default_magnify,
+    )
+    from mbsrail.recording.live import (  # lazy: numba's compiled model, after the input checks
+        ViewerServer,
+        has_display,
+    )
     if args.magnify is not None and not (math.isfinite(args.magnify) and 0 < args.magnify <= 1e6):
         raise InputError(f"--magnify must be a finite number > 0 and <= 1e6 (got {args.magnify})")
     if args.pace is not None and args.rrd is not None:
@@ -162,10 +184,8 @@ def _main(args, stop: kit.StopFlag) -> int:
         name = str(exc.filename or args.log)
         shown = name if len(name) <= 200 else f"{name[:200]}... ({len(name) - 200} more characters)"
         raise InputError(f"cannot use '{shown}': {exc.strerror or exc}") from None
-    import rerun as rr
+    import rerun as rr  # lazy: rerun 1.8 s at import (tools/import_costs.py)
 
-    from mbsrail.recording.layout import APP_ID, blueprint, default_magnify
-    from mbsrail.recording.live import ViewerServer, has_display
 
     try:
         log, scene, track = load(path)
@@ -225,6 +245,6 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

@@ -1,7 +1,7 @@
 """The run command: ``python -m mbsrail.run SCENE [--set key.path=value ...] [--out DIR] [--live [--pace X]]``
 (entry point :mod:`mbsrail.run`, and ``mbsrail run``).
 
-Runs one scene and writes its run folder under ``logs/`` (:mod:`mbsrail.output`: locked, each
+Runs one scene and writes its run folder under ``logs/`` (:mod:`mbsrail.outputs.run_folder`: locked, each
 file atomic, ``summary.json`` last). Exit codes: 0 done, 2 invalid input, 3 the simulation failed
 (diverged or derailed; everything computed up to then is written), 130 interrupted (Ctrl-C /
 SIGTERM; likewise written).
@@ -13,8 +13,14 @@ import os
 import sys
 from pathlib import Path
 
+from rich.table import Table
+
 from mbsrail.commands import kit
+from mbsrail.outputs.plots import FigureWorker
+from mbsrail.outputs.run_folder import finish_run, open_run_dir, release_run_dir, write_run
 from mbsrail.recording.pace import pace_value
+from mbsrail.scene.examples import resolve_scene
+from mbsrail.scene.schema import load_scene, parse_override
 
 
 def build_parser(prog: str = "python -m mbsrail.run") -> argparse.ArgumentParser:
@@ -36,8 +42,6 @@ def _compiled_cache_present() -> bool:
 
 
 def print_table(summary: dict, run_dir: Path) -> None:
-    from rich.table import Table
-
     con = kit.console()
     rms = summary.get("rms_lateral_acceleration") or {}
     peak = summary.get("max_abs_lateral_acceleration") or {}
@@ -83,9 +87,10 @@ def print_table(summary: dict, run_dir: Path) -> None:
 def print_safety(con, safety: dict | None) -> None:
     """The EN 14363 checks of each section (mbsrail/analyses/safety.py): processed value, the instantaneous
     peak beside it, the limit and the result; then the verdict."""
-    from rich.table import Table
+    from mbsrail.analyses.safety import (  # lazy: numba's compiled model, after the input checks
+        fmt,
+    )
 
-    from mbsrail.analyses.safety import fmt
 
     if not safety:
         return
@@ -118,8 +123,6 @@ def main(argv: list[str] | None = None, prog: str = "python -m mbsrail.run") -> 
 def _main(args, stop: kit.StopFlag) -> int:
     # the figure's process first, before the scene is even read: it imports matplotlib and warms
     # its renderer up while this one imports numba and runs; ended at once if no figure is wanted
-    from mbsrail.plots import FigureWorker
-
     figure = FigureWorker()
     try:
         return _run(args, stop, figure)
@@ -129,18 +132,20 @@ def _main(args, stop: kit.StopFlag) -> int:
 
 
 def _run(args, stop: kit.StopFlag, figure) -> int:
-    from mbsrail.examples import resolve_scene
-    from mbsrail.output import finish_run, open_run_dir, release_run_dir, write_run
-    from mbsrail.scene import load_scene
-
+    from mbsrail.outputs.sinks import (  # lazy: numba's compiled model, after the input checks
+        make_sinks,
+        serve_after_run,
+    )
+    from mbsrail.runs.driver import (  # lazy: numba's compiled model, after the input checks
+        prepare,
+        run_model,
+    )
     scene = load_scene(resolve_scene(args.scene), args.overrides)
     if not scene.output.figure:
         figure.stop()
         figure = None
-    if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/frequency_run.py
+    if scene.simulation.engine == "frequency":  # no time stepping: mbsrail/runs/frequency_run.py
         return _run_frequency(args, scene, figure)
-    from mbsrail.runner import prepare, run_model
-    from mbsrail.sinks import make_sinks, serve_after_run
 
     if not args.quiet and not _compiled_cache_present():
         print("first run in this checkout: compiling the model (about 10-20 s, cached afterwards) ...",
@@ -160,7 +165,7 @@ def _run(args, stop: kit.StopFlag, figure) -> int:
         raise
     bar = None
     if not args.quiet:
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm 140 ms at import (tools/import_costs.py)
 
         bar = tqdm(total=scene.simulation.duration, unit="s sim", bar_format=(
             "{desc}{percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]"),
@@ -217,7 +222,6 @@ def refuse_time_outputs(scene, live: bool = False, overrides: list[str] | tuple[
     """An input error for what asks for a time history the frequency engine does not have: ``--live``,
     and ``--set output.mcap=true`` (not the scene's own ``output.mcap``: its default, on, is for the
     time-domain engines, and every resolved scene.yaml of a run spells it out)."""
-    from mbsrail.scene import parse_override
 
     if live:
         raise kit.InputError("--live: the frequency engine has no time history to stream; drop --live, or use "
@@ -228,12 +232,16 @@ def refuse_time_outputs(scene, live: bool = False, overrides: list[str] | tuple[
 
 
 def _run_frequency(args, scene, figure) -> int:
-    """The run on the frequency engine (:mod:`mbsrail.frequency_run`): 0, or invalid input, or
+    """The run on the frequency engine (:mod:`mbsrail.runs.frequency_run`): 0, or invalid input, or
     failed (unstable: there is no stationary response). ``figure``: the command's
-    :class:`~mbsrail.plots.FigureWorker`, or None (drawn here)."""
-    from mbsrail.engines.frequency import UnstableError
-    from mbsrail.frequency_run import simulate_frequency, write_frequency_run
-    from mbsrail.output import open_run_dir
+    :class:`~mbsrail.outputs.plots.FigureWorker`, or None (drawn here)."""
+    from mbsrail.engines.frequency import (  # lazy: numba's compiled model, after the input checks
+        UnstableError,
+    )
+    from mbsrail.runs.frequency_run import (  # lazy: numba's compiled model, after the input checks
+        simulate_frequency,
+        write_frequency_run,
+    )
 
     refuse_time_outputs(scene, args.live, args.overrides)
     try:
@@ -260,6 +268,6 @@ def _run_frequency(args, scene, figure) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

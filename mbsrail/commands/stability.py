@@ -19,7 +19,11 @@ import csv
 import io
 import time
 
+import numpy as np
+from rich.table import Table
+
 from mbsrail.commands import kit
+from mbsrail.scene.schema import provenance
 
 MAX_LOCUS_SPEEDS = 5000  # eigenproblems of a root locus: ~5 ms each, so at most about 30 s
 MAX_BIFURCATION_SPEEDS = 400  # time-domain runs per branch of the bifurcation diagram (seconds each)
@@ -51,8 +55,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def _print_modes(con, table, speed, engine) -> None:
-    from rich.console import JustifyMethod
-    from rich.table import Table
+    from rich.console import JustifyMethod  # lazy: rich.console 55 ms at import (tools/import_costs.py)
 
     tab = Table(title=f"modes at {speed:g} km/h ({engine} engine): kinetic-energy shares")
     cols: tuple[tuple[str, JustifyMethod], ...] = (
@@ -72,8 +75,6 @@ def _print_modes(con, table, speed, engine) -> None:
 
 
 def _print_critical(con, crit: dict) -> None:
-    from rich.table import Table
-
     tab = Table(title=f"linear stability {crit['range_kmh'][0]:g}-{crit['range_kmh'][1]:g} km/h")
     tab.add_column("quantity")
     tab.add_column("value", justify="right")
@@ -104,8 +105,16 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail stability") -> int:
 
 def check_work(args, do_locus: bool, nonlinear: bool) -> None:
     """Every option checked, and the work it asks for bounded, before anything is computed."""
-    from mbsrail.stability.locus import speed_grid_size, validate_range
-    from mbsrail.stability.nonlinear import HOLD_S, MAX_SPEED_KMH, MIN_SPEED_KMH, validate_ramp
+    from mbsrail.stability.locus import (  # lazy: numba's compiled model, after the input checks
+        speed_grid_size,
+        validate_range,
+    )
+    from mbsrail.stability.nonlinear import (  # lazy: numba's compiled model, after the input checks
+        HOLD_S,
+        MAX_SPEED_KMH,
+        MIN_SPEED_KMH,
+        validate_ramp,
+    )
 
     if args.speed is not None and not (MIN_SPEED_KMH <= args.speed <= MAX_SPEED_KMH):
         raise kit.InputError(f"--speed: must be a speed of {MIN_SPEED_KMH:g} to {MAX_SPEED_KMH:g} km/h "
@@ -134,16 +143,31 @@ def check_work(args, do_locus: bool, nonlinear: bool) -> None:
 
 
 def _main(args, work: kit.Work) -> int:
-    import numpy as np
+    from mbsrail import api  # lazy: numba's compiled model, after the input checks
+    from mbsrail.analyses.modes import (  # lazy: numba's compiled model, after the input checks
+        mode_table,
+    )
+    from mbsrail.stability import nonlinear as nl  # lazy: numba's compiled model, after the input checks
+    from mbsrail.stability.figures import (  # lazy: matplotlib (tools/import_costs.py)
+        bifurcation_figure,
+        locus_figure,
+        ramp_figure,
+        write_ramp_history,
+    )
+    from mbsrail.stability.locus import (  # lazy: numba's compiled model, after the input checks
+        SpeedFamily,
+        critical_speed,
+        root_locus,
+        speed_grid,
+    )
+    from mbsrail.stability.recording import (  # lazy: numba's compiled model, after the input checks
+        write_modes_rrd,
+    )
 
-    import mbsrail
-    from mbsrail.scene import provenance
-    from mbsrail.stability.locus import SpeedFamily, critical_speed, root_locus, speed_grid
-    from mbsrail.stability.modes import mode_table
 
     stop = work.stop
     con = kit.console(quiet=args.quiet, width=max(120, kit.console().width))
-    scene = mbsrail.load_scene(args.scene, overrides=args.overrides)
+    scene = api.load_scene(args.scene, overrides=args.overrides)
     engine = scene.simulation.engine
     nonlinear = args.ramp or args.bifurcation
     do_modes = args.modes or not (args.locus or nonlinear)
@@ -159,14 +183,13 @@ def _main(args, work: kit.Work) -> int:
     if do_modes:
         t0 = time.perf_counter()
         with stop.interruptible():
-            lin = mbsrail.linearize(scene, speed_kmh=speed)
+            lin = api.linearize(scene, speed_kmh=speed)
             modes = lin.eigen()
             table = mode_table(lin, modes)
         summary["timing_s"]["modes"] = time.perf_counter() - t0
         summary["modes"] = {"speed_kmh": speed, "list": [m.to_dict() for m in table]}
         _print_modes(con, table, speed, engine)
         if not args.no_rrd:
-            from mbsrail.stability.recording import write_modes_rrd
 
             try:
                 out.write("modes.rrd", lambda tmp: write_modes_rrd(tmp, scene, modes, table, speed, engine),
@@ -199,7 +222,6 @@ def _main(args, work: kit.Work) -> int:
         finally:
             bar.close()
         summary["timing_s"]["locus"] = time.perf_counter() - t0
-        from mbsrail.stability.figures import locus_figure
 
         out.write("root_locus.png", lambda tmp: locus_figure(
             tmp, locus, crit, f"{scene.name}: modes against speed ({engine} engine, tracked by eigenvector "
@@ -216,7 +238,6 @@ def _main(args, work: kit.Work) -> int:
         _print_critical(con, crit)
         stop.check()
     if nonlinear:
-        from mbsrail.stability import nonlinear as nl
 
         vc = crit.get("critical_speed_kmh")
         if args.ramp:
@@ -231,7 +252,6 @@ def _main(args, work: kit.Work) -> int:
             hist = r.pop("history", None)
             summary["ramp_down"] = r
             if hist is not None:  # the ramp's time history and its figure (also when interrupted: what ran)
-                from mbsrail.stability.figures import ramp_figure, write_ramp_history
 
                 out.write("ramp_down.parquet", lambda tmp: write_ramp_history(tmp, hist, r), "ramp_down_parquet")
                 out.write("ramp_down.png", lambda tmp: ramp_figure(
@@ -252,7 +272,6 @@ def _main(args, work: kit.Work) -> int:
             finally:
                 bar.close()
             summary["timing_s"]["bifurcation"] = time.perf_counter() - t0
-            from mbsrail.stability.figures import bifurcation_figure
 
             out.write("bifurcation.png", lambda tmp: bifurcation_figure(
                 tmp, bif["downward"], bif["upward"], bif["result"],
@@ -269,6 +288,6 @@ def _main(args, work: kit.Work) -> int:
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

@@ -21,7 +21,12 @@ import sys
 import time
 from pathlib import Path
 
+from rich.table import Table
+
 from mbsrail.commands import kit
+from mbsrail.core.process import exit_command
+from mbsrail.outputs.plots import FigureWorker
+from mbsrail.studies.schema import StudyError, load_study
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -43,8 +48,6 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def print_report(run, execution) -> None:
-    from rich.table import Table
-
     con = kit.console(stderr=False)
     loaded, pts, summary = run.loaded, run.outputs["points"], run.outputs["summary"]
     conf = int(round(loaded.study.report.confidence * 100))
@@ -89,8 +92,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail study") -> int:
 
 
 def _main(args, stop: kit.StopFlag) -> int:
-    from mbsrail.studies.schema import StudyError, load_study
-
+    from mbsrail.studies import execute as X  # lazy: numba's compiled model, after the input checks
     batch: int | str = args.batch
     if batch != "auto":
         try:
@@ -105,10 +107,8 @@ def _main(args, stop: kit.StopFlag) -> int:
     # studies load and run, and draws each study's figure as soon as its tables are in
     worker = None
     if not args.no_figures:
-        from mbsrail.plots import FigureWorker
 
         worker = FigureWorker(preload=("mbsrail.studies.figures",), warm_up=False)  # busy from the first study on
-    from mbsrail.studies import execute as X
 
     runs = []
     try:
@@ -204,8 +204,7 @@ def exit_process(code: int) -> None:
     """End the command-line process with ``code``. After Ctrl-C everything is written and
     flushed; the interpreter's own teardown (numba, Dask, Arrow state: 1-2 s on a loaded
     machine) is skipped so that the study stops within 2 s (issue 9). Otherwise the usual exit,
-    without the final garbage collection (:mod:`mbsrail._exit`)."""
-    from mbsrail._exit import exit_command
+    without the final garbage collection (:mod:`mbsrail.core.process`)."""
 
     if code == kit.EXIT_INTERRUPTED:
         for stream in (sys.stdout, sys.stderr):

@@ -24,8 +24,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from mbsrail import api
 from mbsrail.analyses.curving_cases import CASE_QUANTITIES
+from mbsrail.core.coordinates import AC, PC, YC, bogie_index
+from mbsrail.design.synthetic import SYNTHETIC
 from mbsrail.errors import InputError
+from mbsrail.physics.suspension import stiffness_damping
+from mbsrail.stability.locus import SpeedFamily, first_critical_speed, min_damping
 
 SCENE_QUANTITIES = (
     "rms_centre", "rms_front", "rms_rear", "rms_max", "wd_rms_critical", "wd_rms_max",
@@ -38,7 +43,6 @@ class Evaluator(Protocol):
     """``evaluate(values) -> {quantity: float, ..., "status": "ok"|"failed", "reason": str}``."""
 
     quantities: tuple[str, ...]
-
     def evaluate(self, values: dict[str, float]) -> dict[str, Any]: ...
 
 
@@ -52,7 +56,6 @@ def quantities_of(evaluator: str, curves=()) -> tuple[str, ...]:
     the curve cases' (scene evaluator)."""
     if evaluator == "scene":
         return SCENE_QUANTITIES + curve_quantities(curves)
-    from mbsrail.design.synthetic import SYNTHETIC
 
     if not evaluator.startswith("synthetic."):
         raise KeyError(evaluator)
@@ -65,7 +68,6 @@ def make_evaluator(loaded) -> Evaluator:
         return SceneEvaluator(loaded.base_scene, stability=d.stability.model_dump(),
                               packaging=d.packaging.model_dump(), service_speed_kmh=loaded.service_speed_kmh,
                               curves={k: c.model_dump() for k, c in d.curves.items()})
-    from mbsrail.design.synthetic import SYNTHETIC
 
     return SYNTHETIC[d.evaluator.removeprefix("synthetic.")]()
 
@@ -103,7 +105,6 @@ def stability_quantities(scene, v_min: float, v_max: float, scan: float, tol: fl
     """(linear critical speed [km/h], least damping ratio of the oscillating modes at
     ``speed_kmh``) from :mod:`mbsrail.stability.locus` (modes tracked over speed, Brent's method).
     The critical speed is ``inf`` when stable up to ``v_max``, ``v_min`` when already unstable there."""
-    from mbsrail.stability.locus import SpeedFamily, first_critical_speed, min_damping
 
     family = SpeedFamily(scene, engine=_lin_engine(scene))
     vc, state = first_critical_speed(family, v_min, v_max, step=scan, xtol=tol)
@@ -132,8 +133,6 @@ def secondary_deflection(vehicle, a_q: float) -> dict[str, float]:
     lateral relative displacement of the secondary suspension at the secondary plane of each bogie
     y_c + h_c phi_c +- a_c alpha_c - y_b + h_b2 phi_b (the model's sign convention, read off the
     secondary spring terms of K) and the largest magnitude."""
-    from mbsrail.layout import AC, PC, YC, bogie_index
-    from mbsrail.physics.suspension import stiffness_damping
 
     if getattr(vehicle, "type", "bogie_coach") != "bogie_coach":  # the seed's secondary suspension only
         raise ValueError(f"vehicle.type '{vehicle.type}' has no secondary suspension: set packaging.enabled: false")
@@ -183,16 +182,12 @@ class SceneEvaluator:
         self.seed = seed
 
     def scene(self, values: dict[str, float]):
-        import mbsrail
-
         over = dict(values)
         if self.seed is not None:
             over["track.irregularity.seed"] = int(self.seed)
-        return mbsrail.load_scene(self.base_scene, over)
+        return api.load_scene(self.base_scene, over)
 
     def evaluate(self, values: dict[str, float]) -> dict[str, Any]:
-        import mbsrail
-
         out: dict[str, Any] = {"status": "ok", "reason": ""}
         try:
             scene = self.scene(values)
@@ -200,7 +195,7 @@ class SceneEvaluator:
             return {"status": "failed", "reason": f"invalid scene: {exc}"}
         reasons = []
         # stability first: it is cheap, and an unstable design's ride run may diverge
-        lin_scene = mbsrail.load_scene(scene, {"track.irregularity.spectrum": "none"})
+        lin_scene = api.load_scene(scene, {"track.irregularity.spectrum": "none"})
         st = self.stab
         try:
             out["critical_speed_kmh"], out["min_damping_ratio"] = stability_quantities(
@@ -209,7 +204,7 @@ class SceneEvaluator:
             reasons.append(f"stability analysis failed: {type(exc).__name__}: {exc}")
         for name, case in self.curves.items():
             try:
-                res = mbsrail.steady_curving(lin_scene, radius=case["radius"], cant=case["cant"],
+                res = api.steady_curving(lin_scene, radius=case["radius"], cant=case["cant"],
                                              speed_kmh=case["speed_kmh"], direction=case["direction"])
                 if not res.ok:
                     reasons.append(f"curve {name}: {res.failure}")
@@ -220,7 +215,7 @@ class SceneEvaluator:
             out["packaging_deflection_m"] = secondary_deflection(scene.vehicle, self.pack["a_q"])["max"]
         except Exception as exc:  # noqa: BLE001
             reasons.append(f"packaging: {exc}")
-        run = mbsrail.simulate(scene)
+        run = api.simulate(scene)
         s = run.summary.to_dict()
         if run.status != "ok":
             reasons.append(f"run {run.status}: {run.message}")

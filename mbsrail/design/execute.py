@@ -75,7 +75,7 @@ class DaskExecutor:
         self.eval_s: float | None = None  # mean seconds per evaluation seen so far (sizes chunks)
 
     def run(self, evaluator, items, on_done: Callable[[list], None]) -> None:
-        from distributed import as_completed
+        from distributed import as_completed  # lazy: distributed 1.1 s at import (tools/import_costs.py)
 
         if not items:
             return
@@ -282,7 +282,7 @@ class Book:
 
     def open_bar(self, total: int, desc: str) -> None:
         if self.progress:
-            from tqdm import tqdm
+            from tqdm import tqdm  # lazy: tqdm 140 ms at import (tools/import_costs.py)
 
             self.bar = tqdm(total=total, unit="eval", file=sys.stderr, mininterval=0.3, dynamic_ncols=True,
                             desc=desc, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total} {postfix} "
@@ -324,9 +324,9 @@ def _problem_arrays(book: Book, rows: list[dict]) -> tuple[np.ndarray, np.ndarra
 
 def run_optimiser(book: Book, evaluator: Evaluator) -> dict:
     """optimise (pymoo DE) or pareto (pymoo NSGA-II) by pymoo's ask-and-tell loop."""
-    from pymoo.core.evaluator import Evaluator as PymooEvaluator
-    from pymoo.core.problem import Problem
-    from pymoo.problems.static import StaticProblem
+    from pymoo.core.evaluator import Evaluator as PymooEvaluator  # lazy: pymoo 950 ms at import (tools/import_costs.py)
+    from pymoo.core.problem import Problem  # lazy: pymoo 950 ms at import (tools/import_costs.py)
+    from pymoo.problems.static import StaticProblem  # lazy: pymoo 950 ms at import (tools/import_costs.py)
 
     d = book.loaded.design
     opt = d.optimiser
@@ -336,15 +336,15 @@ def run_optimiser(book: Book, evaluator: Evaluator) -> dict:
     problem = Problem(n_var=n_var, n_obj=n_obj, n_ieq_constr=m, xl=np.zeros(n_var), xu=np.ones(n_var))
     algo_name = opt.algorithm if opt.algorithm != "auto" else ("de" if d.mode == "optimise" else "nsga2")
     if algo_name == "de":
-        from pymoo.algorithms.soo.nonconvex.de import DE
+        from pymoo.algorithms.soo.nonconvex.de import DE  # lazy: pymoo 950 ms at import (tools/import_costs.py)
 
         algorithm = DE(pop_size=opt.population, variant="DE/rand/1/bin", CR=0.7, F=0.6)
     elif algo_name == "ga":
-        from pymoo.algorithms.soo.nonconvex.ga import GA
+        from pymoo.algorithms.soo.nonconvex.ga import GA  # lazy: pymoo 950 ms at import (tools/import_costs.py)
 
         algorithm = GA(pop_size=opt.population, eliminate_duplicates=True)
     else:
-        from pymoo.algorithms.moo.nsga2 import NSGA2
+        from pymoo.algorithms.moo.nsga2 import NSGA2  # lazy: pymoo 950 ms at import (tools/import_costs.py)
 
         algorithm = NSGA2(pop_size=opt.population, eliminate_duplicates=True)
     if n_obj > 1 and algo_name != "nsga2":
@@ -381,11 +381,11 @@ def run_sensitivity(book: Book, evaluator: Evaluator) -> dict:
             extra_q.append(c.quantity)
     plans = []
     if s.method in ("sobol", "both"):
-        from SALib.sample import sobol as sobol_sample
+        from SALib.sample import sobol as sobol_sample  # lazy: SALib 1.0 s at import (tools/import_costs.py)
 
         plans.append(("sobol", sobol_sample.sample(problem, s.n, calc_second_order=False, scramble=True, seed=s.seed)))
     if s.method in ("morris", "both"):
-        from SALib.sample import morris as morris_sample
+        from SALib.sample import morris as morris_sample  # lazy: SALib 1.0 s at import (tools/import_costs.py)
 
         plans.append(("morris", morris_sample.sample(problem, s.trajectories, num_levels=s.levels, seed=s.seed)))
     book.open_bar(sum(len(X) for _, X in plans), f"sensitivity {d.name}")
@@ -404,13 +404,13 @@ def run_sensitivity(book: Book, evaluator: Evaluator) -> dict:
                 continue
             y_f = np.where(np.isnan(y), np.nanmean(y), y)  # failed designs at the mean: noted below
             if method == "sobol":
-                from SALib.analyze import sobol as sobol_an
+                from SALib.analyze import sobol as sobol_an  # lazy: SALib 1.0 s at import (tools/import_costs.py)
 
                 a = sobol_an.analyze(problem, y_f, calc_second_order=False, seed=s.seed)
                 out[name] = {"S1": dict(zip(keys, map(float, a["S1"]))), "S1_conf": dict(zip(keys, map(float, a["S1_conf"]))),
                              "ST": dict(zip(keys, map(float, a["ST"]))), "ST_conf": dict(zip(keys, map(float, a["ST_conf"])))}
             else:
-                from SALib.analyze import morris as morris_an
+                from SALib.analyze import morris as morris_an  # lazy: SALib 1.0 s at import (tools/import_costs.py)
 
                 a = morris_an.analyze(problem, X, y_f, num_levels=s.levels, seed=s.seed)
                 out[name] = {"mu_star": dict(zip(keys, map(float, a["mu_star"]))),
@@ -429,7 +429,7 @@ def run_sensitivity(book: Book, evaluator: Evaluator) -> dict:
 
 def pareto_rows(book: Book) -> list[dict]:
     """The non-dominated feasible designs among all evaluated (in objective-1 order)."""
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting  # lazy: pymoo 950 ms at import (tools/import_costs.py)
 
     rows = [r for r in book.rows((book.loaded.design.mode,)) if r["feasible"]]
     if not rows:

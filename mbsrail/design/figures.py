@@ -1,7 +1,7 @@
 """Figures of a design run: Pareto front, parallel coordinates, Sobol' bars and Morris screening,
 convergence. Every axis carries a unit: the quantities' units are known here
 (:data:`QUANTITY_UNITS`), the design variables' come from the scene schema
-(:func:`mbsrail.plots.parameter_unit`).
+(:func:`mbsrail.outputs.plots.parameter_unit`).
 
 Improvement over the reference vehicle, as everywhere in mbsrail (the design summary's
 ``improvement_percent``, the verification's paired improvement, the README):
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mbsrail.analyses.curving_cases import CASE_UNITS
-from mbsrail.plots import parameter_unit, pyplot
+from mbsrail.outputs.plots import parameter_unit, pyplot
 
 QUANTITY_UNITS = {"rms_centre": "m/s²", "rms_front": "m/s²", "rms_rear": "m/s²", "rms_max": "m/s²",
                   "wd_rms_critical": "m/s²", "wd_rms_max": "m/s²", "critical_speed_kmh": "km/h",

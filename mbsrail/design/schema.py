@@ -3,7 +3,7 @@
 A design names a base scene (plus fixed ``set`` overrides), design variables with bounds and a
 scale, objectives, constraints, the evaluation engine, the optimiser's settings and seed and the
 mode (``optimise``, ``pareto``, ``sensitivity``). Every error is a :class:`DesignError` (a
-:class:`~mbsrail.scene.SceneError`, exit 2) naming the file and key.
+:class:`~mbsrail.scene.schema.SceneError`, exit 2) naming the file and key.
 """
 from __future__ import annotations
 
@@ -14,13 +14,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import yaml
 from pydantic import Field, ValidationError, model_validator
 
+from mbsrail.design.evaluate import make_evaluator, quantities_of
+from mbsrail.design.synthetic import SYNTHETIC
+from mbsrail.engines import ENGINES as _E
 from mbsrail.errors import InputError
-from mbsrail.scene import (
+from mbsrail.scene.schema import (
     MAX_CANT,
     MIN_RADIUS,
     SceneError,
+    Simulation,
     Strict,  # the scenes' strict base: extra keys forbidden, frozen
     accepted_keys,
     apply_overrides,
@@ -250,15 +255,10 @@ class LoadedDesign:
         return hashlib.sha256(blob).hexdigest()
 
     def make_evaluator(self):
-        from mbsrail.design.evaluate import make_evaluator
-
         return make_evaluator(self)
 
 
 def frequency_available() -> bool:
-    from mbsrail.engines import ENGINES as _E
-    from mbsrail.scene import Simulation
-
     ann = Simulation.model_fields["engine"].annotation
     return "frequency" in _E and "frequency" in getattr(ann, "__args__", ())
 
@@ -281,12 +281,10 @@ def load_design(path: str | Path, overrides: list[str] | None = None) -> LoadedD
     except ValidationError as err:
         raise DesignError(_format(err, source)) from None
 
-    from mbsrail.design.evaluate import quantities_of
 
     try:
         known = quantities_of(design.evaluator, tuple(design.curves))
     except KeyError:
-        from mbsrail.design.synthetic import SYNTHETIC
 
         raise DesignError(f"{source}: evaluator: unknown evaluator '{design.evaluator}'; accepted: scene, "
                           + ", ".join(f"synthetic.{k}" for k in SYNTHETIC)) from None
@@ -398,7 +396,6 @@ def _format(err: ValidationError, source: str) -> str:
 def _apply_overrides(data: dict, overrides: list[str]) -> dict:
     """``--set`` for design files: ``optimiser.generations=5``, ``set.simulation.duration=10``
     (after ``set.`` one scene key), ``engine=reference``."""
-    import yaml
 
     out = json.loads(json.dumps(data, default=str))
     for text in overrides:

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from mbsrail import api
+
 RIDE = ("rms_centre", "rms_front", "rms_rear", "rms_max", "wd_rms_critical", "wd_rms_max")
 
 
@@ -24,12 +26,10 @@ class TimeDomainEvaluator:
         self.engine = engine
 
     def evaluate(self, values: dict[str, float]) -> dict[str, Any]:
-        import mbsrail
-
         over: dict[str, Any] = dict(values)
         over["track.irregularity.seed"] = int(over["track.irregularity.seed"])
         over["simulation.engine"] = self.engine
-        run = mbsrail.simulate(mbsrail.load_scene(self.base_scene, over))
+        run = api.simulate(api.load_scene(self.base_scene, over))
         s = run.summary.to_dict()
         rms = s.get("rms_lateral_acceleration") or {}
         out: dict[str, Any] = {f"rms_{p}": rms.get(p) for p in ("centre", "front", "rear")}
@@ -47,7 +47,7 @@ class TimeDomainEvaluator:
 
 
 def _t(conf: float, dof: int) -> float:
-    from scipy.stats import t
+    from scipy.stats import t  # lazy: scipy.stats 1.8 s at import (tools/import_costs.py)
 
     return float(t.ppf(0.5 + conf / 2, dof))
 

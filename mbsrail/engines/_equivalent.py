@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 from mbsrail.engines._linearised import assemble, input_matrices_of, output_matrices, spectral
 from mbsrail.engines._stability_probe import stable_or_raise
 from mbsrail.physics.polach import polach_creep

@@ -29,8 +29,8 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
+from mbsrail.core.coordinates import N_LOAD
 from mbsrail.engines._exudyn_loads import WheelRailArgs, exudyn_wheelrail, loads_history, scratch, tree_layout, wheelrail_args
-from mbsrail.layout import N_LOAD
 from mbsrail.model import Model
 from mbsrail.physics.suspension import VehicleData
 

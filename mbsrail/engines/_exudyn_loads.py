@@ -22,8 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mbsrail._jit import njit
-from mbsrail.layout import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.jit import njit
 from mbsrail.model.rhs import (
     PrimaryRows,
     System,

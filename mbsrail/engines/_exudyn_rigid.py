@@ -31,8 +31,8 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
+from mbsrail.core.coordinates import Layout
 from mbsrail.engines._exudyn_common import ExudynVehicle, layout, tree_initial
-from mbsrail.layout import Layout
 from mbsrail.model import Model
 
 # NodeRigidBodyRxyz coordinates, and NodeRigidBody2D coordinates

@@ -27,7 +27,8 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from mbsrail.channels import floor_acceleration
+from mbsrail.core.channels import floor_acceleration
+from mbsrail.core.coordinates import N_LOAD, Layout
 from mbsrail.engines._exudyn_common import ExudynVehicle, add_kinematic_tree, compiled_entry, layout
 from mbsrail.engines._exudyn_loads import (
     RouteArgs,
@@ -38,7 +39,6 @@ from mbsrail.engines._exudyn_loads import (
     tree_layout,
     wheelrail_args,
 )
-from mbsrail.layout import N_LOAD, Layout
 from mbsrail.model import Model
 from mbsrail.model.rhs import system
 from mbsrail.physics.route import pose_table

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbsrail._jit import njit
+from mbsrail.core.coordinates import LOAD, N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.jit import njit
 from mbsrail.engines.reference import rhs_at
-from mbsrail.layout import LOAD, N_LOAD, SEED_LAYOUT, Layout
 from mbsrail.model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, reference_table
 from mbsrail.physics.profile_contact import NPT, PT_R, ProfileContact
 from mbsrail.physics.wheelrail import ContactConstants, creepages
@@ -21,7 +21,7 @@ from mbsrail.physics.wheelrail import ContactConstants, creepages
 # each wheelset (3 x 4 for the seed): 50 columns for the seed
 N_NU = 3  # creepages per wheelset: nu_x1, nu_x2, nu_y
 EPS = 1e-7  # central-difference step, as mbsrail.engines.reference.jacobian
-# quadrature grid density (level 1); tests/test_frequency.py checks that level 2 changes < 0.1 %
+# quadrature grid density (level 1); tests/engines/test_frequency.py checks that level 2 changes < 0.1 %
 GRID = {"log": 16, "linear": 24, "per_period": 3, "per_mode": 8}
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(3)  # 3 Gauss points per panel: error O(h^6)
 

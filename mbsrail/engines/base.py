@@ -2,16 +2,16 @@
 
 An engine implements only what differs between engines (:class:`Engine`):
 
-- ``check_supported(model)``: raise :class:`~mbsrail.scene.SceneError` for a scene it cannot run;
+- ``check_supported(model)``: raise :class:`~mbsrail.scene.schema.SceneError` for a scene it cannot run;
 - ``stability(model)``: the fixed-step limit of its integrator and the fastest eigenvalue;
 - ``start(model)``: a :class:`Stepper` positioned at t = 0;
-- ``linearize(model)``: the :class:`~mbsrail.linear.LinearModel` about centred running.
+- ``linearize(model)``: the :class:`~mbsrail.model.linear.LinearModel` about centred running.
 
 A :class:`Stepper` advances by a number of integrator steps and returns the output samples of
 those steps (:class:`Samples`) plus, if the engine itself detected one, a :class:`Failure`.
 :func:`drive` does the rest once for all engines: chunking, progress, interruption (a KeyboardInterrupt, or
 the ``should_stop`` poll used by the command line), divergence and derailment checks on every
-output sample, the output grid and the assembly of the :class:`~mbsrail.results.RunResult`.
+output sample, the output grid and the assembly of the :class:`~mbsrail.core.results.RunResult`.
 """
 from __future__ import annotations
 
@@ -24,9 +24,9 @@ from typing import Protocol
 import numpy as np
 
 from mbsrail.analyses.curving_outputs import curving_channels
-from mbsrail.channels import FLOOR_POINTS, build_channels
-from mbsrail.layout import N_LOAD, SEED_LAYOUT, Layout
-from mbsrail.results import RunResult, Status
+from mbsrail.core.channels import FLOOR_POINTS, build_channels
+from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.results import RunResult, Status
 
 ProgressFn = Callable[[float], None]
 ChunkFn = Callable[[np.ndarray, dict], None]
@@ -34,7 +34,7 @@ ChunkFn = Callable[[np.ndarray, dict], None]
 
 @dataclass
 class Samples:
-    """Output samples of a run or a chunk: what :func:`mbsrail.channels.build_channels` takes."""
+    """Output samples of a run or a chunk: what :func:`mbsrail.core.channels.build_channels` takes."""
 
     t: np.ndarray  # (n,)
     q: np.ndarray  # (n, n_dof)
@@ -102,13 +102,9 @@ class Stepper(Protocol):
 class Engine(Protocol):
     @property
     def name(self) -> str: ...
-
     def check_supported(self, model) -> None: ...
-
     def stability(self, model) -> dict: ...
-
     def start(self, model) -> Stepper: ...
-
     def linearize(self, model): ...
 
 

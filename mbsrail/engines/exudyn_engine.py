@@ -13,19 +13,22 @@ the measured costs and what was tried and rejected are in the README (sections "
 """
 from __future__ import annotations
 
+import sys
+from dataclasses import replace
+
 import numpy as np
 
+from mbsrail.core.results import Status
 from mbsrail.engines._exudyn_common import ExudynVehicle
 from mbsrail.engines._exudyn_loads import tree_layout
 from mbsrail.engines._exudyn_rigid import RigidVehicle
 from mbsrail.engines._exudyn_route import RouteTreeVehicle
 from mbsrail.engines._exudyn_tree import TreeVehicle
 from mbsrail.engines.base import EngineFunctions, Failure, Samples, step_limit_over_speeds, steps_of
-from mbsrail.linear import LinearModel
 from mbsrail.model import Model
+from mbsrail.model.linear import LinearModel
 from mbsrail.physics.speed import evaluate as speed_evaluate
-from mbsrail.results import Status
-from mbsrail.scene import SceneError
+from mbsrail.scene.schema import SceneError
 
 NAME = "exudyn"
 FORMULATIONS: dict[str, type[ExudynVehicle]] = {"tree": TreeVehicle, "rigid": RigidVehicle}
@@ -74,8 +77,6 @@ def linearize_tree(model: Model, x: np.ndarray | None = None, eps: float = 1e-7,
 
 
 def _with_initial(model: Model, x: np.ndarray) -> Model:
-    from dataclasses import replace
-
     return replace(model, x0=np.asarray(x, dtype=float))
 
 
@@ -98,7 +99,7 @@ def state_matrix(model: Model, formulation: str | None = None) -> np.ndarray:
 
 
 def _tree_to_ours(model: Model) -> np.ndarray:
-    """Tree-layout index of each coordinate [q (17), theta (4)] of :mod:`mbsrail.linear`."""
+    """Tree-layout index of each coordinate [q (17), theta (4)] of :mod:`mbsrail.model.linear`."""
     tree = tree_layout(model.layout)
     return np.concatenate([tree.of_q, tree.spin])
 
@@ -128,7 +129,6 @@ class ExudynStepper:
         self.veh = build_vehicle(model)
         self.done = 0
         self.tree = tree_layout(model.layout)  # every formulation reports its samples in the tree layout
-        import sys
 
         self.info: dict = {"formulation": f"{self.veh.formulation}: {self.veh.description}",
                            "exudyn_module": "exudynFast" if getattr(sys, "exudynFast", False) else "exudyn"}

@@ -9,7 +9,7 @@ right-hand side, :func:`mbsrail.engines.reference.rhs_at`, by central difference
 
 The alignment enters wheelset j with its exact delay: zeta_j(t) = zeta(V t - x_j), so for a
 harmonic alignment of temporal frequency omega, Zeta_j = exp(-i omega x_j / V) Z (x_j of
-:func:`mbsrail.layout.wheelset_offsets`, erratum E2). Every output y (floor accelerations, DOFs,
+:func:`mbsrail.core.coordinates.wheelset_offsets`, erratum E2). Every output y (floor accelerations, DOFs,
 y - zeta, creepages, wheel loads, sum Y) is linearised the same way, y = Cx x + Cxd x' + D0 zeta
 + D1 zeta' + D2 zeta'', which gives the transfer functions H_y(omega) from the alignment. With the
 one-sided wavenumber PSD S(Omega) [m^2/(rad/m)] (DOMAIN.md sec. 1.1), Omega = omega / V:
@@ -19,7 +19,7 @@ one-sided wavenumber PSD S(Omega) [m^2/(rad/m)] (DOMAIN.md sec. 1.1), Omega = om
 the one-sided PSD per Hz. The band is the scene's [2 pi/wavelength_max, 2 pi/wavelength_min],
 the same as the time-domain synthesis (eq. 2.1 with E1). The quadrature grid is refined around
 every lightly damped mode (Cauchy-spaced points omega_d + |Re lambda| tan(theta)), so that a
-grid twice as fine changes no r.m.s. by more than 0.1 % (tests/test_frequency.py).
+grid twice as fine changes no r.m.s. by more than 0.1 % (tests/engines/test_frequency.py).
 
 ``simulation.linearisation: statistical`` replaces the creep-force slopes and the flange spring
 by their Gaussian-equivalent gains under the response's own standard deviations (see
@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mbsrail.analyses.comfort import sperling_lateral_gain, wd_gain
-from mbsrail.channels import FLOOR_POINTS
+from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.engines import reference
 from mbsrail.engines._equivalent import statistical_solution
 from mbsrail.engines._linearised import input_matrices_of, jacobians, output_matrices, spectral, table_conicity
@@ -49,7 +49,7 @@ from mbsrail.engines._stability_probe import UnstableError, stable_or_raise
 from mbsrail.model import AlignmentSpectrum, Model, build_model
 from mbsrail.physics.profile_contact import ProfileContact
 from mbsrail.physics.track import SPECTRUM_LEVELS, ore_b176_psd
-from mbsrail.scene import SceneError
+from mbsrail.scene.schema import SceneError
 
 __all__ = ["ENGINE", "NAME", "FrequencyResponse", "UnstableError", "expected_max", "model_of", "respond"]
 
@@ -94,7 +94,7 @@ def input_psd(spectrum: AlignmentSpectrum):
 def welch_psd(path: str, s2: float = 1.0):
     """Welch's estimate (Hann, 50 % overlap) of a measured alignment's one-sided PSD, converted
     to rad/m: S_Omega = S_f / (2 pi). Segments of 2^k samples, at least 8 averaged."""
-    from scipy.signal import welch  # 0.3 s to import, for measured alignments only (tests/test_time_to_result.py)
+    from scipy.signal import welch  # 0.3 s to import, for measured alignments only (tests/commands/test_time_to_result.py)
 
     data = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
     x, y = data[:, 0], data[:, 1]
@@ -248,8 +248,8 @@ def check_supported(model) -> None:
     if model.curved:
         raise SceneError("track.route: the frequency engine linearises about running on straight track; for a "
                          "curve use simulation.engine: reference (time domain), or mbsrail curving for the steady state")
-    if sim.speed_profile:
-        raise SceneError("track.speed_profile: the frequency engine needs one constant speed (a stationary "
+    if sim.speed_law:
+        raise SceneError("track.speed_law: the frequency engine needs one constant speed (a stationary "
                          "response); remove the profile and set track.speed_kmh, or use simulation.engine: reference")
     if irr.file is not None and irr.spectrum != "file":
         raise SceneError(

@@ -1,6 +1,6 @@
 """The hand-coded reference engine: seed eqs (3.1)-(3.3) as one compiled right-hand side.
 
-State x = [q, q', omega] (:mod:`mbsrail.layout`). The right-hand side is the assembled model's
+State x = [q, q', omega] (:mod:`mbsrail.core.coordinates`). The right-hand side is the assembled model's
 (:func:`mbsrail.model.rhs.rhs`: M q'' + C q' + K q = contact loads, J_yw omega' = M_spin, the
 speed law and the track look-up inside), integrated by fixed-step RK4 inside numba or by a
 scipy ``solve_ivp`` method; both run in chunks so that progress is shown and a failure or an
@@ -12,19 +12,19 @@ import math
 
 import numpy as np
 
-from mbsrail._jit import njit
 from mbsrail.analyses import curving
-from mbsrail.channels import floor_acceleration
+from mbsrail.core.channels import floor_acceleration
+from mbsrail.core.coordinates import N_LOAD
+from mbsrail.core.jit import njit
+from mbsrail.core.results import Status
 from mbsrail.engines.base import EngineFunctions, Failure, Samples, derail_bound, step_limit_over_speeds, steps_of
 from mbsrail.errors import RunFailed
-from mbsrail.layout import N_LOAD
-from mbsrail.linear import LinearModel, second_order_form
 from mbsrail.model import Model
+from mbsrail.model.linear import LinearModel, second_order_form
 from mbsrail.model.rhs import R_Y, frame_kicks, make_work, reference_table, rhs, rhs_at, system, work
 from mbsrail.physics.route import cant_rate_jump
 from mbsrail.physics.speed import kinematics
-from mbsrail.results import Status
-from mbsrail.scene import SceneError
+from mbsrail.scene.schema import SceneError
 
 NAME = "reference"
 # kernel status codes (numba returns ints): 0 fine, 1 non-finite state, 2 + j wheelset j derailed
@@ -294,7 +294,7 @@ class ScipyStepper:
     _derail.terminal = True  # type: ignore[attr-defined]
 
     def advance(self, n_steps: int) -> tuple[Samples, Failure | None]:
-        from scipy.integrate import solve_ivp
+        from scipy.integrate import solve_ivp  # lazy: scipy.integrate 880 ms at import (tools/import_costs.py)
 
         k0 = self.done // self.every
         k1 = (self.done + n_steps) // self.every

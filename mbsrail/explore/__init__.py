@@ -17,7 +17,7 @@ not Panel, on both counts the choice was to be made on:
 
 Bokeh's server also serves BokehJS itself: the page needs no CDN and no network.
 
-Response time of the explorer itself (tests/test_explore.py prints it): the server computes the
+Response time of the explorer itself (tests/commands/test_explore.py prints it): the server computes the
 frequency engine's panels (median 12-35 ms) and sends them, then the stability panels (22-57 ms;
 a few ms when only the speed moves: the speed family is cached per suspension). In the browser,
 median over 12 moves: the new r.m.s. shows 53-84 ms after the slider move and every panel

@@ -26,11 +26,21 @@ from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 from matplotlib.colors import to_hex  # the run figures' point colours (tab:blue ...) as #rrggbb
 
-from mbsrail.channels import FLOOR_POINTS
-from mbsrail.explore.compute import PARAMS, Explorer, Response, Stability, design_scene, initial_values, scene_value, slider_range
-from mbsrail.output import atomic_write_text
-from mbsrail.plots import COLOURS
-from mbsrail.scene import SceneError, dump_scene
+from mbsrail.core.channels import FLOOR_POINTS
+from mbsrail.explore.compute import (
+    PARAMS,
+    Explorer,
+    Response,
+    Stability,
+    design_scene,
+    initial_values,
+    scene_value,
+    slider_range,
+    time_domain_worker,
+)
+from mbsrail.outputs.plots import COLOURS
+from mbsrail.outputs.run_folder import atomic_write_text
+from mbsrail.scene.schema import SceneError, dump_scene
 
 POLL_MS = 100
 MARGIN_ZETA = 0.05  # the 5 % damping line of the root locus (as mbsrail.stability.locus.DAMPING_MARGIN)
@@ -208,7 +218,6 @@ class ExplorerPage:
     def _start_time_domain(self) -> None:
         if self.td is not None:
             return
-        from mbsrail.explore.compute import time_domain_worker
 
         scene = design_scene(self.explorer.base, self.values)
         ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no fork of the server's threads
@@ -275,7 +284,7 @@ class ExplorerPage:
 
 
 def _zeta(lam: np.ndarray) -> np.ndarray:
-    """Damping ratio -Re/|lambda| (as :attr:`mbsrail.linear.Modes.damping_ratio`)."""
+    """Damping ratio -Re/|lambda| (as :attr:`mbsrail.model.linear.Modes.damping_ratio`)."""
     return -lam.real / np.abs(lam)
 
 

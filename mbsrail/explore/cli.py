@@ -15,6 +15,8 @@ import signal
 import sys
 from pathlib import Path
 
+from mbsrail.scene.schema import SceneError, load_scene
+
 EXIT_OK, EXIT_INPUT = 0, 2
 
 
@@ -51,11 +53,14 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None, prog: str = "mbsrail explore") -> int:
+    from mbsrail.explore.compute import (  # lazy: numba's compiled model, after the input checks
+        Explorer,
+        initial_values,
+    )
     try:
         args = build_parser(prog).parse_args(argv)
     except SystemExit as exc:  # argparse printed the usage and its message
         return EXIT_OK if exc.code == 0 else EXIT_INPUT
-    from mbsrail.scene import SceneError, load_scene
 
     try:
         scene = load_scene(args.scene, args.overrides)
@@ -65,7 +70,7 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail explore") -> int:
     if args.out.exists() and not args.out.is_dir():
         print(f"error: --out {args.out}: exists and is not a folder", file=sys.stderr)
         return EXIT_INPUT
-    from tornado.netutil import bind_sockets
+    from tornado.netutil import bind_sockets  # lazy: tornado 150 ms at import (tools/import_costs.py)
 
     try:  # bound first (a port in use fails at once) and here, not by bokeh's Server: the websocket
         # origin it allows must name the port a 0 picked
@@ -73,7 +78,6 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail explore") -> int:
     except OSError as exc:
         print(f"error: --port {args.port}: cannot listen on 127.0.0.1:{args.port}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_INPUT
-    from mbsrail.explore.compute import Explorer, initial_values
 
     explorer = Explorer(scene)
     try:  # the first evaluation checks the frequency engine takes the scene (and compiles/loads its kernels)
@@ -88,14 +92,18 @@ def main(argv: list[str] | None = None, prog: str = "mbsrail explore") -> int:
 
 def serve(explorer, sockets: list, export_dir: Path, serve_seconds: float | None) -> int:
     """Serve the page on the bound ``sockets`` until Ctrl-C, SIGTERM or ``serve_seconds``."""
-    from bokeh.application import Application
-    from bokeh.application.handlers.function import FunctionHandler
-    from bokeh.server.server import BaseServer
-    from bokeh.server.tornado import BokehTornado
-    from tornado.httpserver import HTTPServer
-    from tornado.ioloop import IOLoop
+    from bokeh.application import Application  # lazy: bokeh 1.2 s at import (tools/import_costs.py)
+    from bokeh.application.handlers.function import FunctionHandler  # lazy: bokeh 1.2 s at import (tools/import_costs.py)
+    from bokeh.server.server import BaseServer  # lazy: bokeh 1.2 s at import (tools/import_costs.py)
+    from bokeh.server.tornado import BokehTornado  # lazy: bokeh 1.2 s at import (tools/import_costs.py)
+    from tornado.httpserver import HTTPServer  # lazy: tornado 150 ms at import (tools/import_costs.py)
+    from tornado.ioloop import IOLoop  # lazy: tornado 150 ms at import (tools/import_costs.py)
 
-    from mbsrail.explore.app import build_document, stop_workers
+    from mbsrail.explore.app import (  # lazy: numba's compiled model, after the input checks
+        build_document,
+        stop_workers,
+    )
+
 
     port = sockets[0].getsockname()[1]
     app = Application(FunctionHandler(lambda doc: build_document(doc, explorer, export_dir)))
@@ -126,6 +134,6 @@ def serve(explorer, sockets: list, export_dir: Path, serve_seconds: float | None
 
 
 if __name__ == "__main__":
-    from mbsrail._exit import exit_command
+    from mbsrail.core.process import exit_command
 
     exit_command(main())

@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-import mbsrail
-from mbsrail.channels import FLOOR_POINTS
-from mbsrail.scene import Scene
+from mbsrail import api
+from mbsrail.core.channels import FLOOR_POINTS
+from mbsrail.scene.schema import Scene
 from mbsrail.stability.locus import SpeedFamily, first_critical_speed, min_damping
 
 
@@ -79,7 +79,7 @@ def design_scene(base: Scene, values: Mapping[str, float]) -> Scene:
     """The base scene with the slider values [slider units] as overrides: validated by the schema,
     so an out-of-range value raises :class:`mbsrail.SceneError` naming the key."""
     scale = {p.key: p.scale for p in PARAMS}
-    return mbsrail.load_scene(base, {k: float(v) * scale[k] for k, v in values.items()})
+    return api.load_scene(base, {k: float(v) * scale[k] for k, v in values.items()})
 
 
 @dataclass
@@ -130,7 +130,7 @@ class Explorer:
         if hit is not None:
             self._families.move_to_end(key)
             return hit
-        fam = SpeedFamily(mbsrail.load_scene(scene, {"simulation.engine": "frequency"}))
+        fam = SpeedFamily(api.load_scene(scene, {"simulation.engine": "frequency"}))
         vc, state = first_critical_speed(fam, *CRITICAL_RANGE_KMH, step=CRITICAL_STEP_KMH, xtol=0.05)
         self._families[key] = (fam, vc, state)
         while len(self._families) > CACHE_SIZE:
@@ -141,7 +141,7 @@ class Explorer:
         """The frequency engine's run of the design (:func:`mbsrail.simulate`)."""
         t0 = time.perf_counter()
         scene = design_scene(self.base, values)
-        run = mbsrail.simulate(scene, engine="frequency")
+        run = api.simulate(scene, engine="frequency")
         s = run.summary.to_dict()
         resp = getattr(run, "response", None)
         comfort = s.get("comfort") or {}
@@ -196,7 +196,7 @@ def time_domain_worker(scene_data: dict, conn) -> None:
     """Run ``scene_data`` on the reference engine through :func:`mbsrail.simulate`; send
     ``("progress", fraction)`` now and then and ``("done", {...})`` (or ``("error", text)``)."""
     try:
-        scene = mbsrail.load_scene(scene_data)
+        scene = api.load_scene(scene_data)
         T = scene.simulation.duration
         last = [-1.0]
 
@@ -206,7 +206,7 @@ def time_domain_worker(scene_data: dict, conn) -> None:
                 conn.send(("progress", min(t / T, 1.0)))
 
         t0 = time.perf_counter()
-        run = mbsrail.simulate(scene, engine="reference", progress=progress)
+        run = api.simulate(scene, engine="reference", progress=progress)
         s = run.summary.to_dict()
         conn.send(("done", {"status": str(run.status), "message": run.message, "wall_s": time.perf_counter() - t0,
                             "rms": {p: _num(s["rms_lateral_acceleration"].get(p)) for p in FLOOR_POINTS},

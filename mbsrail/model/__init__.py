@@ -1,4 +1,4 @@
-"""From a validated :class:`~mbsrail.scene.Scene` to the numbers both engines integrate.
+"""From a validated :class:`~mbsrail.scene.schema.Scene` to the numbers both engines integrate.
 
 Everything derived here (Q0, G, Hertz and Kalker coefficients, linearised contact geometry, the
 suspension matrices, the alignment grid) is computed once per run and recorded in the run's
@@ -12,12 +12,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mbsrail.channels import floor_points
-from mbsrail.layout import LAYOUTS, Layout
+from mbsrail.core.channels import floor_points
+from mbsrail.core.coordinates import LAYOUTS, Layout
 from mbsrail.model.route import build_route
 from mbsrail.physics import suspension
 from mbsrail.physics.contact_constants import contact_constants as _contact_constants
 from mbsrail.physics.contact_constants import equivalent_conicity, static_wheel_load  # noqa: F401 (re-exported)
+from mbsrail.physics.profile_contact import contact_from_table, equivalent_table
 from mbsrail.physics.route import Route
 from mbsrail.physics.speed import SpeedLaw, constant_speed, scene_law
 from mbsrail.physics.speed import evaluate as speed_evaluate
@@ -30,8 +31,8 @@ from mbsrail.physics.track import (
     harmonics,
 )
 from mbsrail.physics.wheelrail import ContactConstants
-from mbsrail.scene import Scene, SceneError
-from mbsrail.yamlio import clip
+from mbsrail.scene.schema import Scene, SceneError
+from mbsrail.scene.yamlio import clip
 
 TRACK_DX = 0.1  # m; Hermite error ~ (2 pi dx / 3 m)^4 / 384 = 5e-6 relative at the 3 m band edge
 
@@ -55,7 +56,7 @@ class RunSettings:
     speed_kmh: float  # track.speed_kmh, the speed a linearisation is labelled with
     linearisation: str  # the frequency engine's: tangent or statistical
     initial: tuple[str, ...]  # the DOFs simulation.initial sets (a stationary response has none)
-    speed_profile: bool  # the speed follows track.speed_profile (not one constant speed)
+    speed_law: bool  # the speed follows track.speed_law (not one constant speed)
 
 
 def run_settings(scene: Scene) -> RunSettings:
@@ -63,7 +64,7 @@ def run_settings(scene: Scene) -> RunSettings:
     return RunSettings(sim.engine, sim.integrator, sim.step, sim.duration, sim.output_rate, sim.rtol, sim.atol,
                        sim.max_flange_excess, sim.exudyn_formulation, scene.output.floor_height,
                        scene.track.speed_kmh, sim.linearisation, tuple(sim.initial),
-                       scene.track.speed_profile is not None)
+                       scene.track.speed_law is not None)
 
 
 @dataclass(frozen=True)
@@ -197,7 +198,7 @@ def track_length(scene: Scene) -> float:
     """The alignment a run needs [m]: the distance travelled under the speed law over the run,
     plus the vehicle's length, plus a metre."""
     v = scene.vehicle
-    run = float(speed_evaluate(scene_law(scene.speed, scene.track.speed_profile), scene.simulation.duration)[0][0])
+    run = float(speed_evaluate(scene_law(scene.speed, scene.track.speed_law), scene.simulation.duration)[0][0])
     return run + 2 * v.a_c + 2 * v.a_b + 1.0
 
 
@@ -273,9 +274,10 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
     """The table-based contact constants (:mod:`mbsrail.physics.profile_contact`) of a scene with
     ``contact.geometry: profiles``; the geometry table is built or read from the cache, and the
     EN 15302 equivalent conicity joins ``derived``."""
-    from mbsrail.physics.profile_contact import contact_from_table
+    # lazy: the profile tables need scipy.interpolate/optimize and pandas (1.3 s, 1.2 s and 0.5 s at
+    # import, tools/import_costs.py), which a scene on the seed's circular contact never uses
     from mbsrail.profiles.conicity import AMPLITUDES_MM, ConicityError, conicity_en15302
-    from mbsrail.profiles.geometry import GeometryError, default_cache, geometry_table, setup_from_scene
+    from mbsrail.profiles.contact_table import GeometryError, default_cache, geometry_table, setup_from_scene
 
     c = scene.contact
     try:
@@ -289,7 +291,6 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
             f"vehicle.flangeback = {scene.vehicle.flangeback:g} m cannot be built: {exc}") from None
     table = df
     if c.equivalent_amplitude is not None:  # linear analyses at a chosen amplitude
-        from mbsrail.physics.profile_contact import equivalent_table
 
         table = equivalent_table(df, c.equivalent_amplitude)
     pc, d = contact_from_table(cc, table, c.E, c.nu, (c.kalker.C11, c.kalker.C22, c.kalker.C23))
@@ -339,7 +340,7 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
     route, info = build_route(scene, float(offsets[-1]))
     derived.update(info)
     return Model(
-        V=scene.speed, law=scene_law(scene.speed, scene.track.speed_profile), vehicle=vehicle,
+        V=scene.speed, law=scene_law(scene.speed, scene.track.speed_law), vehicle=vehicle,
         run=run_settings(scene), floor=floor_points(scene), spectrum=alignment_spectrum(scene),
         criteria=criteria_settings(scene, cc.Q0), equivalent_amplitude=scene.contact.equivalent_amplitude,
         rcf=rcf_settings(scene),

@@ -22,8 +22,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from mbsrail._jit import njit
-from mbsrail.layout import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.jit import njit
 from mbsrail.physics import suspension
 from mbsrail.physics.profile_contact import contact_loads
 from mbsrail.physics.route import Route, cant_angle, cant_rate_jump, first_boundary_after, frame_offsets, route_at
@@ -111,7 +111,7 @@ def primary_forces(q, qr, rows, out):
 @njit(inline="always")
 def wheelrail(V, A, q, qr, spin, spin_absolute, tab, f_other, cc, zeta, zetad, zetadd, frame_yaw, f, loads):
     """Wheel/rail loads of every wheelset (rows of ``tab``) added into the force vector ``f``;
-    ``loads`` (wheelsets, N_LOAD) as :data:`mbsrail.layout.LOAD_COLUMNS`.
+    ``loads`` (wheelsets, N_LOAD) as :data:`mbsrail.core.coordinates.LOAD_COLUMNS`.
 
     q, qr: coordinates and rates; ``spin``: the array holding the spin rates, either the
     perturbation omega (``spin_absolute`` False) or the spin angle's rate V/r0 + omega (True:

@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 
 from mbsrail.physics import route as rt
-from mbsrail.scene import MAX_CANT, MIN_RADIUS, Scene, SceneError
-from mbsrail.yamlio import clip
+from mbsrail.scene.schema import MAX_CANT, MIN_RADIUS, Scene, SceneError
+from mbsrail.scene.yamlio import clip
 
 JUMP_TOL = 1e-12  # 1/m and m: what counts as continuous between two sections
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 
 
 @njit

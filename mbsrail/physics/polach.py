@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 
 _TINY = 1e-14
 

@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 from mbsrail.physics.fastsim import fastsim_creep
 from mbsrail.physics.hertz import ellipke_array
 from mbsrail.physics.kalker import _C11, _C22, _C23, _S, _lagrange_nu
@@ -118,7 +118,7 @@ def _kalker_vec(a_over_b: np.ndarray, nu: float):
 
 def grid_table(df, E: float, nu: float, kalker=(None, None, None), du: float = GRID_DU):
     """The numba table (N_ROWS, n) on a uniform grid in u from a geometry table ``df``
-    (:mod:`mbsrail.profiles.geometry` columns), and facts about it for ``derived``."""
+    (:mod:`mbsrail.profiles.contact_table` columns), and facts about it for ``derived``."""
     y = df["y"].to_numpy()
     order = np.argsort(y, kind="stable")
     y = y[order]
@@ -182,7 +182,7 @@ def equivalent_table(df, amplitude: float, n: int = 2048):
     (``contact.equivalent_amplitude``): the
     linearised vehicle then sees tan(gamma_e) of that amplitude instead of the local slope at
     u = 0, which for new S1002 on 60E1 changes abruptly near the centre (a jump at 0.2 mm)."""
-    import pandas as pd
+    import pandas as pd  # lazy: pandas 480 ms at import (tools/import_costs.py)
 
     y = df["y"].to_numpy()
     order = np.argsort(y, kind="stable")

@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 
 LINEAR, BLOSS = 0, 1
 SHAPES = {"clothoid": LINEAR, "bloss": BLOSS}
@@ -225,7 +225,7 @@ def pose_at(s, p):
     """(x, y, theta) of the centreline at arc length s inside the table: cubic Hermite between
     its nodes with the exact slopes (cos theta, sin theta, kappa), so the error is O(step^4 kappa^3)
     in position and O(step^4 kappa'') in heading (below 1e-9 m and rad at 0.5 m steps on a 150 m
-    radius: tests/test_exudyn_curve.py)."""
+    radius: tests/engines/test_exudyn_curve.py)."""
     lo = _bisect(p.s, s, p.s.size - 1)
     L = p.s[lo + 1] - p.s[lo]
     u = s - p.s[lo]

@@ -1,5 +1,5 @@
 """The speed law V(t) of a run: piecewise linear through [t, speed] points and held beyond the
-last one (``track.speed_profile``), constant speed being the one-point law. The travelled
+last one (``track.speed_law``), constant speed being the one-point law. The travelled
 distance X(t) = integral of V is exact (piecewise quadratic). Before the first point (t < 0: the
 linearisations, every wheelset before the track's start) the law holds the first speed.
 
@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 
 
 class SpeedLaw(NamedTuple):
@@ -87,7 +87,7 @@ def speed_range(law: SpeedLaw) -> tuple[float, float]:
     return float(law.v.min()), float(law.v.max())
 
 
-class SpeedProfile:
+class SpeedFunction:
     """The law of ``[[t, speed_kmh], ...]`` with numpy evaluation, for the analyses."""
 
     def __init__(self, points_kmh: Sequence[Sequence[float]]) -> None:
@@ -107,12 +107,11 @@ class SpeedProfile:
         return float(self.v.max())
 
 
-def scene_law(speed_ms: float, profile_kmh: Sequence[Sequence[float]] | None) -> SpeedLaw:
-    """The law of a scene's ``track.speed_profile``, or constant ``speed_ms`` without one."""
-    return constant_speed(speed_ms) if profile_kmh is None else speed_law(profile_kmh)
+def scene_law(speed_ms: float, law_kmh: Sequence[Sequence[float]] | None) -> SpeedLaw:
+    """The law of a scene's ``track.speed_law``, or constant ``speed_ms`` without one."""
+    return constant_speed(speed_ms) if law_kmh is None else speed_law(law_kmh)
 
 
-def distance_travelled(scene, t: np.ndarray) -> np.ndarray:
-    """x(t) [m] of a run: V t at constant speed, the profile's integral otherwise."""
-    return SpeedProfile(scene.track.speed_profile).distance(t) if scene.track.speed_profile is not None \
-        else scene.speed * np.asarray(t, float)
+def distance_travelled(speed_ms: float, law_kmh: Sequence[Sequence[float]] | None, t: np.ndarray) -> np.ndarray:
+    """x(t) [m] of a run: V t at constant speed, the speed law's integral otherwise."""
+    return SpeedFunction(law_kmh).distance(t) if law_kmh is not None else speed_ms * np.asarray(t, float)

@@ -4,7 +4,7 @@ the suspension's K and C are assembled.
 A :class:`Element` is a Kelvin-Voigt spring-damper in x, y, z between a point of a lower body
 and a point of an upper body (positions relative to the bodies' CoMs, body axes: x forward,
 y lateral, z up), a :class:`RollBar` a torsion spring on the relative roll of two bodies. Body
-numbers index the vehicle's body table (:class:`mbsrail.layout.Layout`, ``VehicleData.layout``).
+numbers index the vehicle's body table (:class:`mbsrail.core.coordinates.Layout`, ``VehicleData.layout``).
 The Exudyn engine builds its connectors from the same elements.
 
 Assembly (small rotations): a body point r = (x_p, y_p, z_p) moves by u + theta x r with
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbsrail.layout import LAYOUTS, SEED_LAYOUT, TWO_AXLE_LAYOUT, Layout
+from mbsrail.core.coordinates import LAYOUTS, SEED_LAYOUT, TWO_AXLE_LAYOUT, Layout
 
 AXES = ("x", "y", "z")
 
@@ -73,7 +73,7 @@ class VehicleData:
 
 
 def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
-    """The seed's vehicle (sec. 2, Table 1, per element as :class:`mbsrail.scene.Vehicle`) with
+    """The seed's vehicle (sec. 2, Table 1, per element as :class:`mbsrail.scene.schema.Vehicle`) with
     its axles at height ``z_axle`` (the rolling radius; K and C do not depend on it):
 
     - primary, per axle box: at axle height, +-b_b, on the wheelset's axis; k_xb, k_yb, k_zb,
@@ -119,7 +119,7 @@ def seed_vehicle(v, z_axle: float = 0.0) -> VehicleData:
 
 
 def two_axle_vehicle(v, z_axle: float = 0.0) -> VehicleData:
-    """A two-axle vehicle (:data:`mbsrail.layout.TWO_AXLE_TABLE`): the carbody (m_c, J_xc, J_zc,
+    """A two-axle vehicle (:data:`mbsrail.core.coordinates.TWO_AXLE_TABLE`): the carbody (m_c, J_xc, J_zc,
     its CoM h_c above the axles) on two wheelsets at +-a_c (a_c the half wheelbase) through
     the primary suspension only, per axle box as the seed's: at axle height, +-b_b, on the
     wheelset's axis; k_xb, k_yb, k_zb, c_xb, c_yb, c_zb, preload m_c g / 4. The bogie and

@@ -17,8 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mbsrail import layout
-from mbsrail._jit import njit
+from mbsrail.core import coordinates as layout
+from mbsrail.core.jit import njit
 
 # ORE B176 (ERRI) lateral alignment, one-sided in angular wavenumber (DOMAIN.md sec. 1.1)
 OMEGA_C = 0.8246  # rad/m
@@ -115,7 +115,7 @@ def grid_from_harmonics(h: Harmonics, length: float, dx: float) -> AlignmentGrid
 
 def grid_from_samples(x: np.ndarray, y: np.ndarray, length: float, dx: float) -> AlignmentGrid:
     """A measured alignment (position, deviation) resampled by a C2 cubic spline."""
-    from scipy.interpolate import CubicSpline
+    from scipy.interpolate import CubicSpline  # lazy: scipy.interpolate 1.3 s at import (tools/import_costs.py)
 
     spline = CubicSpline(x, y)
     xs = np.arange(int(math.ceil(length / dx)) + 2) * dx

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mbsrail._jit import njit
+from mbsrail.core.jit import njit
 from mbsrail.physics.fastsim import fastsim_creep
 from mbsrail.physics.polach import linear_creep, polach_creep, polach_factors, polach_scaled
 
@@ -249,7 +249,7 @@ def wheelset_loads(y, yd, alpha, alphad, omega, zeta, zetad, zetadd, phi_b, phi_
     the J_xw phi_w'' term of c_j; V [m/s]; c: :class:`ContactConstants`.
 
     Returns (F_y, M_z, M_spin, X1, X2, Y1, Y2, Q1, Q2, N1, N2, Y_sigma, iterations,
-    not_converged, Tgamma1, Tgamma2) (:data:`mbsrail.layout.LOAD_COLUMNS`): creepages (:func:`creepages`), flange
+    not_converged, Tgamma1, Tgamma2) (:data:`mbsrail.core.coordinates.LOAD_COLUMNS`): creepages (:func:`creepages`), flange
     force (:func:`flange_force`), normal forces (:func:`normal_forces`), then
     :func:`contact_forces`.
     """

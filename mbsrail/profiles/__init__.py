@@ -5,7 +5,7 @@ Pure functions on numpy/scipy; no engine imports. See :mod:`.core` for the profi
 location at a prescribed wheelset pose and :mod:`.conicity` for EN 15302.
 """
 from mbsrail.profiles.core import Profile, ProfileError, incline, make_profile, rail_top_and_gauge_point
-from mbsrail.profiles.io import read_profile
+from mbsrail.profiles.readers import read_profile
 from mbsrail.profiles.standard import rail_60e1, s1002, s1002_F
 
 __all__ = [

@@ -209,7 +209,7 @@ def make_profile(
 
 
 def _bspline_to_ppoly(b, y):
-    from scipy.interpolate import PPoly
+    from scipy.interpolate import PPoly  # lazy: scipy.interpolate 1.3 s at import (tools/import_costs.py)
 
     pp = PPoly.from_spline(b)
     # keep the pieces inside the data range

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbsrail.profiles.geometry import GeometryError, Side
+from mbsrail.profiles.contact_table import GeometryError, Side
 
 GAP_WEIGHT_EXPONENT = 2.5  # squared gap integrated over x on a parabola: pen(y)^(5/2)
 

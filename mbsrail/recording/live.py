@@ -15,11 +15,14 @@ stays up after the run until :meth:`LiveSink.serve_until` returns (the command l
 from __future__ import annotations
 
 import atexit
+import multiprocessing as mp
 import os
+import queue
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -28,7 +31,12 @@ from urllib.parse import quote
 
 import numpy as np
 
+from mbsrail.model import build_alignment
+from mbsrail.recording.blueprint import APP_ID, blueprint, default_magnify, log_motion, log_plots, log_static
+from mbsrail.recording.decimate import keep_mask
 from mbsrail.recording.pace import Pacer
+from mbsrail.recording.shapes import vehicle_layout
+from mbsrail.scene.schema import scene_dict, scene_from_dict
 
 HOST = "127.0.0.1"
 
@@ -40,7 +48,7 @@ def free_port() -> int:
 
 
 def rerun_binary() -> str:
-    import rerun_cli
+    import rerun_cli  # lazy: only where the viewer binary is located
 
     path = Path(rerun_cli.__file__).parent / "rerun"
     return str(path) if path.is_file() else "rerun"
@@ -146,11 +154,6 @@ class LiveSink:
     def __init__(self, scene, magnify: float | None = None, web: bool | None = None,
                  announce=print, pace: float | None = None, should_stop: Callable[[], bool] | None = None,
                  keep_serving: bool = False, note: str = "live run", web_port: int | None = None) -> None:
-        import multiprocessing as mp
-
-        from mbsrail.recording.layout import default_magnify
-        from mbsrail.scene import scene_dict
-
         self.scene = scene
         self.magnify = default_magnify(scene) if magnify is None else magnify
         self.dropped = 0
@@ -173,10 +176,6 @@ class LiveSink:
             announce("live view: native rerun viewer", file=sys.stderr, flush=True)
 
     def write(self, t: np.ndarray, channels: dict) -> None:
-        import queue
-
-        from mbsrail.recording.decimate import keep_mask
-
         m = keep_mask(self.scene, t)
         if not m.any():
             return
@@ -249,15 +248,10 @@ def play_paced(scene, t: np.ndarray, channels: dict, pace: float, should_stop: C
 
 def _live_logger(scene_data: dict, url: str, magnify: float, q, note: str = "live run") -> None:
     """The child process of :class:`LiveSink`: log queued chunks to the viewer until ``None``."""
-    import queue
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the run, which closes us
-    import rerun as rr
+    import rerun as rr  # lazy: rerun 1.8 s at import (tools/import_costs.py)
 
-    from mbsrail.model import build_alignment
-    from mbsrail.recording.geometry import vehicle_layout
-    from mbsrail.recording.layout import APP_ID, blueprint, log_motion, log_plots, log_static
-    from mbsrail.scene import scene_from_dict
 
     scene = scene_from_dict(scene_data)
     track, _ = build_alignment(scene)  # the rails follow the alignment
@@ -271,7 +265,6 @@ def _live_logger(scene_data: dict, url: str, magnify: float, q, note: str = "liv
             time.sleep(1.0)
         os._exit(0)
 
-    import threading
 
     threading.Thread(target=watchdog, daemon=True).start()
     while True:

@@ -41,6 +41,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    Message,
     Metadata,
     MetadataIndex,
     Schema,
@@ -49,6 +50,7 @@ from mcap.records import (
 )
 
 from mbsrail.recording import schema as S
+from mbsrail.scene.yamlio import load_text
 
 MAGIC = b"\x89MCAP0\r\n"
 PROFILE = ""
@@ -394,8 +396,7 @@ def check_magic(path: Path | str) -> None:
 
 def read_log(path: Path | str) -> LogData:
     """Read a run log front to back, salvaging a truncated file."""
-    from mcap.records import Message
-    from mcap.stream_reader import StreamReader
+    from mcap.stream_reader import StreamReader  # lazy: mcap.stream_reader 90 ms at import (tools/import_costs.py)
 
     path = Path(path)
     check_magic(path)
@@ -421,7 +422,7 @@ def read_log(path: Path | str) -> LogData:
         try:
             for rec in reader.records:
                 if isinstance(rec, Chunk):
-                    from mcap.stream_reader import breakup_chunk
+                    from mcap.stream_reader import breakup_chunk  # lazy: 90 ms (tools/import_costs.py)
 
                     inner = breakup_chunk(rec, validate_crc=True)
                     salvage.chunks += 1
@@ -479,7 +480,6 @@ def read_log(path: Path | str) -> LogData:
     poses = {k: v[:n] for k, v in poses.items()}
     scene = None
     if "scene.yaml" in attachments:  # bounded like a scene file: a crafted log must not hang replay
-        from mbsrail.yamlio import load_text
 
         att = attachments["scene.yaml"]
         scene = load_text(att.decode() if isinstance(att, bytes) else att, "the log's scene.yaml attachment")

@@ -10,37 +10,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from mbsrail.recording.geometry import carbody_arc_length, in_local_frame, local_frames, plan_of, vehicle_layout
+from mbsrail.recording.shapes import (
+    carbody_arc_length,
+    in_local_frame,
+    local_frames,
+    plan_of,
+    table,
+    vehicle_layout,
+)
 
 PROFILE_POINTS = 60  # points per drawn profile (decimated: the view shows shapes, not microns)
 WHEEL_PROFILE_COLOR = (40, 40, 40)
 RAIL_PROFILE_COLOR = (110, 110, 110)
 CONTACT_COLOR = (255, 0, 160)
-
-_tables: dict[str, tuple] = {}
-
-
-def uses_profiles(scene) -> bool:
-    return getattr(scene.contact, "geometry", "circular") == "profiles"
-
-
-def table(scene):
-    """(geometry table, left Side, right Side) of the scene, built or read from the run's cache."""
-    from mbsrail.profiles.geometry import default_cache, geometry_table, input_hash, place, setup_from_scene
-
-    setup = setup_from_scene(scene)
-    key = input_hash(setup)
-    if key not in _tables:
-        df, _ = geometry_table(setup, cache_dir=default_cache())
-        _tables[key] = (df, *place(setup))
-    return _tables[key]
-
-
-def wheelset_roll(scene, u: np.ndarray) -> np.ndarray:
-    """Wheelset roll [rad] at u = y_w - zeta from the table (instead of the seed's linear factor)."""
-    df = table(scene)[0]
-    return np.interp(u, df["y"].to_numpy(), df["phi"].to_numpy())
-
 
 def _section(side, which: str, sign: float, n: int = PROFILE_POINTS):
     """(lateral, vertical) points of a placed wheel (wheelset frame, axle at 0) or rail (track
@@ -56,7 +38,7 @@ def _section(side, which: str, sign: float, n: int = PROFILE_POINTS):
 
 def log_static_profiles(rec, scene) -> None:
     """Each wheelset's two wheel profiles (in its own frame, at its contact cross-section)."""
-    import rerun as rr
+    import rerun as rr  # lazy: rerun 1.8 s at import (tools/import_costs.py)
 
     _df, L, R = table(scene)
     strips = []
@@ -71,7 +53,7 @@ def log_static_profiles(rec, scene) -> None:
 def log_motion_profiles(rec, scene, t: np.ndarray, channels: dict, x_of: dict, magnify: float) -> None:
     """Per sample: the rail profiles under each wheelset (moved with the magnified alignment) and
     the contact points on the wheel (wheelset frame, from the table at y - zeta)."""
-    import rerun as rr
+    import rerun as rr  # lazy: rerun 1.8 s at import (tools/import_costs.py)
 
     if t.size == 0:
         return
@@ -91,7 +73,7 @@ def log_motion_profiles(rec, scene, t: np.ndarray, channels: dict, x_of: dict, m
                 pts[:, k, :, 0] = x
                 pts[:, k, :, 1] = ry[None, :] + magnify * zeta[:, None]
                 pts[:, k, :, 2] = rz[None, :]
-            else:  # in the wheelset's local track frame on the curve (mbsrail/recording/geometry.py)
+            else:  # in the wheelset's local track frame on the curve (mbsrail/recording/shapes.py)
                 frame = local_frames(plan, carbody_arc_length(scene, channels), [x - x_of["carbody"]])
                 lateral = ry[None, :] + magnify * zeta[:, None]
                 for i, v in enumerate(in_local_frame(frame, lateral, np.broadcast_to(rz[None, :], lateral.shape))):

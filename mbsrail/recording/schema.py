@@ -23,7 +23,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, ti
 POSE_TOPIC = "/tf"
 POSE_SCHEMA = "foxglove.FrameTransforms"
 VEHICLE_FRAME = "vehicle"
-TRACK_FRAME = "track"  # on a curved route: the frame 'vehicle' moves in it (mbsrail/recording/geometry.py)
+TRACK_FRAME = "track"  # on a curved route: the frame 'vehicle' moves in it (mbsrail/recording/shapes.py)
 BODIES = ("carbody", "bogie1", "bogie2", "wheelset1", "wheelset2", "wheelset3", "wheelset4")
 POSE_KEYS = ("tx", "ty", "tz", "qx", "qy", "qz", "qw")
 VARINT_BYTES = 5  # a 5-byte varint holds 0 .. 2^35 - 1: seconds of any run, nanos < 1e9

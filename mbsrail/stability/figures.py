@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mbsrail.plots import WHEELSET_STYLES  # noqa: E402
+from mbsrail.outputs.plots import WHEELSET_STYLES  # noqa: E402
 from mbsrail.stability.locus import DAMPING_MARGIN, Locus  # noqa: E402
 
 OSC_TOL = 1e-3  # |Im| / |lambda| above which an eigenvalue oscillates (as the locus module counts it)
@@ -309,7 +309,7 @@ def write_ramp_history(path: Path, history: dict, result: dict) -> Path:
     their envelope (the quantities :func:`ramp_figure` draws), the units and the ramp's result
     in the metadata (``mbsrail`` key, JSON)."""
     import pyarrow as pa  # here: pyarrow costs 0.2 s to import and only this writer needs it
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # lazy: pyarrow.parquet 370 ms at import (tools/import_costs.py)
 
     cols = {k: np.asarray(history[k], dtype=np.float64) for k in RAMP_COLUMNS}
     units = dict(RAMP_COLUMNS)

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from mbsrail import api
+from mbsrail.analyses.modes import mode_table
 from mbsrail.errors import InputError, RunFailed
-from mbsrail.scene import Scene
+from mbsrail.scene.schema import Scene
 
 FIT_SPEEDS_KMH = (60.0, 180.0, 360.0)
 CHECK_SPEED_KMH = 247.0
@@ -28,15 +30,12 @@ class SpeedFamily:
     """A(V) of one scene on one engine: fitted from three linearisations (or direct)."""
 
     def __init__(self, scene: Scene, engine: str | None = None, check: bool = True) -> None:
-        import mbsrail
-
         self.scene, self.engine = scene, engine or scene.simulation.engine
         self.calls = 0
         if scene.track.route is not None:
             # in a curve A(V) also moves with the quasi-static state (a_nc = V^2/R - g sin phi_t):
             # no fit, every speed is linearised about its own steady state
             self.lin0, self._A, self.fit_residual, self.fitted = None, [], None, False
-            self._mbsrail = mbsrail
             return
         lins = [self._lin(v) for v in FIT_SPEEDS_KMH]
         self.lin0 = lins[0]
@@ -50,13 +49,10 @@ class SpeedFamily:
             ref = self._lin(CHECK_SPEED_KMH).A
             self.fit_residual = float(np.linalg.norm(self._fit(CHECK_SPEED_KMH) - ref) / np.linalg.norm(ref))
             self.fitted = self.fit_residual <= FIT_TOL
-        self._mbsrail = mbsrail
 
     def _lin(self, v_kmh: float):
-        import mbsrail
-
         self.calls += 1
-        return mbsrail.linearize(self.scene, engine=self.engine, speed_kmh=float(v_kmh))
+        return api.linearize(self.scene, engine=self.engine, speed_kmh=float(v_kmh))
 
     def _fit(self, v_kmh: float) -> np.ndarray:
         V = v_kmh / 3.6
@@ -159,9 +155,8 @@ def root_locus(family: SpeedFamily, speeds_kmh: np.ndarray, name_at_kmh: float |
                on_speed: Callable[[int], None] | None = None) -> Locus:
     """Tracked eigenvalues at every speed; each branch named from the modes at ``name_at_kmh``
     (default: the scene's speed if in the range, else the middle of it), where it is matched by
-    eigenvalue to :func:`mbsrail.stability.modes.mode_table`. ``on_speed(k)`` after the k-th
+    eigenvalue to :func:`mbsrail.analyses.modes.mode_table`. ``on_speed(k)`` after the k-th
     speed (a progress bar; it may raise to stop)."""
-    from mbsrail.stability.modes import mode_table
 
     speeds_kmh = np.asarray(speeds_kmh, float)
     eigs, limit = eigs_while_steady(family, speeds_kmh, on_speed)
@@ -204,7 +199,6 @@ def eigs_while_steady(family: SpeedFamily, speeds_kmh: np.ndarray,
 def _lin_like(family: SpeedFamily, v_kmh: float):
     """A LinearModel carrying the fitted A at v (M from the first fit linearisation: the mass
     matrix does not depend on speed), for naming."""
-    from dataclasses import replace
 
     if family.lin0 is None:  # not fitted (a curve): the linearisation itself
         return family._lin(v_kmh)
@@ -242,9 +236,8 @@ def critical_speed(family: SpeedFamily, v_from: float = 20.0, v_to: float = 400.
     unstable already); the mode that goes unstable and its frequency;
     the speed where that branch's damping ratio falls to 5 % (and where the least damping of all
     modes does); the least damping ratio found."""
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq  # lazy: scipy.optimize 1.2 s at import (tools/import_costs.py)
 
-    from mbsrail.stability.modes import mode_table
 
     grid = speed_grid(v_from, v_to, step)
     eigs, limit = eigs_while_steady(family, grid)
@@ -335,7 +328,7 @@ def first_critical_speed(family: SpeedFamily, v_from: float, v_to: float, step: 
     eigenvectors, no mode tracking, no naming) and solved by bisection on that largest real
     part, which is continuous in V (:func:`_bisect_max_real`). While every mode is stable at ``v_from`` this is the
     crossing :func:`critical_speed` finds by tracking branches (the first branch to cross makes
-    the largest real part cross; tests/test_stability.py compares the two); a vehicle already
+    the largest real part cross; tests/analyses/test_stability.py compares the two); a vehicle already
     unstable at ``v_from`` goes to :func:`critical_speed` for its full verdict. The scan stops at
     the first unstable grid speed. What a study point and a design evaluation need, at a fraction
     of the cost of the full report."""

@@ -2,7 +2,7 @@
 diagram (limit-cycle amplitude against speed by downward continuation and an upward sweep).
 
 Both run on ideal track (``track.irregularity.spectrum: none``) through :func:`mbsrail.simulate`,
-the ramp with ``track.speed_profile``. The limit-cycle amplitude is that of y - zeta of each
+the ramp with ``track.speed_law``. The limit-cycle amplitude is that of y - zeta of each
 wheelset (channels ``wheelset<j>/y_rel``): half the peak-to-peak over the last cycles of a
 steady state (bifurcation), or its envelope (maximum over one hunting period) along the ramp.
 The ramp-down critical speed is where that envelope falls below half of its value at the start
@@ -17,9 +17,14 @@ import math
 
 import numpy as np
 
+from mbsrail import api
+from mbsrail.analyses.criteria import band_pass
+from mbsrail.core.coordinates import LAYOUTS
 from mbsrail.errors import InputError
-from mbsrail.layout import LAYOUTS
-from mbsrail.scene import Track
+from mbsrail.physics.speed import SpeedFunction
+from mbsrail.runs.cluster import start_client, stop_client
+from mbsrail.runs.driver import rk4_stability_limit
+from mbsrail.scene.schema import Track, scene_dict
 
 
 def _speed_range() -> tuple[float, float]:
@@ -56,24 +61,20 @@ def validate_ramp(v_from: float, v_to: float, rate: float,
 
 
 def ideal_track(scene, **changes):
-    import mbsrail
-
     base = {"track.irregularity.spectrum": "none", "simulation.transient": 0.0, "output.mcap": False,
             "output.figure": False, "output.stability.enabled": False, "simulation.engine": scene.simulation.engine}
     base.update(changes)
-    return mbsrail.load_scene(scene, base)
+    return api.load_scene(scene, base)
 
 
 def _step_for(scene, speeds_kmh) -> float:
     """The scene's step, or a smaller one dividing the output interval if the RK4 limit at any of
     ``speeds_kmh`` is below 1.25 times it."""
-    import mbsrail
-    from mbsrail.runner import rk4_stability_limit
 
     h = scene.simulation.step
     lim = math.inf
     for v in speeds_kmh:
-        eig = np.linalg.eigvals(mbsrail.linearize(scene, engine="reference", speed_kmh=v).A)
+        eig = np.linalg.eigvals(api.linearize(scene, engine="reference", speed_kmh=v).A)
         lim = min(lim, rk4_stability_limit(eig[eig.real <= 0]))  # hunting is physics, not the integrator
     t_out = 1.0 / scene.simulation.output_rate
     if h <= 0.8 * lim:
@@ -83,7 +84,7 @@ def _step_for(scene, speeds_kmh) -> float:
 
 def envelope(y: np.ndarray, n: int) -> np.ndarray:
     """Running maximum of |y| over n samples (centred)."""
-    from scipy.ndimage import maximum_filter1d
+    from scipy.ndimage import maximum_filter1d  # lazy: scipy.ndimage 800 ms at import (tools/import_costs.py)
 
     return maximum_filter1d(np.abs(y), size=max(1, n), mode="nearest")
 
@@ -95,23 +96,21 @@ def ramp_down(scene, v_from: float = 350.0, v_to: float = 150.0, rate_kmh_s: flo
     ``should_stop()`` as :func:`mbsrail.simulate` (an interrupted ramp gives status 'interrupted').
     ``keep_history``: the result's ``history`` holds the time, speed, envelope and every
     wheelset's y - zeta (what :func:`mbsrail.stability.figures.ramp_figure` draws)."""
-    import mbsrail
-    from mbsrail.physics.speed import SpeedProfile
 
     validate_ramp(v_from, v_to, rate_kmh_s)
     t_ramp = (v_from - v_to) / rate_kmh_s
     duration = HOLD_S + t_ramp
-    profile = [[0.0, v_from], [HOLD_S, v_from], [duration, v_to]]
-    sc = ideal_track(scene, **{"track.speed_profile": profile, "track.speed_kmh": v_to, "simulation.duration": duration,
+    law = [[0.0, v_from], [HOLD_S, v_from], [duration, v_to]]
+    sc = ideal_track(scene, **{"track.speed_law": law, "track.speed_kmh": v_to, "simulation.duration": duration,
                                "simulation.initial": {f"{w}/y": kick_m for w in _wheelsets(scene)}})
-    sc = mbsrail.load_scene(sc, {"simulation.step": _step_for(sc, (v_to, v_from))})
-    run = mbsrail.simulate(sc, progress=progress, should_stop=should_stop)
+    sc = api.load_scene(sc, {"simulation.step": _step_for(sc, (v_to, v_from))})
+    run = api.simulate(sc, progress=progress, should_stop=should_stop)
     t = run.t
     if t.size < 2 or t[-1] < HOLD_S:  # interrupted (or failed) before the ramp began: nothing to analyse
         return {"from_kmh": v_from, "to_kmh": v_to, "rate_kmh_per_s": rate_kmh_s, "status": str(run.status),
                 "step_s": sc.simulation.step, "simulated_s": float(t[-1]) if t.size else 0.0,
                 "state": f"the run ended before the ramp began: {run.message}", "critical_speed_kmh": None}
-    v = SpeedProfile(profile).speed(t) * 3.6
+    v = SpeedFunction(law).speed(t) * 3.6
     y = np.max(np.abs(np.stack([run[f"{w}/y_rel"] for w in _wheelsets(sc)])), axis=0)
     fs = 1.0 / (t[1] - t[0])
     env = envelope(y, int(round(fs / 2.0)))  # half a second covers one hunting period (> 2 Hz)
@@ -163,11 +162,10 @@ def _frequency(y: np.ndarray, fs: float) -> float | None:
 def steady_state(scene_data: dict, v_kmh: float, initial: dict, duration: float = SETTLE_S) -> dict:
     """One speed: simulate from ``initial`` and measure the limit cycle over the last MEASURE_S;
     returns the amplitudes, the largest flange force, the frequency and the end state."""
-    import mbsrail
 
-    sc = mbsrail.load_scene(scene_data, {"track.speed_kmh": float(v_kmh), "simulation.duration": duration,
+    sc = api.load_scene(scene_data, {"track.speed_kmh": float(v_kmh), "simulation.duration": duration,
                                          "simulation.initial": initial})
-    run = mbsrail.simulate(sc)
+    run = api.simulate(sc)
     t = run.t
     m = t >= t[-1] - MEASURE_S
     lay = LAYOUTS[sc.vehicle.type]
@@ -177,7 +175,6 @@ def steady_state(scene_data: dict, v_kmh: float, initial: dict, duration: float 
     # and ln(growth)/MEASURE_S is its real part. Band-passed to the bogie modes' 2-10 Hz: the slow
     # carbody sway the disturbance also excites would otherwise dominate a small response.
     early = (t >= t[-1] - 2 * MEASURE_S) & (t < t[-1] - MEASURE_S)
-    from mbsrail.analyses.criteria import band_pass
 
     fs0 = 1.0 / (t[1] - t[0])
     bp = [band_pass(run[f"{w}/y_rel"], fs0, 6.0, 4.0) for w in lay.wheelsets]
@@ -212,7 +209,6 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     sequential by nature; the upward sweep's speeds are independent (each from the same small
     disturbance), so they run in parallel on Dask, next to the continuation. ``progress(k)`` after
     the k-th of the ``n_speeds + 1`` tasks (the continuation is one) has finished."""
-    from mbsrail.scene import scene_dict
 
     if n_speeds < 2:
         raise InputError(f"--speeds {n_speeds}: need at least 2 speeds per branch")
@@ -222,14 +218,13 @@ def bifurcation(scene, v_linear: float | None, n_speeds: int = 30, scheduler: st
     speeds = list(np.linspace(v_high, v_low, n_speeds))
     kick = {f"{w}/y": KICK_M for w in _wheelsets(scene)}
     small = {f"{w}/y": SMALL_M for w in _wheelsets(scene)}
-    from mbsrail.studies.execute import start_client, stop_client
 
     client, cluster = start_client(scheduler, workers)
     try:
         fut_down = client.submit(sweep, data, speeds, kick, True, pure=False)
         fut_up = [client.submit(steady_state, data, v, small, UP_SETTLE_S, pure=False) for v in speeds[::-1]]
         if progress is not None:
-            from distributed import as_completed
+            from distributed import as_completed  # lazy: distributed 1.1 s at import (tools/import_costs.py)
 
             for k, _ in enumerate(as_completed([fut_down, *fut_up]), 1):
                 progress(k)

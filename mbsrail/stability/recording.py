@@ -1,5 +1,5 @@
 """The modes as an .rrd: each oscillating mode shape animated and magnified on the 3D vehicle of
-the viewer's layout (:mod:`mbsrail.recording.layout`, :mod:`mbsrail.recording.geometry`), one
+the viewer's layout (:mod:`mbsrail.recording.blueprint`, :mod:`mbsrail.recording.shapes`), one
 entity path per mode, ``/modes/<nn>_<name>/<body>``.
 
 A mode is shown at a common, slowed-down pace (one cycle per ``CYCLE_S`` of the timeline
@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mbsrail.linear import Modes
-from mbsrail.recording.geometry import bodies_of, poses, vehicle_layout
-from mbsrail.recording.layout import APP_ID, log_geometry
+from mbsrail.analyses.modes import ModeInfo
+from mbsrail.model.linear import Modes
+from mbsrail.recording.blueprint import APP_ID, log_geometry
 from mbsrail.recording.schema import POSE_KEYS
-from mbsrail.stability.modes import ModeInfo
+from mbsrail.recording.shapes import bodies_of, poses, vehicle_layout
 
 TIMELINE = "mode_phase"
 CYCLE_S = 2.0
@@ -50,8 +50,8 @@ def shown_modes(table: list[ModeInfo]) -> list[ModeInfo]:
 
 
 def write_modes_rrd(path: Path, scene, modes: Modes, table: list[ModeInfo], speed_kmh: float, engine: str) -> Path:
-    import rerun as rr
-    import rerun.blueprint as rrb
+    import rerun as rr  # lazy: rerun 1.8 s at import (tools/import_costs.py)
+    import rerun.blueprint as rrb  # lazy: rerun.blueprint 830 ms at import (tools/import_costs.py)
 
     rec = rr.RecordingStream(APP_ID, recording_id=f"modes-{scene.name}-{speed_kmh:g}")
     bp = rrb.Blueprint(rrb.Horizontal(

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from mbsrail.runs.cluster import QUIET_WORKER, default_workers, start_client, stop_client  # noqa: F401
 from mbsrail.studies import worker as W
 from mbsrail.studies.batching import TARGET_TASK_S, TASKS_PER_WORKER, _item, make_batches  # noqa: F401
-from mbsrail.studies.cluster import QUIET_WORKER, _preload_in_background, default_workers, start_client, stop_client  # noqa: F401
 
 # the study machinery by responsibility; re-exported here, the one entry point of the studies
 from mbsrail.studies.journal import (  # noqa: F401
@@ -37,6 +38,19 @@ from mbsrail.studies.journal import (  # noqa: F401
     repair_tail,
 )
 from mbsrail.studies.report import complete, finalise  # noqa: F401
+
+
+def _preload_in_background() -> None:
+    """Import the figure and statistics modules (matplotlib ~1.4 s) while the workers run, so
+    that writing the results right after the last run does not wait for it."""
+
+    def load():
+        try:
+            from mbsrail.studies import figures, stats  # noqa: F401
+        except Exception:  # noqa: BLE001 - finalise imports them again and reports
+            pass
+
+    threading.Thread(target=load, name="mbsrail-preload", daemon=True).start()
 
 
 @dataclass
@@ -57,7 +71,7 @@ def execute_runs(runs: list[StudyRun], client, batch: int | str = "auto", retrie
     ``on_study_done(run)`` is called as soon as a study's last run is in (tables and figures are
     then written while the other studies still run). Returns with ``interrupted`` set on Ctrl-C
     (remaining tasks cancelled)."""
-    from distributed import as_completed
+    from distributed import as_completed  # lazy: distributed 1.1 s at import (tools/import_costs.py)
 
     ex = Execution()
     t0 = time.perf_counter()
@@ -80,7 +94,7 @@ def execute_runs(runs: list[StudyRun], client, batch: int | str = "auto", retrie
                  if row["status"] != "ok" and (si, tid) not in planned)
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm 140 ms at import (tools/import_costs.py)
 
         names = ", ".join(r.loaded.name for r in runs)
         bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr, mininterval=0.3, dynamic_ncols=True,

@@ -5,7 +5,7 @@ interpolated minima with their intervals.
 
 What a figure shows is gathered in the study's process (:func:`figure_data`, plain values) and
 drawn by :func:`render_study_figure`, which needs numpy and matplotlib only: the background
-:class:`mbsrail.plots.FigureWorker` that draws it imports nothing else (no pandas, no schema)."""
+:class:`mbsrail.outputs.plots.FigureWorker` that draws it imports nothing else (no pandas, no schema)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mbsrail.plots import COLOURS, parameter_unit, pyplot
+from mbsrail.outputs.plots import COLOURS, parameter_unit, pyplot
+from mbsrail.studies.stats import _groups, has_figure
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -35,7 +36,7 @@ def key_label(key: str) -> str:
 def _log_ticks(ax, x: np.ndarray) -> None:
     """Ticks at 1, 2 and 5 times the powers of ten within the swept range, labelled plainly
     (matplotlib's minor labels of a range of one or two decades run into each other)."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator  # lazy: 420 ms (import_costs)
 
     lo, hi = float(np.nanmin(x)), float(np.nanmax(x))
     ticks = [m * 10.0 ** e for e in range(int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi))) + 1)
@@ -50,7 +51,6 @@ def _log_ticks(ax, x: np.ndarray) -> None:
 def figure_data(loaded: LoadedStudy, pts: pd.DataFrame, summary: dict) -> dict | None:
     """Everything :func:`render_study_figure` draws, as plain values; None when the study has
     no figure (:func:`~.stats.has_figure`)."""
-    from mbsrail.studies.stats import _groups, has_figure
 
     if not has_figure(loaded):
         return None

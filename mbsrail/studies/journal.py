@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import IO
 
 import pandas as pd
+import yaml
 
-from mbsrail.output import (
+from mbsrail.outputs.run_folder import (
     RunFolderError,
     atomic_write_text,
     lock_run_dir,
@@ -214,7 +215,6 @@ def prepare(loaded: LoadedStudy, out_dir: Path | None, resume: bool, root: Path 
         "study_definition": loaded.study.model_dump(mode="json"),
     }
     atomic_write_text(d / META, json.dumps(meta, indent=2, default=str))
-    import yaml
 
     atomic_write_text(d / "study.yaml", yaml.safe_dump(loaded.study.model_dump(mode="json"), sort_keys=False))
     return StudyRun(loaded=loaded, out_dir=d, journal=journal, todo=todo,

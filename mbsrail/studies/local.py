@@ -9,14 +9,18 @@ Also the contour figure of a two-key study: the critical point's (largest) r.m.s
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 
+from mbsrail.outputs.plots import pyplot
 from mbsrail.studies import worker as W
 from mbsrail.studies.execute import Execution, _item, default_workers
+from mbsrail.studies.figures import key_label
 
 PARALLEL_FROM = 200  # runs: below this a process pool costs more than it saves
 
@@ -49,7 +53,7 @@ def execute_local(runs, workers: int | None = None, progress: bool = True, on_st
     ex.n_workers = n
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: tqdm 140 ms at import (tools/import_costs.py)
 
         bar = tqdm(total=len(work), unit="run", file=sys.stderr, mininterval=0.3, leave=False,
                    desc="study (frequency engine, local)")
@@ -61,15 +65,12 @@ def execute_local(runs, workers: int | None = None, progress: bool = True, on_st
                 if bar is not None:
                     bar.update(1)
         else:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
 
             size = max(1, math.ceil(len(work) / (8 * n)))
             chunks = [work[k:k + size] for k in range(0, len(work), size)]
             ex.n_tasks = len(chunks)
             with ProcessPoolExecutor(n, mp_context=mp.get_context("fork")) as pool:
                 futs = {pool.submit(_batch, [it for _, it in c]): c for c in chunks}
-                from concurrent.futures import as_completed
 
                 for fut in as_completed(futs):
                     c = futs[fut]
@@ -105,14 +106,12 @@ def contour_figure(run) -> Path | None:
         for p in Zp:
             Zp[p][i, j] = vals[p]
         Z[i, j] = max(vals.values())
-    from mbsrail.plots import pyplot
-    from mbsrail.studies.figures import key_label
 
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(8, 6.5), constrained_layout=True)
     X, Y = np.meshgrid(xs, ys)
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import LogNorm  # lazy: matplotlib.colors 390 ms at import (tools/import_costs.py)
 
     zmin, zmax = float(np.nanmin(Z)), float(np.nanmax(Z))
     levels = np.geomspace(zmin, zmax * (1 + 1e-9), 25) if zmax > zmin > 0 else 24  # log: the range spans decades

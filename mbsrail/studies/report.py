@@ -8,7 +8,7 @@ import sys
 
 import pandas as pd
 
-from mbsrail.output import (
+from mbsrail.outputs.run_folder import (
     REPORT,
     atomic_write,
     atomic_write_text,
@@ -17,6 +17,8 @@ from mbsrail.output import (
     temporary_name,
     write_report,
 )
+from mbsrail.studies import stats
+from mbsrail.studies.figures import figure_data, study_figure
 from mbsrail.studies.journal import META, POINTS_CSV, POINTS_PQ, SUMMARY, TABLE_CSV, TABLE_PQ, StudyRun
 from mbsrail.studies.schema import LoadedStudy
 
@@ -54,11 +56,10 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
     written atomically and on its own: a file that cannot be written (a bad value, a full disk)
     is reported in the summary and on stderr, and never stops the others, nor study.json's status.
 
-    ``worker``: a :class:`mbsrail.plots.FigureWorker`. The figure is then drawn there, into a
+    ``worker``: a :class:`mbsrail.outputs.plots.FigureWorker`. The figure is then drawn there, into a
     temporary file, while this process goes on; summary.json and study.json wait for it in
     :func:`complete` (a folder with a summary.json holds complete files only, issue 9). Without a
     worker the figure is drawn here and the study is complete on return."""
-    from mbsrail.studies import stats
 
     run.journal.close()
     loaded = run.loaded
@@ -92,13 +93,11 @@ def finalise(run: StudyRun, status: str, figures: bool = True, worker=None) -> d
     summary["figure"] = None
     if figures and loaded.study.report.figure and len(rows) and "statistics_error" not in summary:
         if worker is not None and stats.has_figure(loaded):
-            from mbsrail.studies.figures import figure_data
 
             tmp = temporary_name(fig_path)
             worker.submit_job(tmp, "mbsrail.studies.figures:render_study_figure", figure_data(loaded, pts, summary))
             run.pending = (tmp, fig_path, errors)
             return summary
-        from mbsrail.studies.figures import study_figure
 
         try:
             summary["figure"] = str(study_figure(fig_path, loaded, pts, summary) or "") or None

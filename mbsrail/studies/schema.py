@@ -21,9 +21,9 @@ from typing import Annotated, Any, Literal, cast
 
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
-from mbsrail.channels import FLOOR_POINTS
+from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.errors import InputError
-from mbsrail.scene import (
+from mbsrail.scene.schema import (
     Int,
     Pos,
     Real,
@@ -40,7 +40,7 @@ from mbsrail.scene import (
     scene_from_dict,
     scene_hash,
 )
-from mbsrail.yamlio import clip, clip_repr
+from mbsrail.scene.yamlio import clip, clip_repr
 
 SEED_KEY = "track.irregularity.seed"
 

@@ -37,7 +37,7 @@ OK = "ok"
 def _t(conf: float, dof: float) -> float:
     # scipy.special here, not at the top (scipy.stats costs ~1.8 s to import, scipy.special 0.17 s,
     # and a study of exact frequency-domain points never needs a quantile)
-    from scipy.special import stdtrit
+    from scipy.special import stdtrit  # lazy: scipy.special 700 ms at import (tools/import_costs.py)
 
     return float(stdtrit(dof, 0.5 + conf / 2.0)) if dof >= 1 else math.nan
 
@@ -228,7 +228,7 @@ def _draws(rows, loaded, idx, p, y, se, dof, B, rng, conf=0.95):
         ybar = R.mean(axis=1)
         dev = R - ybar[:, None]
         g = rng.standard_normal((B, n))
-        from scipy.special import ndtri
+        from scipy.special import ndtri  # lazy: scipy.special 700 ms at import (tools/import_costs.py)
 
         c = _t(conf, n - 1) / float(ndtri(0.5 + conf / 2))
         return ybar[None, :] + c * (g @ dev.T) / math.sqrt(n * (n - 1)), f"multiplier bootstrap over {n} seeds"

@@ -17,8 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from mbsrail.channels import FLOOR_POINTS
+from mbsrail.api import load_scene, simulate, step_limit
+from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.errors import InputError
+from mbsrail.scene.schema import scene_from_dict, scene_hash
+from mbsrail.stability.locus import point_stability
 
 _WARM: dict | None = None
 
@@ -31,7 +34,6 @@ def warmup() -> dict:
     if _WARM is not None:
         return _WARM
     t0 = time.perf_counter()
-    from mbsrail.api import load_scene, simulate
 
     scene = load_scene({}, {"simulation.duration": 1.0, "simulation.transient": 0.5})
     simulate(scene)  # first call: loads / compiles the numba code
@@ -99,8 +101,6 @@ def run_one(item: dict) -> dict[str, Any]:
     try:
         if item.get("error"):
             raise _Invalid(item["error"])
-        from mbsrail.api import load_scene, simulate, step_limit
-        from mbsrail.scene import scene_from_dict, scene_hash
 
         try:
             scene = scene_from_dict(item["scene"], source=item.get("source", "study point"))
@@ -133,7 +133,6 @@ def run_one(item: dict) -> dict[str, Any]:
             run_time_s=_f(summary.wall_time_s), scene_hash=scene_hash(scene), engine=summary.engine,
         )
         if item.get("stability"):  # issue 10: linear critical speed and least damping of the point
-            from mbsrail.stability.locus import point_stability
 
             row.update(point_stability(scene, item["stability"]))
     except _Invalid as exc:

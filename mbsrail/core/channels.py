@@ -1,0 +1,98 @@
+"""Named channels shared by every engine: ``"<body>/<quantity>"`` strings (SI units), the same in
+the columnar file, the MCAP topics and the rerun entity paths. Engines fill them through
+:func:`build_channels`; the floor points and their accelerations are defined here too."""
+from __future__ import annotations
+
+import numpy as np
+
+from mbsrail.core.coordinates import LOAD, SEED_LAYOUT, Layout
+
+FLOOR_POINTS = ("centre", "front", "rear")
+WHEEL_QUANTITIES = ("X", "Y", "Q", "N", "flange", "Y_Q", "Tgamma")
+L = LOAD
+
+UNITS = {
+    "y": "m", "phi": "rad", "alpha": "rad", "omega": "rad/s", "a_y": "m/s^2", "zeta": "m", "y_rel": "m",
+    "X": "N", "Y": "N", "Q": "N", "N": "N", "flange": "N", "Y_Q": "-", "Y_sigma": "N", "Tgamma": "N",
+    "iterations": "-", "not_converged": "-",
+    "s": "m", "kappa": "1/m", "cant": "m", "a_nc": "m/s^2", "rcf": "-",  # mbsrail/analyses/curving_outputs.py
+}
+
+
+def unit_of(channel: str) -> str:
+    return UNITS.get(channel.rsplit("/", 1)[-1], "")
+
+
+def floor_points(scene) -> dict[str, float]:
+    """Longitudinal position x_p of the three floor points [m]: the carbody centre and +-a_c,
+    above the bogie centres of the seed's vehicle, above the axles of a two-axle vehicle (whose
+    a_c is the half wheelbase)."""
+    a_c = scene.vehicle.a_c
+    return {"centre": 0.0, "front": a_c, "rear": -a_c}
+
+
+def floor_acceleration(qdd: np.ndarray, x_p: float, h_floor: float, lay: Layout = SEED_LAYOUT) -> np.ndarray:
+    """Lateral acceleration of a carbody point at x_p ahead of, h_floor above the CoM:
+    y'' + x_p alpha'' - h_floor phi'' (seed sign convention; DOMAIN.md sec. 6.3), in the track
+    frame. Like the seed, it leaves out the g phi_c that a carbody-fixed accelerometer would add."""
+    return qdd[:, lay.yc] + x_p * qdd[:, lay.ac] - h_floor * qdd[:, lay.pc]
+
+
+def flange_share(y_sigma, k: int):
+    """The flange force on wheel k's side, signed as Y (wheel 1's flange, on the +y side, touches
+    for Y_sigma > 0, wheel 2's for Y_sigma < 0): the wheel's whole lateral force is Y_k minus it,
+    so the two wheels' add up to Sigma Y = Y_1 + Y_2 - Y_sigma (seed eq. 3.3a)."""
+    return np.maximum(y_sigma, 0.0) if k == 1 else np.minimum(y_sigma, 0.0)
+
+
+def channel_names(lay: Layout = SEED_LAYOUT) -> list[str]:
+    names = list(lay.dof_names) + list(lay.spin_names)
+    names += [f"floor/{p}/a_y" for p in FLOOR_POINTS]
+    for w in lay.wheelsets:
+        names += [f"{w}/zeta", f"{w}/y_rel", f"{w}/Y_sigma", f"{w}/iterations", f"{w}/not_converged"]
+        for k in (1, 2):
+            names += [f"{w}/wheel{k}/{q}" for q in WHEEL_QUANTITIES]
+    return names + curving_channel_names(lay)
+
+
+def curving_channel_names(lay: Layout = SEED_LAYOUT) -> list[str]:
+    """The channels of :func:`mbsrail.analyses.curving_outputs.curving_channels` (every time-domain run)."""
+    names = [f"{w}/{q}" for w in lay.wheelsets for q in ("s", "kappa", "cant")]
+    names += [f"{w}/wheel{k}/rcf" for w in lay.wheelsets for k in (1, 2)]
+    return names + ["carbody/a_nc"]
+
+
+def build_channels(
+    q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray,
+    lay: Layout = SEED_LAYOUT,
+) -> dict[str, np.ndarray]:
+    """Named channels from engine arrays: q (n, n_dof), omega (n, wheelsets), floor accelerations
+    by point, loads (n, wheelsets, N_LOAD) as :data:`LOAD_COLUMNS`, zeta (n, wheelsets)."""
+    ch: dict[str, np.ndarray] = {}
+    for i, name in enumerate(lay.dof_names):
+        ch[name] = q[:, i]
+    for j, name in enumerate(lay.spin_names):
+        ch[name] = omega[:, j]
+    for p in FLOOR_POINTS:
+        ch[f"floor/{p}/a_y"] = floor[p]
+    for j, w in enumerate(lay.wheelsets):
+        ysig = loads[:, j, L["Y_sigma"]]
+        ch[f"{w}/zeta"] = zeta[:, j]
+        ch[f"{w}/y_rel"] = q[:, lay.wheelset_y[j]] - zeta[:, j]
+        ch[f"{w}/Y_sigma"] = ysig
+        # the normal-force iteration (eq. 3.21): creep-force evaluations, 1.0 if cut at max_iter
+        ch[f"{w}/iterations"] = loads[:, j, L["iterations"]]
+        ch[f"{w}/not_converged"] = loads[:, j, L["not_converged"]]
+        flange = {k: flange_share(ysig, k) for k in (1, 2)}
+        for k in (1, 2):
+            Y = loads[:, j, L[f"Y{k}"]]
+            Q = loads[:, j, L[f"Q{k}"]]
+            ch[f"{w}/wheel{k}/X"] = loads[:, j, L[f"X{k}"]]
+            ch[f"{w}/wheel{k}/Y"] = Y
+            ch[f"{w}/wheel{k}/Q"] = Q
+            ch[f"{w}/wheel{k}/N"] = loads[:, j, L[f"N{k}"]]
+            ch[f"{w}/wheel{k}/flange"] = np.abs(flange[k])
+            ch[f"{w}/wheel{k}/Tgamma"] = loads[:, j, L[f"Tgamma{k}"]]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ch[f"{w}/wheel{k}/Y_Q"] = np.where(Q > 0, (Y - flange[k]) / np.where(Q > 0, Q, 1.0), np.nan)
+    return ch
