@@ -73,9 +73,9 @@ def add_kinematic_tree(mbs, vd: VehicleData, q0, qt0, force, base=(), offset=Non
     """(node, object) of one ``ObjectKinematicTree`` over a NodeGenericODE2 (identity joint
     transformations, link CoMs at the joints) with the user function ``force``: per body of the
     table the joints ``base`` (each (joint type, link inertia 3x3, link mass), at the parent's
-    origin), then [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll) or RevoluteY (a wheelset's
-    spin)] with the body's mass and inertia on the last link; the first of these at
-    ``offset(b)`` (default: the body's CoM) from the base."""
+    origin; or ``base(b)``, body b's), then [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll) or
+    RevoluteY (a wheelset's spin)] with the body's mass and inertia on the last link; the first of
+    these at ``offset(b)`` (default: the body's CoM) from the base."""
     J = exu.JointType
     types: list = []
     parents: list[int] = []
@@ -84,16 +84,17 @@ def add_kinematic_tree(mbs, vd: VehicleData, q0, qt0, force, base=(), offset=Non
     masses: list[float] = []
     for b, body in enumerate(vd.layout.table):
         k = len(types)
+        joints = base(b) if callable(base) else base
         Jx, Jy, Jz = vd.inertia[b]
         spinning = body.kind == "wheelset"
         if spinning:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
             Jx = Jz
-        types += [j for j, _, _ in base] + [J.PrismaticY, J.RevoluteZ, J.RevoluteY if spinning else J.RevoluteX]
-        inertias += [i for _, i, _ in base] + [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
-        masses += [m for _, _, m in base] + [0.0, 0.0, vd.mass[b]]
-        n_b = len(base) + 3
+        types += [j for j, _, _ in joints] + [J.PrismaticY, J.RevoluteZ, J.RevoluteY if spinning else J.RevoluteX]
+        inertias += [i for _, i, _ in joints] + [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
+        masses += [m for _, _, m in joints] + [0.0, 0.0, vd.mass[b]]
+        n_b = len(joints) + 3
         parents += [-1] + [k + i for i in range(n_b - 1)]
-        offsets += [[0.0, 0.0, 0.0]] * len(base) + [list(offset(b) if offset else vd.com[b]), [0.0] * 3, [0.0] * 3]
+        offsets += [[0.0, 0.0, 0.0]] * len(joints) + [list(offset(b) if offset else vd.com[b]), [0.0] * 3, [0.0] * 3]
     n = len(types)
     node = mbs.AddNode(ei.NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=list(q0),
                                           initialCoordinates_t=list(qt0), numberOfODE2Coordinates=n))

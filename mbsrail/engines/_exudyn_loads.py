@@ -136,6 +136,7 @@ class RouteArgs(NamedTuple):
     base: np.ndarray  # (bodies, 4) tree index of each body's track x, y, heading and cant roll
     of_q: np.ndarray  # (n_dof,) tree index of each reference DOF
     drive: np.ndarray  # (3,) the large mass [kg, kg m2], and the drive's frequency omega [rad/s] and damping ratio
+    heave: np.ndarray  # (bodies,) tree index of each sprung body's free heave (-1: none, a wheelset)
 
 
 class RouteScratch(NamedTuple):
@@ -220,6 +221,12 @@ def exudyn_route_wheelrail(t, q, qt, a, s):
         for m in range(4):
             j = a.base[i, m]
             f[j] = M * (ref[m, 2] + k_p * (ref[m, 0] - q[j]) + k_d * (ref[m, 1] - qt[j]))
+        if a.heave[i] >= 0:
+            # what the base carried along the canted frame's normal before the heave was free: the
+            # weight and the centripetal force's normal component, m (g cos phi_t + V^2 kappa sin phi_t)
+            k, _, h, dh, ddh = route_at(X + sy.bodies.xs[i], sy.route)
+            _, _, _, sp, cp = cant_angle(h, dh, ddh, sy.route.spacing)
+            f[a.heave[i]] = sy.bodies.m[i] * (sy.bodies.g * cp + V * V * k * sp)
     curve_geometry(X, V, sy, s.w)
     geo, n = s.w.geo, a.of_q.size
     for i in range(q.size):

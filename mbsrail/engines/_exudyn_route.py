@@ -5,11 +5,21 @@ cant, the frame's yaw and roll accelerations, the gyroscopic moments of the spin
 the suspension's deflections between bodies at different arc lengths) is Exudyn's own, computed
 independently of the reference engine's track-following frame (:mod:`mbsrail.model.rhs`).
 
-Per body a chain of seven joints from ground:
+Per body a chain of joints from ground:
 - the base, prescribed along the route at the body's arc length s_i (:func:`._exudyn_loads.exudyn_route_wheelrail`,
   the large-mass method): PrismaticX and PrismaticY (the centreline's plan-view position,
   :func:`mbsrail.physics.route.pose_at`), RevoluteZ (the heading), RevoluteX at rail level (the
   cant, -phi_t);
+- for a body on springs (carbody, bogie), a free PrismaticZ along the canted frame's normal: the
+  heave. The lateral model has no vertical coordinate, and its vertical elements carry their
+  preload and the rolls' differences only; a real body rises or sinks on its springs until they
+  do. Held at its own rail level, a body would not: on a canted curve a bogie's frame, a versine
+  (1 - cos kappa x) / kappa inside the carbody's, lies that times sin(phi_t) above the carbody's
+  track plane (15 mm at 300 m with 150 mm cant), and the carbody's rolling about its CoM lifts its
+  secondary points; the vertical springs would push with k_z times that, a force that turns with
+  the carbody's roll (2.7 % more carbody roll at 300 m, docs/guide/curves.md). The heave carries
+  what the base carried along the normal, m (g cos phi_t + V^2 kappa sin phi_t), as a load, and
+  :meth:`RouteTreeVehicle.settle_heave` starts it where the springs carry nothing more;
 - the seed's coordinates in that local track frame: PrismaticY (y, at the CoM's height), RevoluteZ
   (yaw alpha from the local tangent), RevoluteX (roll phi) or, for a wheelset, RevoluteY (spin).
 The suspension elements are ``ObjectConnectorRigidBodySpringDamper`` acting in the upper body's
@@ -53,15 +63,22 @@ DRIVE = np.array([1e10, 100.0, 1.0])
 POSE_STEP = 0.5  # m between the plan view's nodes
 
 
+def has_heave(body) -> bool:
+    """A body that rests on springs (carbody, bogie) has a free heave (module docstring); a
+    wheelset's height is the rails'."""
+    return body.kind != "wheelset"
+
+
 def route_coords(lay: Layout) -> tuple[str, ...]:
-    """The route tree's coordinates: per body its base and the seed's three."""
+    """The route tree's coordinates: per body its base, a sprung body's free heave, and the seed's three."""
     return tuple(f"{b.name}/{d}" for b in lay.table
-                 for d in BASE + ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
+                 for d in BASE + (("heave",) if has_heave(b) else ())
+                 + ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
 
 
 class RouteTreeVehicle(ExudynVehicle):
     formulation = "route tree"
-    description = "ObjectKinematicTree along the route (49 coordinates: 21 free, 28 driven), RK44"
+    description = "ObjectKinematicTree along the route (52 coordinates: 24 free, 28 driven), RK44"
 
     def __init__(self, model: Model):
         super().__init__(model)
@@ -75,8 +92,9 @@ class RouteTreeVehicle(ExudynVehicle):
         free = tree_layout(lay.layout)
         self.free = free
         self.tree_index = np.array([at[n] for n in free.coords])  # the 21 free coordinates
-        self.description = (f"ObjectKinematicTree along the route ({n_coords} coordinates: {free.n} free, "
-                            f"{n_coords - free.n} driven along the route), RK44")
+        n_heave = sum(has_heave(b) for b in table)
+        self.description = (f"ObjectKinematicTree along the route ({n_coords} coordinates: {free.n + n_heave} free, "
+                            f"{n_coords - free.n - n_heave} driven along the route), RK44")
         sy = system(model)
         # the plan view over every arc length a body reaches (linearisation looks before the start)
         X = speed_evaluate(model.law, np.array([-2.0 - 10.0 * model.offsets[-1] / model.law.v[0],
@@ -85,7 +103,9 @@ class RouteTreeVehicle(ExudynVehicle):
         pose = pose_table(model.route, s0, s1, POSE_STEP)
         base = np.array([[at[f"{b.name}/{d}"] for d in BASE] for b in table], dtype=np.int64)
         of_q = np.array([at[n] for n in lay.layout.dof_names], dtype=np.int64)
-        self.args = RouteArgs(wheelrail_args(model, at), sy, pose, base, of_q, DRIVE.copy())
+        heave = np.array([at.get(f"{b.name}/heave", -1) for b in table], dtype=np.int64)
+        self.heave = heave[heave >= 0]
+        self.args = RouteArgs(wheelrail_args(model, at), sy, pose, base, of_q, DRIVE.copy(), heave)
         self.work = route_scratch(n_coords, lay.layout)
         z = np.zeros(n_coords)
         self._kernel = compiled_entry(exudyn_route_wheelrail, 0.0, z, z, self.args, self.work)
@@ -102,11 +122,18 @@ class RouteTreeVehicle(ExudynVehicle):
         zero = np.zeros((3, 3))
         driven = [(J.PrismaticX, zero, 0.0), (J.PrismaticY, zero, M_big), (J.RevoluteZ, np.diag([0.0, 0.0, M_big]), 0.0),
                 (J.RevoluteX, np.diag([M_big, 0.0, 0.0]), 0.0)]  # the large mass: module docstring
-        self.node, self.tree = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail, driven,
+        with_heave = driven + [(J.PrismaticZ, zero, 0.0)]  # free, after the cant: along the canted frame's normal
+
+        def base_of(b):
+            return with_heave if has_heave(table[b]) else driven
+
+        self.node, self.tree = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail, base_of,
                                                   lambda b: [0.0, 0.0, lay.com[b][2]])
+        # each body's last link (its mass, markers), after its base and its seed's three joints
+        last = np.cumsum([len(base_of(b)) + 3 for b in range(len(table))]) - 1
 
         def marker(body, local):
-            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=7 * body + 6,
+            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=int(last[body]),
                                                              localPosition=list(local)))
 
         def connector(m0, m1, k6, c6, offset6):
@@ -132,6 +159,37 @@ class RouteTreeVehicle(ExudynVehicle):
         self.s_qtt = self.sensor(kind="SensorNode", nodeNumber=self.node, outputVariableType=ovt.Coordinates_tt)
         self.floor = {}  # the floor channels come from the coordinate accelerations (module docstring)
         mbs.Assemble()
+        self.settle_heave()
+
+    def settle_heave(self, iterations: int = 3) -> None:
+        """Start the sprung bodies at the heave where their vertical springs carry no common-mode
+        force (module docstring): Newton's method on the heave coordinates' accelerations from
+        Exudyn's own right-hand side and mass matrix, with a finite-difference Jacobian. On
+        straight, level track the heave is zero and nothing moves."""
+        mbs, idx = self.mbs, self.heave
+        solver = self.explicit_solver()
+        cur = exu.ConfigurationType.Current
+
+        def heave_acc(q):
+            mbs.systemData.SetODE2Coordinates(list(q), cur)
+            solver.ComputeODE2RHS(mbs)  # type: ignore[call-arg, misc]
+            solver.ComputeMassMatrix(mbs)
+            M = np.array(solver.GetSystemMassMatrix())  # type: ignore[misc]
+            return np.linalg.solve(M, np.array(solver.GetSystemResidual()))[idx]  # type: ignore[misc]
+
+        q = np.array(mbs.systemData.GetODE2Coordinates(cur))
+        for _ in range(iterations):
+            a = heave_acc(q)
+            if not np.any(np.abs(a) > 1e-9):
+                break
+            J = np.empty((idx.size, idx.size))
+            for c, i in enumerate(idx):
+                e = np.zeros(q.size)
+                e[i] = 1e-6
+                J[:, c] = (heave_acc(q + e) - heave_acc(q - e)) / 2e-6
+            q[idx] -= np.linalg.solve(J, a)
+        mbs.systemData.SetODE2Coordinates(list(q), cur)
+        mbs.systemData.SetODE2Coordinates(list(q), exu.ConfigurationType.Initial)
 
     def initial(self, model: Model, at: dict, free) -> tuple[np.ndarray, np.ndarray]:
         """Initial coordinates: the scene's state in the free ones, the bases on the route at t = 0."""
