@@ -13,6 +13,7 @@ from mbsrail.analyses import curving as cv
 from mbsrail.layout import LOAD
 from mbsrail.model import build_model
 from mbsrail.model.rhs import curve_bodies, curve_geometry, make_work, system
+from mbsrail.physics import route as rt
 from mbsrail.physics.suspension import point_rows
 from mbsrail.scene import scene_from_dict
 
@@ -311,3 +312,33 @@ def test_critical_speed_in_a_balanced_curve_tends_to_the_straight_one(law):
     assert abs(v[1] / v0 - 1) < 5e-4
     assert abs(v[1] / v0 - 1) <= abs(v[0] / v0 - 1) + 1e-4  # bisection resolution: 100/2^14 km/h
 
+
+
+@pytest.mark.parametrize("shape", ["clothoid", "bloss"])
+def test_the_offsets_between_bodies_are_exact_through_a_transition(shape):
+    """frame_offsets against quadrature through a 70 m transition into 300 m with 150 mm cant,
+    the frame body moving across both of its ends: Y and Theta of the farthest wheelset (10.78 m
+    from the carbody) and of a bogie (9.5 m), and so the wheelset seen from its bogie, within
+    1e-8 m and 1e-9 rad (the Bloss cubic's cant: cos phi_t is no polynomial), and their rates as the
+    frame moves (central differences). With kappa
+    linear between the carbody and each body (the offsets until issue 19's tight curve) the
+    wheelset was up to 1.2 mm and 0.29 mrad off its bogie on the clothoid, 3.8 mm off the carbody
+    (tools/curving_numbers.py)."""
+    from scipy.integrate import quad
+
+    kind = {"clothoid": rt.LINEAR, "bloss": rt.BLOSS}[shape]
+    r = rt.from_sections(np.array([0.0, 100.0, 170.0, 1000.0]), [0, 0, 1 / 300], [0, 1 / 300, 1 / 300],
+                         [0, 0, 0.15], [0, 0.15, 0.15], [0, kind, 0], 1.5)
+    worst = np.zeros(4)
+    for s_ref in np.linspace(85.0, 185.0, 101):
+        for x in (10.78, 9.5, -9.5, -10.78):
+            pts = [p - s_ref for p in (100.0, 170.0) if min(0.0, x) < p - s_ref < max(0.0, x)] or None
+            Y = quad(lambda u, x=x, s=s_ref: (x - u) * rt.plane_curvature(s + u, r), 0.0, x, points=pts,
+                     epsabs=1e-15)[0]
+            Th = quad(lambda u, s=s_ref: rt.plane_curvature(s + u, r), 0.0, x, points=pts, epsabs=1e-15)[0]
+            got = rt.frame_offsets(s_ref, x, r)
+            h = 1e-4
+            rate = (np.array(rt.frame_offsets(s_ref + h, x, r)[:2]) - rt.frame_offsets(s_ref - h, x, r)[:2]) / (2 * h)
+            worst = np.maximum(worst, np.abs([got[0] - Y, got[1] - Th, *(np.array(got[2:]) - rate)]))
+    assert worst[0] < 1e-8 and worst[1] < 1e-9
+    assert worst[2] < 1e-6 and worst[3] < 1e-6  # the central differences' own error, across the kinks

@@ -34,10 +34,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+from scipy.integrate import quad  # noqa: E402
+
 import mbsrail  # noqa: E402
 from mbsrail.analyses import curving as cv  # noqa: E402
 from mbsrail.commands.crosscheck import curve_check  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402
+from mbsrail.physics import route as rt  # noqa: E402
 
 REF = ROOT / "scenes" / "ref.yaml"
 
@@ -45,15 +49,63 @@ REF = ROOT / "scenes" / "ref.yaml"
 CASES = ((600.0, 0.15, 110.0), (1200.0, 0.12, 160.0), (3000.0, 0.05, 160.0))
 
 
-def approximations(scene) -> None:
-    import numpy as np
-    from scipy.integrate import quad
+def linear_offsets(x, k_ref, dk_ref, k_end, dk_end):
+    """(Y, Theta) with kappa linear between s_ref and s_ref + x: the reference engine's offsets
+    until issue 19's tight curve (mbsrail.physics.route.frame_offsets integrates them exactly now)."""
+    return x * x * (2.0 * k_ref + k_end) / 6.0, 0.5 * x * (k_ref + k_end)
 
+
+def _versine_integrand(u, x, s_ref, r):
+    return (x - u) * rt.plane_curvature(s_ref + u, r)
+
+
+def _heading_integrand(u, x, s_ref, r):
+    return rt.plane_curvature(s_ref + u, r)
+
+
+def offset_errors(m) -> None:
+    """The offsets between bodies (Y, Theta seen from the carbody's frame) against quadrature
+    through clothoid and Bloss transitions: the exact ones and the former linear ones, for the
+    farthest body and between a leading wheelset and its bogie (both taken from the carbody)."""
+    x_w = float(m.offsets[-1] / 2)  # the farthest body (a leading wheelset) from the carbody centre
+    lay, com = m.layout, m.vehicle.com
+    x_b = com[lay.bodies.index("bogie1")][0] - com[lay.bodies.index("carbody")][0]
+    for L, R, h, name, shape in ((100.0, 1200.0, 0.12, "clothoid", rt.LINEAR), (100.0, 1200.0, 0.12, "bloss", rt.BLOSS),
+                                 (70.0, 300.0, 0.15, "clothoid", rt.LINEAR)):
+        r = rt.from_sections(np.array([0.0, 100.0, 100.0 + L, 1000.0]), [0, 0, 1 / R], [0, 1 / R, 1 / R],
+                             [0, 0, h], [0, h, h], [0, shape, 0], 1.5)
+        worst = np.zeros((2, 3))  # (exact, linear) x (Y of the farthest body, Y and Theta of the wheelset on its bogie)
+        kinks = (100.0, 100.0 + L)
+        for sign in (1.0, -1.0):
+            for s_ref in np.linspace(80.0, 120.0 + L, 561):
+                k0, dk0, *_ = rt.route_at(s_ref, r)
+                err = []
+                for kind in ("exact", "linear"):
+                    e = {}
+                    for x in (sign * x_w, sign * x_b):
+                        k1, dk1, *_ = rt.route_at(s_ref + x, r)
+                        pts = [p - s_ref for p in kinks if min(0.0, x) < p - s_ref < max(0.0, x)] or None
+                        quads = [quad(f, 0.0, x, args=(x, s_ref, r), points=pts, limit=200, epsabs=1e-15)[0]
+                                 for f in (_versine_integrand, _heading_integrand)]
+                        got = rt.frame_offsets(s_ref, x, r)[:2] if kind == "exact" else linear_offsets(x, k0, dk0, k1, dk1)
+                        e[x] = np.subtract(got, quads)
+                    pair = e[sign * x_w] - e[sign * x_b]  # Y and Theta of the wheelset seen from its bogie
+                    pair[0] -= sign * (x_w - x_b) * e[sign * x_b][1]  # the bogie's yaw error moves its axle box too
+                    err.append([abs(e[sign * x_w][0]), abs(pair[0]), abs(pair[1])])
+                worst = np.maximum(worst, err)
+        versine = x_w**2 / 2 / R
+        print(f"offsets through a {L:.0f} m {name} into R {R:g} m, x = {x_w:.2f} m from the carbody: exact "
+              f"{worst[0, 0] * 1e3:.1e} mm; kappa linear between the bodies {worst[1, 0] * 1e3:.2f} mm "
+              f"({worst[1, 0] / versine * 100:.1f} % of the curve's versine), between a wheelset and its bogie "
+              f"{worst[1, 1] * 1e3:.2f} mm and {worst[1, 2] * 1e3:.3f} mrad (exact: {worst[0, 1] * 1e3:.1e} mm, "
+              f"{worst[0, 2] * 1e3:.1e} mrad)")
+
+
+def approximations(scene) -> None:
     from mbsrail.analyses import curving
     from mbsrail.layout import LOAD
     from mbsrail.model import build_model
     from mbsrail.model.rhs import curve_geometry, make_work, system
-    from mbsrail.physics import route as rt
     from mbsrail.physics.suspension import point_rows
 
     m = build_model(scene, alignment=False)
@@ -61,24 +113,7 @@ def approximations(scene) -> None:
     for R in (300.0, 1200.0):
         print(f"frame yaw rate kappa against the conicity spin gamma_0/r_0 at R = {R:g} m: "
               f"{(1 / R) / (cc.gamma0 / cc.r0) * 100:.1f} %")
-    a_c_b = float(m.offsets[-1] / 2)  # the farthest body from the carbody centre
-    for name, shape in (("clothoid", rt.LINEAR), ("bloss", rt.BLOSS)):
-        r = rt.from_sections(np.array([0.0, 100.0, 200.0, 1000.0]), [0, 0, 1 / 1200], [0, 1 / 1200, 1 / 1200],
-                             [0, 0, 0.12], [0, 0.12, 0.12], [0, shape, 0], 1.5)
-        worst = 0.0
-        for x in (a_c_b, -a_c_b):
-            for s_ref in np.linspace(80.0, 220.0, 561):
-                k0, dk0, *_ = rt.route_at(s_ref, r)
-                k1, dk1, *_ = rt.route_at(s_ref + x, r)
-                Y = rt.frame_offsets(x, k0, dk0, k1, dk1)[0]
-                kinks = [p - s_ref for p in (100.0, 200.0) if min(0.0, x) < p - s_ref < max(0.0, x)]
-                exact = quad(lambda u, x=x, s_ref=s_ref, r=r: (x - u) * rt.route_at(s_ref + u, r)[0], 0.0, x,
-                             points=kinks or None,
-                             limit=200)[0]
-                worst = max(worst, abs(Y - exact))
-        versine = a_c_b**2 / 2 / 1200
-        print(f"offset error, kappa linear between bodies, 100 m {name} into R 1200 m, x = {a_c_b:.2f} m: "
-              f"{worst * 1e3:.2f} mm ({worst / versine * 100:.1f} % of the curve's versine)")
+    offset_errors(m)
     V, R, h = 160 / 3.6, 1200.0, 0.12
     phi = np.arcsin(h / 1.5)
     print(f"total wheel load 2 Q0 (cos phi_t + V^2 sin phi_t / (g R)) against the model's 2 Q0 at 160 km/h, "

@@ -16,12 +16,13 @@ Before its start and beyond its end the route keeps its end values.
 The offsets between bodies at different arc lengths (:func:`frame_offsets`) are what a
 track-following model needs of the geometry: seen from a reference body's own local frame at
 s_ref, the track centreline at s_ref + x lies Y(x) = int_0^x (x - u) kappa(s_ref + u) du to the
-side (the versine, kappa x^2 / 2 on a circle) with a heading Theta(x) = int_0^x kappa. Both are
-taken with kappa linear between the two bodies: exact on circles, straights, clothoids and CSV
-rows; where the span holds a section end or a Bloss cubic the error is of order x^2 |dkappa/ds
-jump| x or x^4 kappa'' (tools/curving_numbers.py measures it against quadrature: at most 0.7 mm,
-1.4 % of the curve's versine, for x = 10.8 m at a 100 m clothoid's ends into 1200 m), and the
-offsets stay continuous in s_ref.
+side (the versine, kappa x^2 / 2 on a circle) with a heading Theta(x) = int_0^x kappa, kappa
+the curvature in the track plane. Both are integrated piece by piece between the section
+boundaries, so they are exact for every section shape, also where the span holds a section end.
+(Until issue 19's tight curve they were taken with kappa linear between the two bodies: at a
+70 m clothoid's ends into 300 m that was 2.6 mm off for a bogie 9.5 m from the carbody, and
+1.4 mm and 0.29 mrad off between a wheelset and its bogie, whose offsets were each taken from
+the carbody: tools/curving_numbers.py.)
 """
 from __future__ import annotations
 
@@ -137,13 +138,44 @@ def cant_angle(h, dh, ddh, spacing):
     return math.asin(h / spacing), d1, (ddh + d1 * d1 * h) * ic, h / spacing, c / spacing
 
 
+GAUSS3 = ((-math.sqrt(0.6), 5.0 / 9.0), (0.0, 8.0 / 9.0), (math.sqrt(0.6), 5.0 / 9.0))  # (node, weight) on [-1, 1]
+
+
 @njit(inline="always")
-def frame_offsets(x, k_ref, dk_ref, k_end, dk_end):
+def plane_curvature(s, r):
+    """kappa cos phi_t at s: the curvature in the track plane (the yaw of a canted frame per metre)."""
+    k, _, h, dh, ddh = route_at(s, r)
+    return k * cant_angle(h, dh, ddh, r.spacing)[4]
+
+
+@njit(inline="always")
+def frame_offsets(s_ref, x, r):
     """(Y, Theta, dY/ds_ref, dTheta/ds_ref): the track centreline at s_ref + x seen from the
-    local frame at s_ref (module docstring), and their rates as the frame moves along, from
-    kappa and dkappa/ds at both ends: exact where kappa is linear between them."""
-    return (x * x * (2.0 * k_ref + k_end) / 6.0, 0.5 * x * (k_ref + k_end),
-            x * x * (2.0 * dk_ref + dk_end) / 6.0, 0.5 * x * (dk_ref + dk_end))
+    local frame at s_ref (module docstring), Y = int_0^x (x - u) k(s_ref + u) du and Theta =
+    int_0^x k with k the curvature in the track plane (:func:`plane_curvature`), and their rates as
+    the frame moves along, dY/ds_ref = Theta - x k(s_ref) and dTheta/ds_ref = k(s_ref + x) -
+    k(s_ref). Three-point Gauss on each piece between section boundaries: exact for kappa of
+    every shape (a cubic at most, the integrand a quartic) but for the cant's cos phi_t, which is
+    no polynomial on a Bloss cubic (its error there 2e-9 m at 300 m: tests/test_curving.py)."""
+    a, b = (s_ref, s_ref + x) if x >= 0.0 else (s_ref + x, s_ref)
+    end = s_ref + x
+    th, Y = 0.0, 0.0
+    lo = a
+    k = first_boundary_after(lo, r)
+    while lo < b:
+        hi = r.s[k] if k < r.s.size and r.s[k] < b else b
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        for g, wt in GAUSS3:
+            sg = mid + half * g
+            kg = plane_curvature(sg, r) * wt * half
+            th += kg
+            Y += (end - sg) * kg
+        lo = hi
+        k += 1
+    if x < 0.0:
+        th, Y = -th, -Y
+    k_ref = plane_curvature(s_ref, r)
+    return Y, th, th - x * k_ref, plane_curvature(end, r) - k_ref
 
 
 def uncompensated(V, kappa, phi_t, g: float):
