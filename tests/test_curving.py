@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 import mbsrail
 from mbsrail.analyses import curving as cv
@@ -23,6 +24,12 @@ CLOSED_FORM_CONTACT = {"creep_law": "linear", "spin": False, "gamma_0": 0.0, "rh
                        "sigma": 1.0}
 SOFT = 1.0  # N/m, N s/m: a "removed" element (keeps the bodies above the wheelsets restrained)
 RIGID = 1e10  # N/m: a "rigid" element (the scene's upper bound)
+
+def seed_vehicle_parameters() -> dict:
+    """The default scene's vehicle parameters (the seed's Table 1)."""
+    v = scene_from_dict({}).vehicle
+    return {"a_c": v.a_c, "a_b": v.a_b, "k_zb": v.k_zb, "b_b": v.b_b}
+
 
 
 def model(vehicle=None, contact=None, speed_kmh=160.0):
@@ -118,14 +125,30 @@ def _solve(m, speed_kmh, R, h):
 def seed():
     return model()
 
+def in_plane_acceleration(m, st) -> np.ndarray:
+    """Each body's in-plane lateral acceleration (bodies,), outwards: a_nc less the centripetal
+    acceleration it lacks by being y_i cos(phi_t) + z_i sin(phi_t) nearer the curve's centre than
+    the centreline, (V kappa)^2 cos(phi_t) (y_i cos(phi_t) + z_i sin(phi_t)), y_i in its own frame."""
+    lay, vd = m.layout, m.vehicle
+    phi = math.asin(st.cant / m.route.spacing)
+    kappa = 1.0 / st.radius if np.isfinite(st.radius) else 0.0
+    y = np.array([st.q[lay.dof[f"{b}/y"]] for b in lay.bodies])
+    z = np.array([c[2] for c in vd.com])
+    sign = np.sign(st.radius) if kappa != 0.0 else 1.0
+    return sign * st.a_nc - (st.speed * kappa) ** 2 * math.cos(phi) * (y * math.cos(phi) + z * math.sin(phi))
+
+
 
 @pytest.mark.parametrize("case", CASES)
 def test_global_lateral_balance(seed, case):
-    """Sum of the wheel/rail lateral forces = sum m_i a_nc (all bodies), with and without flange contact."""
+    """Sum of the wheel/rail lateral forces = sum m_i a_i (all bodies, :func:`in_plane_acceleration`),
+    with and without flange contact, to the Newton tolerance. With a_nc alone for every body the
+    300 m case is 0.4 % off: the carbody's CoM, 2.2 m up the canted normal and 0.12 m to the inside,
+    runs on a radius 0.34 m smaller."""
     st = _solve(seed, *case)
     L = st.loads
     total = (L[:, LOAD["Y1"]] + L[:, LOAD["Y2"]] - L[:, LOAD["Y_sigma"]]).sum()
-    assert total == pytest.approx(sum(seed.vehicle.mass) * st.a_nc, rel=1e-3)
+    assert total == pytest.approx((np.array(seed.vehicle.mass) * in_plane_acceleration(seed, st)).sum(), rel=1e-8)
 
 
 def test_balance_cases_cover_flange_contact(seed):
@@ -137,7 +160,7 @@ def test_balance_cases_cover_flange_contact(seed):
 def test_global_roll_moment_balance(seed, case):
     """Moments about the frame body's (the carbody's) rail-level centreline: the wheel loads
     e0 (Q1 - Q2) and their points moving with the wheelsets 2 Q0 u balance the in-plane lateral
-    forces m a_nc at the CoM heights, the weights at the CoMs' lateral positions (each body's y
+    forces m a_i at the CoM heights (:func:`in_plane_acceleration`), the weights at the CoMs' lateral positions (each body's y
     plus its versine), the couples P d_y of the preloaded elements sheared by d_y (forces at two
     points that the seed's Kelvin-Voigt elements apply without a reacting moment) and the
     wheelsets' gyroscopic moments J_yw (V/r0) V kappa cos(phi_t) (the frame's yaw rate about the
@@ -151,14 +174,23 @@ def test_global_roll_moment_balance(seed, case):
     y = np.array([q[lay.dof[f"{b}/y"]] for b in lay.bodies])
     height = np.array([c[2] for c in vd.com])
     mass = np.array(vd.mass)
-    a = np.sign(st.radius) * st.a_nc
+    a = in_plane_acceleration(m, st)
     L = st.loads
     wheel = (cc.e0 * (L[:, LOAD["Q1"]] - L[:, LOAD["Q2"]])).sum() + 2 * cc.Q0 * q[list(lay.wheelset_y)].sum()
     couples = sum(e.preload * (point_rows(e.b1, e.local1, lay) - point_rows(e.b0, e.local0, lay))[1] @ q
                   for e in vd.elements)
     cos_t = math.sqrt(1.0 - (st.cant / m.route.spacing) ** 2)
     gyro = lay.n_wheelsets * cc.J_yw * st.speed**2 * cos_t / (st.radius * cc.r0)
-    other = (mass * a * height).sum() - (mass * vd.g * y).sum() + couples + gyro
+    # the primary springs' share of the second-order roll between two canted frames (docs/guide/
+    # curves.md): the wheelset's frame, turned by dpsi = x/R about the vertical from its bogie's,
+    # has its point at +b lowered by eps b, eps = sin phi_t (cos phi_t dpsi^2 / 2 + dpsi alpha_w);
+    # the bogie takes the moment -2 k_zb b_b^2 eps, the wheelset (no roll coordinate) passes its
+    # reaction to the rails past the wheel loads
+    sin_t, v = st.cant / m.route.spacing, seed_vehicle_parameters()
+    dpsi = np.array([lay.relative_x(w, lay.body[w].parent, v["a_c"], v["a_b"]) for w in lay.wheelsets]) / st.radius
+    eps = sin_t * (cos_t * dpsi**2 / 2 + dpsi * st.q[list(lay.wheelset_alpha)])
+    primary_roll = (-2.0 * v["k_zb"] * v["b_b"] ** 2 * eps).sum()
+    other = (mass * a * height).sum() - (mass * vd.g * y).sum() + couples + gyro + primary_roll
     assert wheel + other == pytest.approx(0.0, abs=1e-5 * abs(wheel))  # the Newton tolerance
     assert abs(wheel) > 1e3  # a real load transfer
 
@@ -324,8 +356,6 @@ def test_the_offsets_between_bodies_are_exact_through_a_transition(shape):
     linear between the carbody and each body (the offsets until issue 19's tight curve) the
     wheelset was up to 1.2 mm and 0.29 mrad off its bogie on the clothoid, 3.8 mm off the carbody
     (tools/curving_numbers.py)."""
-    from scipy.integrate import quad
-
     kind = {"clothoid": rt.LINEAR, "bloss": rt.BLOSS}[shape]
     r = rt.from_sections(np.array([0.0, 100.0, 170.0, 1000.0]), [0, 0, 1 / 300], [0, 1 / 300, 1 / 300],
                          [0, 0, 0.15], [0, 0.15, 0.15], [0, kind, 0], 1.5)

@@ -14,6 +14,7 @@ import pytest
 import mbsrail
 from mbsrail.analyses import curving as cv
 from mbsrail.commands import crosscheck
+from mbsrail.engines._exudyn_route import RouteTreeVehicle, exu
 from mbsrail.layout import LOAD_COLUMNS
 from mbsrail.model import build_model
 from mbsrail.model.rhs import frame_kicks, system
@@ -74,6 +75,97 @@ def test_exudyn_holds_the_quasi_static_state():
     for dof in ("carbody/y", "carbody/phi"):
         assert ch[dof][-1] == pytest.approx(st.q[lay.dof[dof]], rel=5e-3)
     assert abs(st.q[lay.dof["carbody/y"]]) > 0.03  # the case is far from centred running
+
+
+def tight_scene(**changes):
+    """As :func:`curve_scene` in tight_curve's 300 m curve with 150 mm cant at 70 km/h (a
+    deficiency of 43 mm, the leading wheelsets in flange contact), 2.5 ms steps."""
+    route = {"sections": [{"type": "curve", "length": 3000.0, "radius": 300.0, "cant": 0.15}], "allow_jumps": True}
+    d = {"track": {"speed_kmh": 70.0, "irregularity": {"spectrum": "none"}, "route": route},
+         "simulation": {"engine": "exudyn", "duration": 2.0, "transient": 0.0, "step": 0.0025}}
+    for key, value in changes.items():
+        d[key] = {**d.get(key, {}), **value}
+    return scene_from_dict(d)
+
+
+def test_exudyn_holds_the_quasi_static_state_in_a_tight_curve():
+    """As test_exudyn_holds_the_quasi_static_state in the 300 m curve, where the second-order
+    terms are 16 times those of 1200 m: over two periods of the carbody's lower sway (0.45 Hz,
+    damped 5 %, which the start sets swinging by 0.15 % in roll) the carbody's mean roll within
+    0.1 % and its sway within 0.2 %, the bogies' roll within 0.5 %, every wheelset's y and angle of
+    attack and the wheel loads within 0.2 % of their quantity's largest value (measured 0.03 %,
+    0.05 %, 0.3 % and 0.02 %). Before issue 19's fixes the
+    carbody settled 1.75 % off in roll: Exudyn held its bodies' heights (a 15 mm heave of the
+    vertical springs that turned with the carbody's roll, +2.7 %), and the reference engine lacked
+    the centripetal acceleration the CoM loses by running nearer the curve's centre (-0.5 %) and
+    the second-order roll between two canted frames (-0.5 %; docs/guide/curves.md)."""
+    sc = tight_scene()
+    m = build_model(sc, alignment=False)
+    st = cv.solve(m, 300.0, 0.15, 70.0 / 3.6)
+    lay = m.layout
+    initial = {name: float(st.q[i]) for i, name in enumerate(lay.dof_names)}
+    initial.update({name: float(st.omega[j]) for j, name in enumerate(lay.spin_names)})
+    run = mbsrail.simulate(tight_scene(simulation={"initial": initial, "duration": 6.6}))
+    assert run.ok, run.message
+    window = run.t >= 6.6 - 2 / 0.45
+    ch = {k: v[window].mean() for k, v in run.channels.items()}
+    for dof, tol in (("carbody/phi", 1e-3), ("carbody/y", 2e-3), ("bogie1/phi", 5e-3), ("bogie2/phi", 5e-3)):
+        assert ch[dof] == pytest.approx(st.q[lay.dof[dof]], rel=tol), dof
+    for idx in (lay.wheelset_y, lay.wheelset_alpha):
+        scale = np.abs(st.q[list(idx)]).max()
+        for i in idx:
+            assert abs(ch[lay.dof_names[i]] - st.q[i]) < 2e-3 * scale, lay.dof_names[i]
+    for j, w in enumerate(lay.wheelsets):
+        for k in (1, 2):
+            assert ch[f"{w}/wheel{k}/Q"] == pytest.approx(st.loads[j, LOAD[f"Q{k}"]], rel=2e-3)
+    assert st.loads[0, LOAD["Y_sigma"]] != 0.0  # in flange contact
+
+
+def test_the_route_tree_heaves_and_turns_its_frames_as_the_closed_forms():
+    """The route tree's exact geometry (Exudyn's own kinematics, in inertial coordinates) on the
+    300 m / 150 mm circle against the closed forms the reference engine's model uses:
+
+    - the heave: settled, a bogie stands (1 - cos kappa a_b) sin(phi_t) / kappa above its track
+      frame, the versine of its wheelsets seen from it times sin(phi_t) (0.27 mm), and the carbody
+      its own bogies' versine times sin(phi_t) above that (15.3 mm in all): the vertical springs
+      carry nothing more (measured within 0.1 % and 0.02 %);
+    - the second-order roll between the carbody's and a bogie's canted frames: the secondary
+      spring at lateral +b on the bogie is eps b lower than its twin at -b is higher, seen in the
+      carbody's axes, eps = sin(phi_t) (cos(phi_t) dpsi^2 / 2 + dpsi alpha_b)
+      (:func:`mbsrail.model.rhs.pair_roll_forces`), dpsi = a_c kappa the frames' heading
+      difference; with the bogies unyawed and with bogie 1 yawed 5 mrad in its frame (measured
+      within 0.01 %)."""
+    kappa, phi = 1 / 300.0, math.asin(0.15 / 1.5)
+    s, c = math.sin(phi), math.cos(phi)
+    for alpha in (0.0, 0.005):
+        m = build_model(tight_scene(simulation={"initial": {"bogie1/alpha": alpha}}), alignment=False)
+        veh = RouteTreeVehicle(m)
+        v = m.vehicle
+        lay = m.layout
+        x = {b: v.com[i][0] for i, b in enumerate(lay.bodies)}
+        a_c, a_b = x["bogie1"] - x["carbody"], x["wheelset1"] - x["bogie1"]
+
+        def versine(a):
+            return (1.0 - math.cos(kappa * a)) / kappa
+
+        q = np.array(veh.mbs.systemData.GetODE2Coordinates(exu.ConfigurationType.Current))
+        heave = {b: q[veh.names.index(f"{b}/heave")] for b in ("carbody", "bogie1", "bogie2")}
+        for b in ("bogie1", "bogie2"):
+            assert heave[b] == pytest.approx(versine(a_b) * s, rel=3e-3), b
+        assert heave["carbody"] == pytest.approx((versine(a_c) + versine(a_b)) * s, rel=1e-3)
+        connectors = [i for i in range(veh.mbs.systemData.NumberOfObjects())
+                      if veh.mbs.GetObject(i)["objectType"] == "ConnectorRigidBodySpringDamper"]
+        disp, b_c = {}, 0.0
+        for k, e in enumerate(v.elements):
+            if lay.bodies[e.b1] == "carbody" and e.k[2] > 0.0:
+                d = veh.mbs.GetObjectOutput(connectors[k], exu.OutputVariableType.DisplacementLocal)
+                disp[(lay.bodies[e.b0], np.sign(e.local0[1]))] = d[2]  # the bogie's point from the carbody's
+                b_c = abs(e.local0[1])
+        for b, sign in (("bogie1", 1.0), ("bogie2", -1.0)):
+            dpsi = sign * a_c * kappa
+            eps = s * (c * dpsi**2 / 2 + dpsi * (alpha if b == "bogie1" else 0.0))
+            half = (disp[(b, 1.0)] - disp[(b, -1.0)]) / 2
+            assert half == pytest.approx(-eps * b_c, rel=1e-3), (b, alpha)
 
 
 @pytest.mark.parametrize("shape", ["bloss", "clothoid"])

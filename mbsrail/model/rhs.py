@@ -172,6 +172,9 @@ class CurveBodies(NamedTuple):
     pivot: float  # 1.0: the cant turns the track about the inner rail, 0.0 about the centreline
     Kr: np.ndarray  # (n_dof, bodies) K's and C's columns for the roll of a body without a roll DOF
     Cr: np.ndarray  # (:func:`mbsrail.physics.suspension.roll_columns`: the wheelsets' frames in the twist)
+    upper: np.ndarray  # (bodies,) the body each body's elements hang from (-1: none)
+    Gk: np.ndarray  # (n_dof, bodies) the vertical elements' response to the second-order roll of a pair
+    Gc: np.ndarray  # of frames (:func:`mbsrail.physics.suspension.pair_roll_columns`)
 
 
 def curve_bodies(model) -> CurveBodies:
@@ -189,7 +192,8 @@ def curve_bodies(model) -> CurveBodies:
                        np.array([c[2] for c in vd.com]),
                        np.array([lay.bodies.index(w) for w in lay.wheelsets], dtype=np.int64),
                        np.diag(suspension.gravity_stiffness(vd)).copy(), float(vd.g),
-                       float(model.cant_pivot == "inner_rail"), *suspension.roll_columns(vd))
+                       float(model.cant_pivot == "inner_rail"), *suspension.roll_columns(vd),
+                       *suspension.pair_roll_columns(vd))
 
 
 def system(model) -> System:
@@ -327,6 +331,34 @@ def twist_roll_forces(V, sy, w, F):
 
 
 @njit(inline="always")
+def pair_roll_forces(x, sy, w, F):
+    """Add into F (n_dof) the vertical elements' forces from the second-order roll between the
+    canted track frames of a lower body i and the body p it hangs from (docs/guide/curves.md):
+    frame i is frame p turned by the horizontal heading difference dpsi about the vertical,
+    which in p's canted axes is the axis (0, -sin phi_t, cos phi_t); to second order, with body
+    i yawed by alpha_i in its frame, that lowers i's point at lateral y by
+    eps y, eps = sin phi_t (cos phi_t dpsi^2 / 2 + dpsi alpha_i) (the linear offsets have none of
+    it), a roll of -eps for the vertical springs and dampers (G_k, G_c). dpsi = (Theta_i -
+    Theta_p) / cos phi_t from the yaw offsets (:func:`curve_geometry`), the cant the pair's mean."""
+    b, ra, geo = sy.bodies, w.route_at, w.geo
+    n = sy.minv.size
+    for i in range(b.xs.size):
+        p = b.upper[i]
+        if p < 0:
+            continue
+        sp, cp = 0.5 * (ra[i, 5] + ra[p, 5]), 0.5 * (ra[i, 6] + ra[p, 6])
+        if sp == 0.0:
+            continue
+        ia, ja = b.ialpha[i], b.ialpha[p]
+        dpsi, dpsi_t = (geo[ia] - geo[ja]) / cp, (geo[n + ia] - geo[n + ja]) / cp
+        a, a_t = x[ia], x[n + ia]
+        eps = sp * (0.5 * cp * dpsi * dpsi + dpsi * a)
+        eps_t = sp * (cp * dpsi * dpsi_t + dpsi_t * a + dpsi * a_t)
+        for k in range(n):
+            F[k] += eps * b.Gk[k, i] + eps_t * b.Gc[k, i]
+
+
+@njit(inline="always")
 def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
     """The suspension forces on curved track and the terms curvature adds (CURVING.md sec. 2;
     derivation in docs/guide/curves.md) into the generalised forces F, every body described in
@@ -342,9 +374,14 @@ def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
       q' + dq_geo/dt (:func:`curve_geometry`), the wheelsets' frames rolling with the twist
       through :func:`twist_roll_forces`, and the gravity terms of K on each body's own roll q only
       (they are added back for q_geo: K_g is diagonal);
+    - to second order in the heading difference dpsi between a body's frame and that of the
+      body it hangs from, the vertical elements' share of the frames' relative turn about the
+      vertical: a roll of eps = sin phi_t (cos phi_t dpsi^2 / 2 + dpsi alpha) (:func:`pair_roll_forces`);
     - on every body's y the in-plane lateral acceleration of its frame: the cant deficiency
       -m (V^2 kappa cos phi_t - g sin phi_t), and - m z (V^2 phi_t'' + A phi_t') from the
-      frame's roll acceleration at the CoM's height z; on phi +J_x (V^2 phi_t'' + A phi_t'),
+      frame's roll acceleration at the CoM's height z; the centripetal acceleration the CoM
+      lacks by running y cos phi_t + z sin phi_t nearer the curve's centre than the centreline,
+      +m (V kappa)^2 cos phi_t (y cos phi_t + z sin phi_t); on phi +J_x (V^2 phi_t'' + A phi_t'),
       on alpha -J_z (V^2 k' + A k) (the frame's roll and yaw accelerations);
     - per wheelset the frame's yaw rate V k (``w.frame_yaw`` from :func:`curve_geometry`, read by
       :func:`wheelrail`) and the gyroscopic moment of the frame's roll rate, +J_yw (V/r0) V phi_t' on alpha (the spin
@@ -361,12 +398,16 @@ def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
     for i in range(n):
         F[i] += b.Kg[i] * geo[i]
     twist_roll_forces(V, sy, w, F)
+    pair_roll_forces(x, sy, w, F)
     V2 = V * V
     for i in range(b.xs.size):
         k, dk, dphi, ddphi, sp, cp = ra[i, 0], ra[i, 1], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
         roll_acc = V2 * ddphi + A * dphi
         if b.iy[i] >= 0:
             F[b.iy[i]] += -b.m[i] * (V2 * k - b.g * sp) - b.m[i] * b.z[i] * roll_acc  # k = kappa cos phi_t
+            # the CoM is y cos phi_t + z sin phi_t nearer the curve's centre than the centreline:
+            # its centripetal acceleration is that much smaller, (V kappa)^2 per metre
+            F[b.iy[i]] += b.m[i] * V2 * (k / cp) * k * (x[b.iy[i]] * cp + b.z[i] * sp)
         if b.iphi[i] >= 0:
             F[b.iphi[i]] += b.Jx[i] * roll_acc
         if b.ialpha[i] >= 0:
@@ -454,7 +495,7 @@ def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
     i1 = np.zeros(1, dtype=np.int64)
     straight = Route(np.array([0.0, 1.0]), z1, z1, z1, z1, z1, 1.5, 0.0)
     z11 = np.zeros((1, 1))
-    nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0, z11, z11)
+    nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0, z11, z11, i1 - 1, z11, z11)
     sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1, tab,
                 straight, nobody)
     w = make_work(x.size, zeta.size, 1)

@@ -242,6 +242,29 @@ def roll_columns(vd: VehicleData) -> tuple[np.ndarray, np.ndarray]:
     return Kr, Cr
 
 
+def pair_roll_columns(vd: VehicleData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(upper, G_k, G_c): for each body b the body its elements hang from (``upper[b]``, -1 for
+    none: the carbody) and, in columns b of the (n_dof, bodies) G_k and G_c, the generalised
+    forces -k_z y_0 B_z and -c_z y_0 B_z summed over those elements, y_0 the lower point's
+    lateral position: the response of the vertical springs and dampers to a unit rotation of
+    the lower body's points by -1 about x relative to the upper body's (the lower point at +y
+    lowered by y), without its lateral part. Curved track needs them for the second-order
+    roll of one canted track frame seen from another (:func:`mbsrail.model.rhs.curve_forces`)."""
+    lay = vd.layout
+    nb = len(lay.table)
+    upper = np.full(nb, -1, dtype=np.int64)
+    Gk = np.zeros((lay.n_dof, nb))
+    Gc = np.zeros((lay.n_dof, nb))
+    for e in vd.elements:
+        if upper[e.b0] not in (-1, e.b1):
+            raise ValueError(f"body {lay.table[e.b0].name} hangs from two bodies")
+        upper[e.b0] = e.b1
+        Bz = (point_rows(e.b1, e.local1, lay) - point_rows(e.b0, e.local0, lay))[2]
+        Gk[:, e.b0] -= e.k[2] * e.local0[1] * Bz
+        Gc[:, e.b0] -= e.c[2] * e.local0[1] * Bz
+    return upper, Gk, Gc
+
+
 def mass_matrix(vd: VehicleData) -> np.ndarray:
     """The diagonal mass matrix (n_dof,): each body's mass on y, J_x on phi, J_z on alpha."""
     lay = vd.layout
