@@ -346,6 +346,10 @@ def test_critical_speed_in_a_balanced_curve_tends_to_the_straight_one(law):
 
 
 
+def offsets(s_ref, x, r):
+    return rt.frame_offsets(s_ref, x, r, rt.plane_curvature(s_ref, r), rt.plane_curvature(s_ref + x, r))
+
+
 @pytest.mark.parametrize("shape", ["clothoid", "bloss"])
 def test_the_offsets_between_bodies_are_exact_through_a_transition(shape):
     """frame_offsets against quadrature through a 70 m transition into 300 m with 150 mm cant,
@@ -366,9 +370,9 @@ def test_the_offsets_between_bodies_are_exact_through_a_transition(shape):
             Y = quad(lambda u, x=x, s=s_ref: (x - u) * rt.plane_curvature(s + u, r), 0.0, x, points=pts,
                      epsabs=1e-15)[0]
             Th = quad(lambda u, s=s_ref: rt.plane_curvature(s + u, r), 0.0, x, points=pts, epsabs=1e-15)[0]
-            got = rt.frame_offsets(s_ref, x, r)
+            got = offsets(s_ref, x, r)
             h = 1e-4
-            rate = (np.array(rt.frame_offsets(s_ref + h, x, r)[:2]) - rt.frame_offsets(s_ref - h, x, r)[:2]) / (2 * h)
+            rate = (np.array(offsets(s_ref + h, x, r)[:2]) - offsets(s_ref - h, x, r)[:2]) / (2 * h)
             worst = np.maximum(worst, np.abs([got[0] - Y, got[1] - Th, *(np.array(got[2:]) - rate)]))
     assert worst[0] < 1e-8 and worst[1] < 1e-9
     assert worst[2] < 1e-6 and worst[3] < 1e-6  # the central differences' own error, across the kinks

@@ -87,7 +87,8 @@ def offset_errors(m) -> None:
                         pts = [p - s_ref for p in kinks if min(0.0, x) < p - s_ref < max(0.0, x)] or None
                         quads = [quad(f, 0.0, x, args=(x, s_ref, r), points=pts, limit=200, epsabs=1e-15)[0]
                                  for f in (_versine_integrand, _heading_integrand)]
-                        got = rt.frame_offsets(s_ref, x, r)[:2] if kind == "exact" else linear_offsets(x, k0, dk0, k1, dk1)
+                        got = (rt.frame_offsets(s_ref, x, r, rt.plane_curvature(s_ref, r), rt.plane_curvature(s_ref + x, r))[:2]
+                               if kind == "exact" else linear_offsets(x, k0, dk0, k1, dk1))
                         e[x] = np.subtract(got, quads)
                     pair = e[sign * x_w] - e[sign * x_b]  # Y and Theta of the wheelset seen from its bogie
                     pair[0] -= sign * (x_w - x_b) * e[sign * x_b][1]  # the bogie's yaw error moves its axle box too

@@ -297,7 +297,7 @@ def curve_geometry(X, V, sy, w):
     for i in range(nb):
         if i == c:
             continue
-        Y, Th, dY, dTh = frame_offsets(X + b.xs[c], b.xc[i], r)
+        Y, Th, dY, dTh = frame_offsets(X + b.xs[c], b.xc[i], r, ra[c, 0], ra[i, 0])
         # the cant turns body i's frame by -(phi_t(s_i) - phi_t(s_c)) about x in the seed's roll
         # sense (h > 0 lowers the +y side, physics.route), a seed roll of -tw
         tw, dtw = ra[i, 2] - ra[c, 2], ra[i, 3] - ra[c, 3]

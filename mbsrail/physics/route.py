@@ -142,21 +142,39 @@ GAUSS3 = ((-math.sqrt(0.6), 5.0 / 9.0), (0.0, 8.0 / 9.0), (math.sqrt(0.6), 5.0 /
 
 
 @njit(inline="always")
-def plane_curvature(s, r):
-    """kappa cos phi_t at s: the curvature in the track plane (the yaw of a canted frame per metre)."""
-    k, _, h, dh, ddh = route_at(s, r)
-    return k * cant_angle(h, dh, ddh, r.spacing)[4]
+def _plane_curvature_in(i, s, r):
+    """kappa cos phi_t at s inside section i (-1: before the route, n: beyond it, where the
+    route keeps its end values), without looking the section up."""
+    n = r.k0.size
+    if i < 0:
+        k, h = r.k0[0], r.h0[0]
+    elif i >= n:
+        k, h = r.k1[n - 1], r.h1[n - 1]
+    else:
+        f = _shape(r.shape[i], (s - r.s[i]) / (r.s[i + 1] - r.s[i]))[0]
+        k, h = r.k0[i] + (r.k1[i] - r.k0[i]) * f, r.h0[i] + (r.h1[i] - r.h0[i]) * f
+    c = h / r.spacing
+    return k * math.sqrt(1.0 - c * c)  # cos(phi_t), cant_angle's without its asin
 
 
 @njit(inline="always")
-def frame_offsets(s_ref, x, r):
+def plane_curvature(s, r):
+    """kappa cos phi_t at s: the curvature in the track plane (the yaw of a canted frame per metre)."""
+    k, _, h, _, _ = route_at(s, r)
+    c = h / r.spacing
+    return k * math.sqrt(1.0 - c * c)
+
+
+@njit(inline="always")
+def frame_offsets(s_ref, x, r, k_ref, k_end):
     """(Y, Theta, dY/ds_ref, dTheta/ds_ref): the track centreline at s_ref + x seen from the
     local frame at s_ref (module docstring), Y = int_0^x (x - u) k(s_ref + u) du and Theta =
-    int_0^x k with k the curvature in the track plane (:func:`plane_curvature`), and their rates as
-    the frame moves along, dY/ds_ref = Theta - x k(s_ref) and dTheta/ds_ref = k(s_ref + x) -
-    k(s_ref). Three-point Gauss on each piece between section boundaries: exact for kappa of
-    every shape (a cubic at most, the integrand a quartic) but for the cant's cos phi_t, which is
-    no polynomial on a Bloss cubic (its error there 2e-9 m at 300 m: tests/test_curving.py)."""
+    int_0^x k with k the curvature in the track plane (:func:`plane_curvature`; ``k_ref`` and
+    ``k_end`` its values at s_ref and s_ref + x), and their rates as the frame moves along,
+    dY/ds_ref = Theta - x k(s_ref) and dTheta/ds_ref = k(s_ref + x) - k(s_ref). Three-point Gauss
+    on each piece between section boundaries: exact for kappa of every shape (a cubic at most,
+    the integrand a quartic) but for the cant's cos phi_t, which is no polynomial on a Bloss
+    cubic (its error there 2e-9 m at 300 m: tests/test_curving.py)."""
     a, b = (s_ref, s_ref + x) if x >= 0.0 else (s_ref + x, s_ref)
     end = s_ref + x
     th, Y = 0.0, 0.0
@@ -167,15 +185,14 @@ def frame_offsets(s_ref, x, r):
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         for g, wt in GAUSS3:
             sg = mid + half * g
-            kg = plane_curvature(sg, r) * wt * half
+            kg = _plane_curvature_in(k - 1, sg, r) * wt * half
             th += kg
             Y += (end - sg) * kg
         lo = hi
         k += 1
     if x < 0.0:
         th, Y = -th, -Y
-    k_ref = plane_curvature(s_ref, r)
-    return Y, th, th - x * k_ref, plane_curvature(end, r) - k_ref
+    return Y, th, th - x * k_ref, k_end - k_ref
 
 
 def uncompensated(V, kappa, phi_t, g: float):
