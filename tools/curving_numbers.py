@@ -6,9 +6,12 @@
 - the seed's vehicle in steady curving (mbsrail.steady_curving) at 600, 1200 and 3000 m: the
   leading wheelset's angle of attack, the largest wear number T gamma and the flange force;
 - the sizes the docs quote of the curve model's approximations (docs/guide/curves.md): the
-  frame's yaw rate against the conicity's spin, the error of the suspension offsets with kappa
-  linear between bodies (against quadrature), the total wheel load the model keeps at 2 Q0, and
-  the share of the preloaded elements' couples in the wheel-load moment;
+  frame's yaw rate against the conicity's spin, the error of the suspension offsets (exact, and
+  with kappa linear between the bodies as until issue 19's tight curve; against quadrature), the
+  total wheel load the model keeps at 2 Q0, and the share of the preloaded elements' couples in
+  the wheel-load moment;
+- the second-order terms between the carbody and its bogies at 300 m and 1200 m (the heave, the
+  CoM's radius, the frames' second-order roll);
 - with --exudyn, the Exudyn engine (its bodies moving along the curve in inertial coordinates)
   started at the quasi-static state in 1200 m / 120 mm / 160 km/h and 300 m / 150 mm / 70 km/h
   curves: how far from it the carbody's and a bogie's roll and sway settle after 4 s (the
@@ -132,6 +135,49 @@ def approximations(scene) -> None:
           f"{abs(couples / wheel):.2f}")
 
 
+def second_order(scene) -> None:
+    """The second-order terms of a canted curve between the carbody and its bogies, sized at the
+    quasi-static state of the 300 m / 150 mm / 70 km/h and 1200 m / 120 mm / 160 km/h curves
+    (docs/guide/curves.md): the bogies' versine times sin(phi_t), the heave the carbody takes on
+    its springs (and the lateral force k_z times it would exert, turned by the carbody's roll,
+    were the heave held, as the Exudyn engine's bodies were until issue 19); the centripetal
+    acceleration the carbody's CoM lacks by running nearer the curve's centre; the second-order
+    roll eps of a bogie's frame seen from the carbody's."""
+    v = scene.vehicle
+    m = build_model(scene, alignment=False)
+    lay, vd = m.layout, m.vehicle
+    x = {b: vd.com[i][0] for i, b in enumerate(lay.bodies)}
+    a_c, a_b = x["bogie1"] - x["carbody"], x["wheelset1"] - x["bogie1"]
+    z_c = vd.com[lay.bodies.index("carbody")][2]
+    n_sec = sum(1 for e in vd.elements if lay.bodies[e.b1] == "carbody" and e.k[2] > 0.0)
+    for R, h, kmh in ((300.0, 0.15, 70.0), (1200.0, 0.12, 160.0)):
+        V, kappa = kmh / 3.6, 1.0 / R
+        phi = np.arcsin(h / m.route.spacing)
+        sn, cs = np.sin(phi), np.cos(phi)
+        st = cv.solve(m, R, h, V)
+        q = {n: st.q[i] for i, n in enumerate(lay.dof_names)}
+        load = v.m_c * st.a_nc
+
+        def versine(a, kappa=kappa):
+            return (1.0 - np.cos(kappa * a)) / kappa
+
+        held = n_sec * v.k_zc * versine(a_c) * sn * q["carbody/phi"]
+        centripetal = v.m_c * (V * kappa) ** 2 * cs * (q["carbody/y"] * cs + z_c * sn)
+        eps = [sn * (cs * (sgn * a_c * kappa) ** 2 / 2 + sgn * a_c * kappa * q[f"{b}/alpha"])
+               for b, sgn in (("bogie1", 1.0), ("bogie2", -1.0))]
+        rel = q["carbody/phi"] - 0.5 * (q["bogie1/phi"] + q["bogie2/phi"])
+        print(f"second order, R {R:g} m, {h * 1e3:g} mm, {kmh:g} km/h (carbody roll {q['carbody/phi'] * 1e3:.2f} mrad, "
+              f"lateral load m_c a_nc {load:.0f} N):")
+        print(f"  bogies' versine x sin(phi_t) {versine(a_c) * sn * 1e3:.2f} mm, wheelsets' {versine(a_b) * sn * 1e3:.3f} mm: "
+              f"the carbody's heave {(versine(a_c) + versine(a_b)) * sn * 1e3:.2f} mm; held, its springs' "
+              f"{n_sec} x k_zc x that, turned by the carbody's roll, push {held:.0f} N outwards "
+              f"({held / load * 100:.1f} % of the lateral load)")
+        print(f"  the carbody's CoM {q['carbody/y'] * cs + z_c * sn:.3f} m nearer the centre: {centripetal:.1f} N less "
+              f"centripetal force ({centripetal / load * 100:.2f} % of the lateral load)")
+        print(f"  a bogie's frame rolled eps = {eps[0] * 1e6:.1f} / {eps[1] * 1e6:.1f} urad (front / rear) from the "
+              f"carbody's: {np.mean(eps) / rel * 100:.2f} % of the carbody's roll on its bogies")
+
+
 def exudyn_hold() -> None:
     """The Exudyn engine started at the quasi-static state on a route that is one curve all along."""
     for r, h, v, step in ((1200.0, 0.12, 160.0, 0.001), (300.0, 0.15, 70.0, 0.0025)):
@@ -183,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r:8.0f}  {h * 1e3:7.0f}  {v:9.0f}  {c.cant_deficiency * 1e3:13.0f}  "
               f"{c.wheelsets[0].aoa * 1e3:13.2f}  {q['tgamma_max']:12.1f}  {q['flange_force_max'] / 1e3:9.1f}")
     approximations(scene)
+    second_order(scene)
     if a.exudyn:
         exudyn_hold()
     if a.crosscheck:
