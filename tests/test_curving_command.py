@@ -206,15 +206,17 @@ def test_a_wheel_lifting_exits_3_with_the_last_state(tmp_path):
 
 
 def test_a_singular_jacobian_is_a_failed_case_not_a_traceback(tmp_path):
-    # 150 m at 300 km/h (a_nc 46 m/s2): from centred running Newton's Jacobian becomes singular
-    # (numpy's LinAlgError inside the compiled solver), then the continuation does not converge
+    # 150 m at 200 km/h (a_nc 21 m/s2): from centred running Newton's Jacobian becomes singular
+    # (numpy's LinAlgError inside the compiled solver), then the continuation does not converge.
+    # (Which absurd case does so depends on Newton's path: 300 km/h did until the curve's
+    # second-order terms of issue 19's tight curve, and runs out of iterations now.)
     from mbsrail.analyses import curving as cv
     from mbsrail.model import build_model
 
     model = build_model(mbsrail.load_scene(REF), alignment=False)
-    direct = cv.steady_state(model, 150.0, 0.0, 300 / 3.6)
+    direct = cv.steady_state(model, 150.0, 0.0, 200 / 3.6)
     assert not direct.converged and direct.iterations == -1  # the singular Jacobian, recorded
     out = tmp_path / "o"
-    code, _, err = curving([REF, "--radius", "150", "--speed", "300", "--out", out, "--quiet"])
+    code, _, err = curving([REF, "--radius", "150", "--speed", "200", "--out", out, "--quiet"])
     assert code == 3 and "Traceback" not in err and "no steady state" in err, err
     assert json.loads((out / "summary.json").read_text())["cases"]["failed"] == 1
