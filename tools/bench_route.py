@@ -15,7 +15,7 @@ Reports the medians of the RK4 kernel's wall time (the engine call, compiled bef
 their ratios to straight track; prints the machine and the date. No test asserts a timing.
 
 With --exudyn (4 s simulated, 1 ms step): the Exudyn engine on the same routes (its bodies moving
-along them in inertial coordinates, mbsrail/engines/_exudyn_route.py, 49 coordinates) against its
+along them in inertial coordinates, mbsrail/engines/_exudyn_route.py, 52 coordinates) against its
 straight-track formulations 'rigid' (the default) and 'tree' (21 coordinates).
 """
 from __future__ import annotations
