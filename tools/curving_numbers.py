@@ -6,9 +6,12 @@
 - the seed's vehicle in steady curving (mbsrail.steady_curving) at 600, 1200 and 3000 m: the
   leading wheelset's angle of attack, the largest wear number T gamma and the flange force;
 - the sizes the docs quote of the curve model's approximations (docs/guide/curves.md): the
-  frame's yaw rate against the conicity's spin, the error of the suspension offsets with kappa
-  linear between bodies (against quadrature), the total wheel load the model keeps at 2 Q0, and
-  the share of the preloaded elements' couples in the wheel-load moment;
+  frame's yaw rate against the conicity's spin, the error of the suspension offsets (exact, and
+  with kappa linear between the bodies as until issue 19's tight curve; against quadrature), the
+  total wheel load the model keeps at 2 Q0, and the share of the preloaded elements' couples in
+  the wheel-load moment;
+- the second-order terms between the carbody and its bogies at 300 m and 1200 m (the heave, the
+  CoM's radius, the frames' second-order roll);
 - with --exudyn, the Exudyn engine (its bodies moving along the curve in inertial coordinates)
   started at the quasi-static state in 1200 m / 120 mm / 160 km/h and 300 m / 150 mm / 70 km/h
   curves: how far from it the carbody's and a bogie's roll and sway settle after 4 s (the
@@ -34,10 +37,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+from scipy.integrate import quad  # noqa: E402
+
 import mbsrail  # noqa: E402
 from mbsrail.analyses import curving as cv  # noqa: E402
 from mbsrail.commands.crosscheck import curve_check  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402
+from mbsrail.physics import route as rt  # noqa: E402
 
 REF = ROOT / "scenes" / "ref.yaml"
 
@@ -45,15 +52,64 @@ REF = ROOT / "scenes" / "ref.yaml"
 CASES = ((600.0, 0.15, 110.0), (1200.0, 0.12, 160.0), (3000.0, 0.05, 160.0))
 
 
-def approximations(scene) -> None:
-    import numpy as np
-    from scipy.integrate import quad
+def linear_offsets(x, k_ref, dk_ref, k_end, dk_end):
+    """(Y, Theta) with kappa linear between s_ref and s_ref + x: the reference engine's offsets
+    until issue 19's tight curve (mbsrail.physics.route.frame_offsets integrates them exactly now)."""
+    return x * x * (2.0 * k_ref + k_end) / 6.0, 0.5 * x * (k_ref + k_end)
 
+
+def _versine_integrand(u, x, s_ref, r):
+    return (x - u) * rt.plane_curvature(s_ref + u, r)
+
+
+def _heading_integrand(u, x, s_ref, r):
+    return rt.plane_curvature(s_ref + u, r)
+
+
+def offset_errors(m) -> None:
+    """The offsets between bodies (Y, Theta seen from the carbody's frame) against quadrature
+    through clothoid and Bloss transitions: the exact ones and the former linear ones, for the
+    farthest body and between a leading wheelset and its bogie (both taken from the carbody)."""
+    x_w = float(m.offsets[-1] / 2)  # the farthest body (a leading wheelset) from the carbody centre
+    lay, com = m.layout, m.vehicle.com
+    x_b = com[lay.bodies.index("bogie1")][0] - com[lay.bodies.index("carbody")][0]
+    for L, R, h, name, shape in ((100.0, 1200.0, 0.12, "clothoid", rt.LINEAR), (100.0, 1200.0, 0.12, "bloss", rt.BLOSS),
+                                 (70.0, 300.0, 0.15, "clothoid", rt.LINEAR)):
+        r = rt.from_sections(np.array([0.0, 100.0, 100.0 + L, 1000.0]), [0, 0, 1 / R], [0, 1 / R, 1 / R],
+                             [0, 0, h], [0, h, h], [0, shape, 0], 1.5)
+        worst = np.zeros((2, 3))  # (exact, linear) x (Y of the farthest body, Y and Theta of the wheelset on its bogie)
+        kinks = (100.0, 100.0 + L)
+        for sign in (1.0, -1.0):
+            for s_ref in np.linspace(80.0, 120.0 + L, 561):
+                k0, dk0, *_ = rt.route_at(s_ref, r)
+                err = []
+                for kind in ("exact", "linear"):
+                    e = {}
+                    for x in (sign * x_w, sign * x_b):
+                        k1, dk1, *_ = rt.route_at(s_ref + x, r)
+                        pts = [p - s_ref for p in kinks if min(0.0, x) < p - s_ref < max(0.0, x)] or None
+                        quads = [quad(f, 0.0, x, args=(x, s_ref, r), points=pts, limit=200, epsabs=1e-15)[0]
+                                 for f in (_versine_integrand, _heading_integrand)]
+                        got = (rt.frame_offsets(s_ref, x, r, rt.plane_curvature(s_ref, r), rt.plane_curvature(s_ref + x, r))[:2]
+                               if kind == "exact" else linear_offsets(x, k0, dk0, k1, dk1))
+                        e[x] = np.subtract(got, quads)
+                    pair = e[sign * x_w] - e[sign * x_b]  # Y and Theta of the wheelset seen from its bogie
+                    pair[0] -= sign * (x_w - x_b) * e[sign * x_b][1]  # the bogie's yaw error moves its axle box too
+                    err.append([abs(e[sign * x_w][0]), abs(pair[0]), abs(pair[1])])
+                worst = np.maximum(worst, err)
+        versine = x_w**2 / 2 / R
+        print(f"offsets through a {L:.0f} m {name} into R {R:g} m, x = {x_w:.2f} m from the carbody: exact "
+              f"{worst[0, 0] * 1e3:.1e} mm; kappa linear between the bodies {worst[1, 0] * 1e3:.2f} mm "
+              f"({worst[1, 0] / versine * 100:.1f} % of the curve's versine), between a wheelset and its bogie "
+              f"{worst[1, 1] * 1e3:.2f} mm and {worst[1, 2] * 1e3:.3f} mrad (exact: {worst[0, 1] * 1e3:.1e} mm, "
+              f"{worst[0, 2] * 1e3:.1e} mrad)")
+
+
+def approximations(scene) -> None:
     from mbsrail.analyses import curving
     from mbsrail.core.coordinates import LOAD
     from mbsrail.model import build_model
     from mbsrail.model.rhs import curve_geometry, make_work, system
-    from mbsrail.physics import route as rt
     from mbsrail.physics.suspension import point_rows
 
     m = build_model(scene, alignment=False)
@@ -61,24 +117,7 @@ def approximations(scene) -> None:
     for R in (300.0, 1200.0):
         print(f"frame yaw rate kappa against the conicity spin gamma_0/r_0 at R = {R:g} m: "
               f"{(1 / R) / (cc.gamma0 / cc.r0) * 100:.1f} %")
-    a_c_b = float(m.offsets[-1] / 2)  # the farthest body from the carbody centre
-    for name, shape in (("clothoid", rt.LINEAR), ("bloss", rt.BLOSS)):
-        r = rt.from_sections(np.array([0.0, 100.0, 200.0, 1000.0]), [0, 0, 1 / 1200], [0, 1 / 1200, 1 / 1200],
-                             [0, 0, 0.12], [0, 0.12, 0.12], [0, shape, 0], 1.5)
-        worst = 0.0
-        for x in (a_c_b, -a_c_b):
-            for s_ref in np.linspace(80.0, 220.0, 561):
-                k0, dk0, *_ = rt.route_at(s_ref, r)
-                k1, dk1, *_ = rt.route_at(s_ref + x, r)
-                Y = rt.frame_offsets(x, k0, dk0, k1, dk1)[0]
-                kinks = [p - s_ref for p in (100.0, 200.0) if min(0.0, x) < p - s_ref < max(0.0, x)]
-                exact = quad(lambda u, x=x, s_ref=s_ref, r=r: (x - u) * rt.route_at(s_ref + u, r)[0], 0.0, x,
-                             points=kinks or None,
-                             limit=200)[0]
-                worst = max(worst, abs(Y - exact))
-        versine = a_c_b**2 / 2 / 1200
-        print(f"offset error, kappa linear between bodies, 100 m {name} into R 1200 m, x = {a_c_b:.2f} m: "
-              f"{worst * 1e3:.2f} mm ({worst / versine * 100:.1f} % of the curve's versine)")
+    offset_errors(m)
     V, R, h = 160 / 3.6, 1200.0, 0.12
     phi = np.arcsin(h / 1.5)
     print(f"total wheel load 2 Q0 (cos phi_t + V^2 sin phi_t / (g R)) against the model's 2 Q0 at 160 km/h, "
@@ -94,6 +133,49 @@ def approximations(scene) -> None:
     wheel = (cc.e0 * (st.loads[:, LOAD["Q1"]] - st.loads[:, LOAD["Q2"]])).sum()
     print(f"preloaded elements' couples against the wheel-load moment at 160 km/h, {R:g} m, {h * 1e3:g} mm: "
           f"{abs(couples / wheel):.2f}")
+
+
+def second_order(scene) -> None:
+    """The second-order terms of a canted curve between the carbody and its bogies, sized at the
+    quasi-static state of the 300 m / 150 mm / 70 km/h and 1200 m / 120 mm / 160 km/h curves
+    (docs/guide/curves.md): the bogies' versine times sin(phi_t), the heave the carbody takes on
+    its springs (and the lateral force k_z times it would exert, turned by the carbody's roll,
+    were the heave held, as the Exudyn engine's bodies were until issue 19); the centripetal
+    acceleration the carbody's CoM lacks by running nearer the curve's centre; the second-order
+    roll eps of a bogie's frame seen from the carbody's."""
+    v = scene.vehicle
+    m = build_model(scene, alignment=False)
+    lay, vd = m.layout, m.vehicle
+    x = {b: vd.com[i][0] for i, b in enumerate(lay.bodies)}
+    a_c, a_b = x["bogie1"] - x["carbody"], x["wheelset1"] - x["bogie1"]
+    z_c = vd.com[lay.bodies.index("carbody")][2]
+    n_sec = sum(1 for e in vd.elements if lay.bodies[e.b1] == "carbody" and e.k[2] > 0.0)
+    for R, h, kmh in ((300.0, 0.15, 70.0), (1200.0, 0.12, 160.0)):
+        V, kappa = kmh / 3.6, 1.0 / R
+        phi = np.arcsin(h / m.route.spacing)
+        sn, cs = np.sin(phi), np.cos(phi)
+        st = cv.solve(m, R, h, V)
+        q = {n: st.q[i] for i, n in enumerate(lay.dof_names)}
+        load = v.m_c * st.a_nc
+
+        def versine(a, kappa=kappa):
+            return (1.0 - np.cos(kappa * a)) / kappa
+
+        held = n_sec * v.k_zc * versine(a_c) * sn * q["carbody/phi"]
+        centripetal = v.m_c * (V * kappa) ** 2 * cs * (q["carbody/y"] * cs + z_c * sn)
+        eps = [sn * (cs * (sgn * a_c * kappa) ** 2 / 2 + sgn * a_c * kappa * q[f"{b}/alpha"])
+               for b, sgn in (("bogie1", 1.0), ("bogie2", -1.0))]
+        rel = q["carbody/phi"] - 0.5 * (q["bogie1/phi"] + q["bogie2/phi"])
+        print(f"second order, R {R:g} m, {h * 1e3:g} mm, {kmh:g} km/h (carbody roll {q['carbody/phi'] * 1e3:.2f} mrad, "
+              f"lateral load m_c a_nc {load:.0f} N):")
+        print(f"  bogies' versine x sin(phi_t) {versine(a_c) * sn * 1e3:.2f} mm, wheelsets' {versine(a_b) * sn * 1e3:.3f} mm: "
+              f"the carbody's heave {(versine(a_c) + versine(a_b)) * sn * 1e3:.2f} mm; held, its springs' "
+              f"{n_sec} x k_zc x that, turned by the carbody's roll, push {held:.0f} N outwards "
+              f"({held / load * 100:.1f} % of the lateral load)")
+        print(f"  the carbody's CoM {q['carbody/y'] * cs + z_c * sn:.3f} m nearer the centre: {centripetal:.1f} N less "
+              f"centripetal force ({centripetal / load * 100:.2f} % of the lateral load)")
+        print(f"  a bogie's frame rolled eps = {eps[0] * 1e6:.1f} / {eps[1] * 1e6:.1f} urad (front / rear) from the "
+              f"carbody's: {np.mean(eps) / rel * 100:.2f} % of the carbody's roll on its bogies")
 
 
 def exudyn_hold() -> None:
@@ -147,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r:8.0f}  {h * 1e3:7.0f}  {v:9.0f}  {c.cant_deficiency * 1e3:13.0f}  "
               f"{c.wheelsets[0].aoa * 1e3:13.2f}  {q['tgamma_max']:12.1f}  {q['flange_force_max'] / 1e3:9.1f}")
     approximations(scene)
+    second_order(scene)
     if a.exudyn:
         exudyn_hold()
     if a.crosscheck:
