@@ -10,6 +10,8 @@ import os
 import signal
 import sys
 
+import mbsrail.outputs.sinks
+import mbsrail.runs.driver
 from mbsrail.commands import run as run_command
 from mbsrail.core.process import exit_command
 
@@ -69,14 +71,15 @@ def writing(kw):
     return dict(kw, on_file=lambda name: hit("writing"))
 
 
-# the command binds these names at its import: wrapped where it looks them up
+# wrapped where the command looks them up: the light ones it imports at its top, the ones that
+# load the compiled model in their own modules (the command imports those after its input checks)
 wrap(run_command, "load_scene", before="start")
-wrap(run_command, "prepare", after="prepared")
-wrap(run_command, "run_model", after="simulated", kwargs=chunk_progress)
+wrap(mbsrail.runs.driver, "prepare", after="prepared")
+wrap(mbsrail.runs.driver, "run_model", after="simulated", kwargs=chunk_progress)
 wrap(run_command, "write_run", kwargs=writing)
 wrap(run_command, "finish_run", kwargs=writing)
-real_sinks = run_command.make_sinks
-run_command.make_sinks = lambda *a, **kw: [HookedSink(s) for s in real_sinks(*a, **kw)]
+real_sinks = mbsrail.outputs.sinks.make_sinks
+mbsrail.outputs.sinks.make_sinks = lambda *a, **kw: [HookedSink(s) for s in real_sinks(*a, **kw)]
 
 if __name__ == "__main__":
     exit_command(run_command.main(sys.argv[2:]))

@@ -610,9 +610,9 @@ def test_stability_bifurcation_interrupted(tmp_path, monkeypatch, sig):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_crosscheck_interrupted_is_not_failed(monkeypatch, sig):
-    import mbsrail.commands.crosscheck as cc
+    from mbsrail import api  # crosscheck runs both engines through the public API
 
-    signal_on(monkeypatch, cc, "simulate", sig)
+    signal_on(monkeypatch, api, "simulate", sig)
     code, out, err = run("crosscheck", [REF, "--checks", "time", *S("simulation.duration=6", "simulation.transient=1"),
                                         "--quiet"])
     assert_clean(code, err, 130, "interrupted")
