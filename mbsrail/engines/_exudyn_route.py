@@ -78,7 +78,7 @@ def route_coords(lay: Layout) -> tuple[str, ...]:
 
 class RouteTreeVehicle(ExudynVehicle):
     formulation = "route tree"
-    description = "ObjectKinematicTree along the route (52 coordinates: 24 free, 28 driven), RK44"
+    description = "ObjectKinematicTree along the route, RK44"  # the counts are the model's, set in __init__
 
     def __init__(self, model: Model):
         super().__init__(model)
