@@ -90,7 +90,8 @@ def bench_baseline(repeat: int, duration: float) -> dict:
     scene = scene_mod.load_scene(REF, [f"simulation.duration={duration}", "simulation.transient=0.5"])
     model = model_mod.build_model(scene)
     lay = model.layout
-    sy, w = ref_mod.system(model), ref_mod.work(lay)
+    sy = ref_mod.system(model)
+    w = ref_mod.work(sy)
     xd, loads, zeta = np.empty(lay.n_state), np.empty((lay.n_wheelsets, ref_mod.N_LOAD)), np.empty(lay.n_wheelsets)
 
     def f(t, x):

@@ -43,6 +43,13 @@ CASES: dict[str, tuple[str, list[str], bool]] = {
     "profiles_speedlaw_exudyn": ("ref_profiles.yaml", ["simulation.engine=exudyn", "simulation.duration=8",
                                                        "simulation.transient=2",
                                                        "track.speed_law=[[0,120],[8,220]]"], False),
+    # curved track (issue 19) on the reference engine: every curve term, to round-off when only
+    # their order of evaluation changed
+    "curve_reference": ("curve.yaml", [], False),
+    "tight_curve_reference": ("tight_curve.yaml", [], False),
+    "route_reference": ("route.yaml", [], False),
+    "curve_profiles_reference": ("curve_profiles.yaml", [], False),
+    "curve_speedlaw_reference": ("curve.yaml", ["track.speed_law=[[0,120],[26,170]]"], False),
 }
 
 

@@ -109,7 +109,7 @@ def approximations(scene) -> None:
     from mbsrail.analyses import curving
     from mbsrail.core.coordinates import LOAD
     from mbsrail.model import build_model
-    from mbsrail.model.rhs import curve_geometry, make_work, system
+    from mbsrail.model.rhs import curve_geometry, system, work
     from mbsrail.physics.suspension import point_rows
 
     m = build_model(scene, alignment=False)
@@ -125,8 +125,9 @@ def approximations(scene) -> None:
     st = curving.solve(m, R, h, V)
     mc = curving.curve_model(m, R, h, V)
     lay = mc.layout
-    w = make_work(lay.n_state, lay.n_wheelsets, len(lay.bodies))
-    curve_geometry(0.0, V, system(mc), w)
+    sy = system(mc)
+    w = work(sy)
+    curve_geometry(0.0, V, sy, w)
     q = st.q + w.geo[:lay.n_dof]
     couples = sum(e.preload * (point_rows(e.b1, e.local1, lay) - point_rows(e.b0, e.local0, lay))[1] @ q
                   for e in mc.vehicle.elements)

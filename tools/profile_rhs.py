@@ -248,7 +248,7 @@ def profile(repeat: int = 5, reps: int = 4) -> dict:
     per["polach_creep_per_wheel"] = timed(b_wheel_creep, nfa, cc, reps, repeat=repeat) / (calls * 8)
     per["contact_forces_x4"] = timed(b_contact_forces, nfa, cc, reps, repeat=repeat) / calls
     per["wheelset_loads_x4"] = timed(b_wheelset_loads, inp, cc, reps, repeat=repeat) / calls
-    per["rhs"] = timed(b_rhs, ts, xs, system(model), work(), reps, repeat=repeat) / calls
+    per["rhs"] = timed(b_rhs, ts, xs, system(model), work(system(model)), reps, repeat=repeat) / calls
     _, its = b_normal_forces(nfa, cc, 1)
     mean_it = float(its) / (n * 4)
     walls = []
@@ -504,8 +504,8 @@ def profile_contact(path: str, speed_kmh: float = 120.0, duration: float = 10.0,
         rounds.setdefault(key, []).append(value)
 
     for _ in range(repeat):
-        add("rhs", timed(b_rhs, ts, xs, system(prof), work(), reps, repeat=1) / calls)
-        add("circ_rhs", timed(b_rhs, cts, cxs, system(circ), work(), reps, repeat=1) / (cts.size * reps))
+        add("rhs", timed(b_rhs, ts, xs, system(prof), work(system(prof)), reps, repeat=1) / calls)
+        add("circ_rhs", timed(b_rhs, cts, cxs, system(circ), work(system(circ)), reps, repeat=1) / (cts.size * reps))
         add("contact_loads_x4", timed(b_contact_loads, inp, cc, reps, repeat=1) / calls)
         add("circ_wheelset_loads_x4", timed(b_wheelset_loads, cinp, ccc, reps, repeat=1) / (cts.size * reps))
         add("table_stage_x4", timed(b_geometry, inp, cc, reps, G, repeat=1) / calls)

@@ -107,7 +107,7 @@ def _newton(z, n, nw, sy, mass, J_yw, t, tol, max_iter, max_step, limited, loads
     Returns (iterations, largest residual)."""
     m = n + nw
     zeta = np.empty(nw)
-    w = make_work(2 * n + nw, nw, sy.bodies.xs.size)
+    w = make_work(2 * n + nw, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
     x = np.empty(2 * n + nw)
     xd = np.empty(2 * n + nw)
     r = np.empty(m)

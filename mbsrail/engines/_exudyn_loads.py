@@ -30,11 +30,11 @@ from mbsrail.model.rhs import (
     Work,
     curve_geometry,
     index_table,
-    make_work,
     primary_forces,
     primary_rows,
     twist_roll_forces,
     wheelrail,
+    work,
 )
 from mbsrail.physics.route import PoseTable, cant_angle, pose_at, route_at
 from mbsrail.physics.speed import SpeedLaw, kinematics
@@ -149,9 +149,10 @@ class RouteScratch(NamedTuple):
     base: np.ndarray  # (4, 3) one body's base motion (:func:`base_motion`)
 
 
-def route_scratch(n_coords: int, lay: Layout) -> RouteScratch:
-    return RouteScratch(np.zeros(n_coords), np.zeros((lay.n_wheelsets, N_LOAD)), np.zeros((4, lay.n_wheelsets)),
-                        make_work(lay.n_state, lay.n_wheelsets, len(lay.bodies)), np.zeros(n_coords), np.zeros(n_coords),
+def route_scratch(n_coords: int, sy: System) -> RouteScratch:
+    nw = sy.tab.shape[0]
+    return RouteScratch(np.zeros(n_coords), np.zeros((nw, N_LOAD)), np.zeros((4, nw)),
+                        work(sy), np.zeros(n_coords), np.zeros(n_coords),
                         np.zeros((4, 3)))
 
 

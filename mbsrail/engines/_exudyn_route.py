@@ -106,7 +106,7 @@ class RouteTreeVehicle(ExudynVehicle):
         heave = np.array([at.get(f"{b.name}/heave", -1) for b in table], dtype=np.int64)
         self.heave = heave[heave >= 0]
         self.args = RouteArgs(wheelrail_args(model, at), sy, pose, base, of_q, DRIVE.copy(), heave)
-        self.work = route_scratch(n_coords, lay.layout)
+        self.work = route_scratch(n_coords, sy)
         z = np.zeros(n_coords)
         self._kernel = compiled_entry(exudyn_route_wheelrail, 0.0, z, z, self.args, self.work)
         args, work = self.args, self.work
@@ -231,7 +231,7 @@ class RouteTreeVehicle(ExudynVehicle):
         if t.size:
             with np.errstate(all="ignore"):
                 route_loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q), np.ascontiguousarray(qt),
-                                    self.args, route_scratch(q.shape[1], lay), loads, zeta)
+                                    self.args, route_scratch(q.shape[1], self.args.sy), loads, zeta)
         qdd = qtt[:, self.tree_index][:, self.free.of_q]
         floor = {p: floor_acceleration(qdd, xp, self.model.run.floor_height, lay) for p, xp in self.model.floor.items()}
         return loads, zeta, floor

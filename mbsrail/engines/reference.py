@@ -56,11 +56,12 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
     k4 = np.empty(n)
     xs = np.empty(n)
     nw = sy.tab.shape[0]
-    w = make_work(n, nw, sy.bodies.xs.size)
+    w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
     loads_s = np.empty((nw, N_LOAD))
     zeta_s = np.empty(nw)
     row = out_start
     X0 = kinematics(t0, sy.law)[0]  # the distance at the start of each step (the kicks' interval)
+    curved = sy.route.curved != 0.0
     for s in range(n_steps):
         t = t0 + s * h
         # a sampled step evaluates its first stage straight into the output rows
@@ -84,10 +85,14 @@ def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out
         rhs(t + 0.5 * h, xs, sy, k3, loads_s, zeta_s, w)
         for i in range(n):
             xs[i] = x[i] + h * k3[i]
-        rhs(t + h, xs, sy, k4, loads_s, zeta_s, w)
+        # on curved track the last stage is at the next step's own time t0 + (s + 1) h, which t + h
+        # misses by round-off, so that the two share their curve terms (rhs_given keeps those of
+        # the last time); straight track keeps t + h, bit for bit its results of before
+        t4 = t0 + (s + 1) * h if curved else t + h
+        rhs(t4, xs, sy, k4, loads_s, zeta_s, w)
         for i in range(n):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        if sy.route.curved != 0.0:  # the intervals [X0, X1] of consecutive steps join exactly
+        if curved:  # the intervals [X0, X1] of consecutive steps join exactly
             X1, V1, _ = kinematics(t + h, sy.law)
             frame_kicks(X0, X1, V1, sy, x)
             X0 = X1
@@ -100,7 +105,8 @@ def evaluate(model: Model, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndar
     xd = np.empty(lay.n_state)
     loads = np.empty((lay.n_wheelsets, N_LOAD))
     zeta = np.empty(lay.n_wheelsets)
-    rhs(float(t), np.ascontiguousarray(x, dtype=float), system(model), xd, loads, zeta, work(lay))
+    sy = system(model)
+    rhs(float(t), np.ascontiguousarray(x, dtype=float), sy, xd, loads, zeta, work(sy))
     return xd, loads, zeta
 
 
@@ -135,7 +141,7 @@ def _fd_jacobian(t, x, eps, sy, J):
     nw = sy.tab.shape[0]
     loads = np.empty((nw, N_LOAD))
     zeta = np.empty(nw)
-    w = make_work(n, nw, sy.bodies.xs.size)
+    w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
     for i in range(n):
         step = eps * max(1.0, abs(x[i]))
         xp[i] = x[i] + step
@@ -273,7 +279,7 @@ class ScipyStepper:
         self.x = model.x0.copy()
         self.sy = system(model)
         lay = model.layout
-        self.w = work(lay)
+        self.w = work(self.sy)
         self.wheelset_y = list(lay.wheelset_y)
         self.bound = derail_bound(model)
         self.done = 0
@@ -328,7 +334,8 @@ class ScipyStepper:
 def rows_to_samples(model: Model, t: np.ndarray, xs: np.ndarray) -> Samples:
     """Outputs (accelerations, loads, alignment) re-evaluated at stored states."""
     lay = model.layout
-    sy, w = system(model), work(lay)
+    sy = system(model)
+    w = work(sy)
     n = t.size
     xs = np.ascontiguousarray(xs)
     out_xd = np.empty((n, lay.n_state))

@@ -26,7 +26,15 @@ from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Layout
 from mbsrail.core.jit import njit
 from mbsrail.physics import suspension
 from mbsrail.physics.profile_contact import contact_loads
-from mbsrail.physics.route import Route, cant_angle, cant_rate_jump, first_boundary_after, frame_offsets, route_at
+from mbsrail.physics.route import (
+    Route,
+    cant_angle,
+    cant_rate_jump,
+    first_boundary_after,
+    frame_offsets,
+    route_in,
+    section_of,
+)
 from mbsrail.physics.speed import SpeedLaw, kinematics
 from mbsrail.physics.track import AlignmentGrid, track_under
 
@@ -152,6 +160,27 @@ class System(NamedTuple):
     bodies: CurveBodies  # what the curve terms read of the bodies
 
 
+class SparseColumns(NamedTuple):
+    """Two (n_dof, bodies) matrices' columns by their nonzero entries: column i owns the entries
+    start[i]:start[i + 1] at the rows ``row`` (a column has one or two: a full loop over n_dof
+    rows cost more than the curve terms' arithmetic)."""
+
+    start: np.ndarray
+    row: np.ndarray
+    k: np.ndarray
+    c: np.ndarray
+
+
+def sparse_columns(Kc: np.ndarray, Cc: np.ndarray) -> SparseColumns:
+    start, row = [0], []
+    for i in range(Kc.shape[1]):
+        row += [k for k in range(Kc.shape[0]) if Kc[k, i] != 0.0 or Cc[k, i] != 0.0]
+        start.append(len(row))
+    r = np.array(row, dtype=np.int64)
+    col = np.repeat(np.arange(Kc.shape[1]), np.diff(start))
+    return SparseColumns(np.array(start, dtype=np.int64), r, Kc[r, col].astype(float), Cc[r, col].astype(float))
+
+
 class CurveBodies(NamedTuple):
     """The bodies as the curve terms (:func:`curve_forces`) see them, in body-table order; the
     frame body (the carbody) is the one whose local track frame the others are placed in."""
@@ -170,11 +199,40 @@ class CurveBodies(NamedTuple):
     Kg: np.ndarray  # (n_dof,) the gravity terms of K (diagonal, :func:`mbsrail.physics.suspension.gravity_stiffness`)
     g: float
     pivot: float  # 1.0: the cant turns the track about the inner rail, 0.0 about the centreline
-    Kr: np.ndarray  # (n_dof, bodies) K's and C's columns for the roll of a body without a roll DOF
-    Cr: np.ndarray  # (:func:`mbsrail.physics.suspension.roll_columns`: the wheelsets' frames in the twist)
+    # K's and C's columns for the roll of a body without a roll DOF (the wheelsets' frames in the
+    # twist, :func:`mbsrail.physics.suspension.roll_columns`), by their nonzero entries (:func:`sparse_columns`)
+    roll: SparseColumns
     upper: np.ndarray  # (bodies,) the body each body's elements hang from (-1: none)
-    Gk: np.ndarray  # (n_dof, bodies) the vertical elements' response to the second-order roll of a pair
-    Gc: np.ndarray  # of frames (:func:`mbsrail.physics.suspension.pair_roll_columns`)
+    # the vertical elements' response to the second-order roll of a pair of frames
+    # (:func:`mbsrail.physics.suspension.pair_roll_columns`' G_k, G_c), by their nonzero entries
+    pair: SparseColumns
+    linear: LinearTerms  # where the curve terms linear in the state act
+
+
+class LinearTerms(NamedTuple):
+    """The curve terms linear in the state as a sparse matrix, F[row] += value x[col], its values
+    set once per time by :func:`curve_forces` from ``w.lin`` (bodies, 3) of the entry's body:
+    kind 0 (the CoM's radius on y) lin[b, 0]; kind 1 (the frames' second-order roll, on alpha)
+    lin[b, 1] G_k + lin[b, 2] G_c; kind 2 (the same, on alpha') lin[b, 1] G_c, with G_k, G_c the
+    pair columns' entry ``m``."""
+
+    row: np.ndarray
+    col: np.ndarray
+    body: np.ndarray
+    kind: np.ndarray
+    m: np.ndarray
+
+
+def linear_terms(iy: np.ndarray, ialpha: np.ndarray, upper: np.ndarray, pair: SparseColumns, n_dof: int) -> LinearTerms:
+    e: list[tuple[int, int, int, int, int]] = []
+    for b in range(iy.size):
+        if iy[b] >= 0:
+            e.append((iy[b], iy[b], b, 0, 0))
+        if upper[b] >= 0 and ialpha[b] >= 0:
+            for m in range(pair.start[b], pair.start[b + 1]):
+                e += [(pair.row[m], ialpha[b], b, 1, m), (pair.row[m], n_dof + ialpha[b], b, 2, m)]
+    a = np.array(e, dtype=np.int64).reshape(-1, 5)
+    return LinearTerms(*(a[:, c].copy() for c in range(5)))
 
 
 def curve_bodies(model) -> CurveBodies:
@@ -183,17 +241,21 @@ def curve_bodies(model) -> CurveBodies:
     lead = lay.bodies.index(lay.wheelsets[0])
     frame = lay.bodies.index("carbody")
 
+    upper, Gk, Gc = suspension.pair_roll_columns(vd)
+    pair = sparse_columns(Gk, Gc)
+
     def index(dof):
         return np.array([lay.dof.get(f"{b}/{dof}", -1) for b in lay.bodies], dtype=np.int64)
 
+    iy, ialpha = index("y"), index("alpha")
     return CurveBodies(np.array([xi - x[lead] for xi in x]), np.array([xi - x[frame] for xi in x]), frame,
-                       index("y"), index("phi"), index("alpha"), np.array(vd.mass, dtype=float),
+                       iy, index("phi"), ialpha, np.array(vd.mass, dtype=float),
                        np.array([j[0] for j in vd.inertia]), np.array([j[2] for j in vd.inertia]),
                        np.array([c[2] for c in vd.com]),
                        np.array([lay.bodies.index(w) for w in lay.wheelsets], dtype=np.int64),
                        np.diag(suspension.gravity_stiffness(vd)).copy(), float(vd.g),
-                       float(model.cant_pivot == "inner_rail"), *suspension.roll_columns(vd),
-                       *suspension.pair_roll_columns(vd))
+                       float(model.cant_pivot == "inner_rail"), sparse_columns(*suspension.roll_columns(vd)),
+                       upper, pair, linear_terms(iy, ialpha, upper, pair, lay.n_dof))
 
 
 def system(model) -> System:
@@ -211,22 +273,28 @@ class Work(NamedTuple):
     zetadd: np.ndarray
     frame_yaw: np.ndarray  # (wheelsets,) the yaw rate of each wheelset's track frame [rad/s]
     geo: np.ndarray  # (n_state,) curve offsets [q_geo, dq_geo/dt] (:func:`curve_geometry`)
-    shifted: np.ndarray  # (n_state,) the state the suspension sees on curved track
+    fc: np.ndarray  # (n_state,) the curve terms' state-free generalised forces (first n_dof, :func:`curve_forces`)
+    lin: np.ndarray  # (bodies, 3) the coefficients of the curve terms linear in the state (:func:`curve_forces`)
+    lval: np.ndarray  # (linear terms,) their values in the state's sparse matrix (:class:`LinearTerms`)
     # (bodies, 7): kappa cos phi_t (the curvature in the track plane) and its d/ds, phi_t, dphi_t/ds,
     # d2phi_t/ds2, sin and cos phi_t
     route_at: np.ndarray
-    last: np.ndarray  # (2,) X and V of the last geometry (NaN: none yet)
+    last: np.ndarray  # (3,) X, V and A of the last curve_forces (NaN: none yet)
+    sec: np.ndarray  # (bodies,) the route section under each body at the last curve_forces (a look-up's guess)
 
 
 @njit
-def make_work(n_state, n_wheelsets, n_bodies):
+def make_work(n_state, n_wheelsets, n_bodies, n_linear):
     return Work(np.empty(n_state), np.empty(n_wheelsets), np.empty(n_wheelsets), np.empty(n_wheelsets),
-                np.zeros(n_wheelsets), np.zeros(n_state), np.zeros(n_state), np.zeros((n_bodies, 7)),
-                np.full(2, np.nan))
+                np.zeros(n_wheelsets), np.zeros(n_state), np.zeros(n_state), np.zeros((n_bodies, 3)),
+                np.zeros(n_linear), np.zeros((n_bodies, 7)), np.full(3, np.nan), np.zeros(n_bodies, dtype=np.int64))
 
 
-def work(lay: Layout = SEED_LAYOUT) -> Work:
-    return make_work(lay.n_state, lay.n_wheelsets, len(lay.bodies))
+def work(sy: System) -> Work:
+    """The scratch arrays of the right-hand side of the system ``sy`` (:func:`system`)."""
+    n, nw = sy.minv.size, sy.tab.shape[0]
+    return make_work(2 * n + nw, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
+
 
 
 @njit
@@ -268,48 +336,27 @@ else:
 
 @njit(inline="always")
 def curve_geometry(X, V, sy, w):
-    """Curved track's geometry at the distance X (see :func:`curve_forces`): the route under
-    every body (``w.route_at``), each wheelset's frame yaw rate (``w.frame_yaw``) and the offsets
-    q_geo of the bodies seen from the frame body and their rates (``w.geo`` = [q_geo, dq_geo/dt],
-    n_dof each). Skipped when X and V are those of
-    the previous call (RK4's second and third stages share their time)."""
-    if w.last[0] == X and w.last[1] == V:
-        return
-    w.last[0], w.last[1] = X, V
-    r, b = sy.route, sy.bodies
-    ra = w.route_at
-    nb = b.xs.size
-    for i in range(nb):
-        k, dk, h, dh, ddh = route_at(X + b.xs[i], r)
-        phi, dphi, ddphi, sp, cp = cant_angle(h, dh, ddh, r.spacing)
-        # the curvature in the track plane, kappa cos(phi_t) (the rest, kappa sin(phi_t), bends the
-        # track out of its plane): the frames' yaw offsets, versines and yaw rate are about the
-        # track's normal; a horizontal turn d psi seen in a canted frame is d psi cos(phi_t) of yaw
-        ra[i, 0], ra[i, 1] = k * cp, dk * cp - k * sp * dphi
-        ra[i, 2], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6] = phi, dphi, ddphi, sp, cp
-    for j in range(b.wheelset.size):  # each wheelset's frame yaw rate about the track's normal, read by wheelrail
-        w.frame_yaw[j] = V * ra[b.wheelset[j], 0]
-    c = b.frame
-    n = sy.minv.size
-    geo = w.geo
-    for i in range(2 * n):
-        geo[i] = 0.0
-    for i in range(nb):
-        if i == c:
+    """Curved track's geometry at the distance X: the route under every body (``w.route_at``),
+    each wheelset's frame yaw rate (``w.frame_yaw``) and the offsets q_geo of the bodies seen from
+    the frame body and their rates (``w.geo`` = [q_geo, dq_geo/dt], n_dof each), by
+    :func:`curve_forces` (at A = 0 unless it ran at this X and V already: the geometry does not
+    depend on A)."""
+    if not (w.last[0] == X and w.last[1] == V):
+        curve_forces(X, V, 0.0, sy, w)
+
+
+@njit(inline="always")
+def _twist_roll(V, c, iphi, ra, start, row, kr, cr, F):
+    """:func:`twist_roll_forces` from the frame body c, the roll indices ``iphi``, the route under
+    the bodies ``ra`` and the roll columns' entries (start, row, kr, cr: :class:`SparseColumns`)."""
+    for i in range(iphi.size):
+        if iphi[i] >= 0 or i == c:
             continue
-        Y, Th, dY, dTh = frame_offsets(X + b.xs[c], b.xc[i], r, ra[c, 0], ra[i, 0])
-        # the cant turns body i's frame by -(phi_t(s_i) - phi_t(s_c)) about x in the seed's roll
-        # sense (h > 0 lowers the +y side, physics.route), a seed roll of -tw
-        tw, dtw = ra[i, 2] - ra[c, 2], ra[i, 3] - ra[c, 3]
-        if b.iy[i] >= 0:
-            geo[b.iy[i]] = Y + b.z[i] * tw
-            geo[n + b.iy[i]] = V * (dY + b.z[i] * dtw)
-        if b.iphi[i] >= 0:
-            geo[b.iphi[i]] = -tw
-            geo[n + b.iphi[i]] = -V * dtw
-        if b.ialpha[i] >= 0:
-            geo[b.ialpha[i]] = Th
-            geo[n + b.ialpha[i]] = V * dTh
+        roll, rate = -(ra[i, 2] - ra[c, 2]), -V * (ra[i, 3] - ra[c, 3])
+        if roll == 0.0 and rate == 0.0:
+            continue
+        for m in range(start[i], start[i + 1]):
+            F[row[m]] -= kr[m] * roll + cr[m] * rate
 
 
 @njit(inline="always")
@@ -317,53 +364,18 @@ def twist_roll_forces(V, sy, w, F):
     """Add into F (n_dof) the element forces of the twist's roll of every body without a roll DOF
     (the wheelsets): -(K_r roll + C_r roll'), the roll -(phi_t(s_i) - phi_t(s_frame)) in the
     seed's sense, as :func:`curve_geometry` gives the bodies with one."""
-    b, ra = sy.bodies, w.route_at
-    c = b.frame
-    n = sy.minv.size
-    for i in range(b.xs.size):
-        if b.iphi[i] >= 0 or i == c:
-            continue
-        roll, rate = -(ra[i, 2] - ra[c, 2]), -V * (ra[i, 3] - ra[c, 3])
-        if roll == 0.0 and rate == 0.0:
-            continue
-        for k in range(n):
-            F[k] -= b.Kr[k, i] * roll + b.Cr[k, i] * rate
+    b = sy.bodies
+    _twist_roll(V, b.frame, b.iphi, w.route_at, b.roll.start, b.roll.row, b.roll.k, b.roll.c, F)
 
 
 @njit(inline="always")
-def pair_roll_forces(x, sy, w, F):
-    """Add into F (n_dof) the vertical elements' forces from the second-order roll between the
-    canted track frames of a lower body i and the body p it hangs from (docs/guide/curves.md):
-    frame i is frame p turned by the horizontal heading difference dpsi about the vertical,
-    which in p's canted axes is the axis (0, -sin phi_t, cos phi_t); to second order, with body
-    i yawed by alpha_i in its frame, that lowers i's point at lateral y by
-    eps y, eps = sin phi_t (cos phi_t dpsi^2 / 2 + dpsi alpha_i) (the linear offsets have none of
-    it), a roll of -eps for the vertical springs and dampers (G_k, G_c). dpsi = (Theta_i -
-    Theta_p) / cos phi_t from the yaw offsets (:func:`curve_geometry`), the cant the pair's mean."""
-    b, ra, geo = sy.bodies, w.route_at, w.geo
-    n = sy.minv.size
-    for i in range(b.xs.size):
-        p = b.upper[i]
-        if p < 0:
-            continue
-        sp, cp = 0.5 * (ra[i, 5] + ra[p, 5]), 0.5 * (ra[i, 6] + ra[p, 6])
-        if sp == 0.0:
-            continue
-        ia, ja = b.ialpha[i], b.ialpha[p]
-        dpsi, dpsi_t = (geo[ia] - geo[ja]) / cp, (geo[n + ia] - geo[n + ja]) / cp
-        a, a_t = x[ia], x[n + ia]
-        eps = sp * (0.5 * cp * dpsi * dpsi + dpsi * a)
-        eps_t = sp * (cp * dpsi * dpsi_t + dpsi_t * a + dpsi * a_t)
-        for k in range(n):
-            F[k] += eps * b.Gk[k, i] + eps_t * b.Gc[k, i]
-
-
-@njit(inline="always")
-def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
-    """The suspension forces on curved track and the terms curvature adds (CURVING.md sec. 2;
-    derivation in docs/guide/curves.md) into the generalised forces F, every body described in
-    its own local track frame at its own arc length s_i = X + xs_i (y from the centreline,
-    alpha from the local tangent, phi from the local track plane):
+def curve_forces(X, V, A, sy, w):
+    """The terms curved track adds at the distance X, speed V and acceleration A (CURVING.md
+    sec. 2; derivation in docs/guide/curves.md), every body described in its own local track frame
+    at its own arc length s_i = X + xs_i (y from the centreline, alpha from the local tangent, phi
+    from the local track plane). The state-free part goes into ``w.fc``, the coefficients of the
+    two terms linear in the state into ``w.lin``; :func:`rhs_given` adds both, and calls this once
+    per time (RK4's second and third stages share theirs):
 
     - the suspension deflections between bodies at different s: body i as seen from the frame
       body's (the carbody's) local frame sits at y_i + Y_i + z_i dphi_i, phi_i - dphi_i,
@@ -371,59 +383,145 @@ def curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w):
       and the yaw offsets, from the curvature in the track plane k = kappa cos phi_t;
       dphi_i = phi_t(s_i) - phi_t(s_frame), the cant's twist, a seed roll of -dphi_i about the
       rail-level centreline since h > 0 lowers the +y side), so the elements act on q + q_geo and
-      q' + dq_geo/dt (:func:`curve_geometry`), the wheelsets' frames rolling with the twist
-      through :func:`twist_roll_forces`, and the gravity terms of K on each body's own roll q only
-      (they are added back for q_geo: K_g is diagonal);
+      q' + dq_geo/dt: being linear, -K (q + q_geo) - C (q' + dq_geo/dt) is straight track's
+      -K q - C q' plus ``w.fc``'s -(K q_geo + C dq_geo/dt); the wheelsets' frames roll with the
+      twist (:func:`twist_roll_forces`), and the gravity terms of K act on each body's own roll q
+      only (they are added back for q_geo: K_g is diagonal);
     - to second order in the heading difference dpsi between a body's frame and that of the
       body it hangs from, the vertical elements' share of the frames' relative turn about the
-      vertical: a roll of eps = sin phi_t (cos phi_t dpsi^2 / 2 + dpsi alpha) (:func:`pair_roll_forces`);
+      vertical: frame i is frame p turned by dpsi about the vertical, in p's canted axes the axis
+      (0, -sin phi_t, cos phi_t); with body i yawed by alpha_i in its frame that lowers i's point
+      at lateral y by eps y, eps = sin phi_t (cos phi_t dpsi^2 / 2 + dpsi alpha_i), a roll of
+      -eps for the vertical springs and dampers (G_k, G_c of
+      :func:`mbsrail.physics.suspension.pair_roll_columns`); dpsi = (Theta_i - Theta_p) / cos phi_t,
+      the cant the pair's mean. Its dpsi^2 part is in ``w.fc``, the coefficients of alpha_i and
+      alpha_i' in ``w.lin[:, 1:3]``;
     - on every body's y the in-plane lateral acceleration of its frame: the cant deficiency
       -m (V^2 kappa cos phi_t - g sin phi_t), and - m z (V^2 phi_t'' + A phi_t') from the
       frame's roll acceleration at the CoM's height z; the centripetal acceleration the CoM
       lacks by running y cos phi_t + z sin phi_t nearer the curve's centre than the centreline,
-      +m (V kappa)^2 cos phi_t (y cos phi_t + z sin phi_t); on phi +J_x (V^2 phi_t'' + A phi_t'),
-      on alpha -J_z (V^2 k' + A k) (the frame's roll and yaw accelerations);
-    - per wheelset the frame's yaw rate V k (``w.frame_yaw`` from :func:`curve_geometry`, read by
-      :func:`wheelrail`) and the gyroscopic moment of the frame's roll rate, +J_yw (V/r0) V phi_t' on alpha (the spin
+      +m (V kappa)^2 cos phi_t (y cos phi_t + z sin phi_t) (its y part's coefficient in
+      ``w.lin[:, 0]``); on phi +J_x (V^2 phi_t'' + A phi_t'), on alpha -J_z (V^2 k' + A k) (the
+      frame's roll and yaw accelerations);
+    - per wheelset the frame's yaw rate V k (``w.frame_yaw``, read by :func:`wheelrail`) and the
+      gyroscopic moment of the frame's roll rate, +J_yw (V/r0) V phi_t' on alpha (the spin
       J_yw V/r0 about +y turned at -V phi_t' about x);
     - ``track.route.cant_pivot: inner_rail``: the centreline moves l_r (1 - cos phi_t) towards
-      the curve's centre, which the wheelsets see as alignment (added to zeta and its rates).
-    """
-    curve_geometry(X, V, sy, w)
-    b, ra, geo, xs = sy.bodies, w.route_at, w.geo, w.shifted
-    n = sy.minv.size
+      the curve's centre, which the wheelsets see as alignment (:func:`pivot_alignment`).
+
+    One flat function on purpose: an inlined helper with loops that takes a tuple of arrays (``sy``,
+    ``w``, ``sy.bodies``) makes numba incref and decref each of its arrays at every call (atomic
+    operations, not always pruned), which cost more than the curve terms' arithmetic when the
+    right-hand side called them at every stage (tools/bench_route.py)."""
+    w.last[0], w.last[1], w.last[2] = X, V, A
+    r, b = sy.route, sy.bodies
+    # every array in a local first: each attribute taken from a tuple inside a loop costs numba a
+    # reference count's increment and decrement
+    rs, spacing = r.s, r.spacing
+    xs, xc, iy, iphi, ialpha, upper = b.xs, b.xc, b.iy, b.iphi, b.ialpha, b.upper
+    mass, Jx, Jz, z, Kg, g, wheelset, c = b.m, b.Jx, b.Jz, b.z, b.Kg, b.g, b.wheelset, b.frame
+    pst, prow, pk, pc = b.pair.start, b.pair.row, b.pair.k, b.pair.c
+    lbody, lm, lkind = b.linear.body, b.linear.m, b.linear.kind
+    ra, geo, fc, lin, lval, sec, frame_yaw = w.route_at, w.geo, w.fc, w.lin, w.lval, w.sec, w.frame_yaw
+    nb, n = xs.size, sy.minv.size
+    ph = pdh = pddh = np.nan  # the cant of the last cant_angle: bodies in one curve share it
+    phi, dphi, ddphi, sp, cp = 0.0, 0.0, 0.0, 0.0, 1.0
+    for i in range(nb):
+        si = X + xs[i]
+        sec[i] = section_of(si, rs, sec[i])
+        k, dk, h, dh, ddh = route_in(sec[i], si, r)
+        if h != ph or dh != pdh or ddh != pddh:
+            phi, dphi, ddphi, sp, cp = cant_angle(h, dh, ddh, spacing)
+            ph, pdh, pddh = h, dh, ddh
+        # the curvature in the track plane, kappa cos(phi_t) (the rest, kappa sin(phi_t), bends the
+        # track out of its plane): the frames' yaw offsets, versines and yaw rate are about the
+        # track's normal; a horizontal turn d psi seen in a canted frame is d psi cos(phi_t) of yaw
+        ra[i, 0], ra[i, 1] = k * cp, dk * cp - k * sp * dphi
+        ra[i, 2], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6] = phi, dphi, ddphi, sp, cp
+    for j in range(wheelset.size):  # each wheelset's frame yaw rate about the track's normal, read by wheelrail
+        frame_yaw[j] = V * ra[wheelset[j], 0]
     for i in range(2 * n):
-        xs[i] = x[i] + geo[i]
-    suspension_forces_into(sy.K, sy.C, xs, sy.start, sy.cols, F)
+        geo[i] = 0.0
+    for i in range(nb):
+        if i == c:
+            continue
+        Y, Th, dY, dTh = frame_offsets(X + xs[c], xc[i], r, ra[c, 0], ra[i, 0], sec[c] if xc[i] >= 0.0 else sec[i])
+        # the cant turns body i's frame by -(phi_t(s_i) - phi_t(s_c)) about x in the seed's roll
+        # sense (h > 0 lowers the +y side, physics.route), a seed roll of -tw
+        tw, dtw = ra[i, 2] - ra[c, 2], ra[i, 3] - ra[c, 3]
+        if iy[i] >= 0:
+            geo[iy[i]] = Y + z[i] * tw
+            geo[n + iy[i]] = V * (dY + z[i] * dtw)
+        if iphi[i] >= 0:
+            geo[iphi[i]] = -tw
+            geo[n + iphi[i]] = -V * dtw
+        if ialpha[i] >= 0:
+            geo[ialpha[i]] = Th
+            geo[n + ialpha[i]] = V * dTh
+    suspension_forces_into(sy.K, sy.C, geo, sy.start, sy.cols, fc)  # -(K q_geo + C dq_geo/dt)
     for i in range(n):
-        F[i] += b.Kg[i] * geo[i]
-    twist_roll_forces(V, sy, w, F)
-    pair_roll_forces(x, sy, w, F)
+        fc[i] += Kg[i] * geo[i]
+    _twist_roll(V, c, iphi, ra, b.roll.start, b.roll.row, b.roll.k, b.roll.c, fc)
+    for i in range(nb):  # the frames' second-order roll between a body and the one it hangs from
+        lin[i, 1] = lin[i, 2] = 0.0
+        p = upper[i]
+        if p < 0:
+            continue
+        sp, cp = 0.5 * (ra[i, 5] + ra[p, 5]), 0.5 * (ra[i, 6] + ra[p, 6])
+        if sp == 0.0:
+            continue
+        ia, ja = ialpha[i], ialpha[p]
+        dpsi, dpsi_t = (geo[ia] - geo[ja]) / cp, (geo[n + ia] - geo[n + ja]) / cp
+        e0, e0_t = sp * 0.5 * cp * dpsi * dpsi, sp * cp * dpsi * dpsi_t  # eps and eps' at alpha_i = 0
+        lin[i, 1], lin[i, 2] = sp * dpsi, sp * dpsi_t  # eps = e0 + lin1 alpha, eps' = e0' + lin2 alpha + lin1 alpha'
+        for m in range(pst[i], pst[i + 1]):
+            fc[prow[m]] += e0 * pk[m] + e0_t * pc[m]
     V2 = V * V
-    for i in range(b.xs.size):
+    for i in range(nb):
         k, dk, dphi, ddphi, sp, cp = ra[i, 0], ra[i, 1], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
         roll_acc = V2 * ddphi + A * dphi
-        if b.iy[i] >= 0:
-            F[b.iy[i]] += -b.m[i] * (V2 * k - b.g * sp) - b.m[i] * b.z[i] * roll_acc  # k = kappa cos phi_t
+        lin[i, 0] = 0.0
+        if iy[i] >= 0:
+            fc[iy[i]] += -mass[i] * (V2 * k - g * sp) - mass[i] * z[i] * roll_acc  # k = kappa cos phi_t
             # the CoM is y cos phi_t + z sin phi_t nearer the curve's centre than the centreline:
             # its centripetal acceleration is that much smaller, (V kappa)^2 per metre
-            F[b.iy[i]] += b.m[i] * V2 * (k / cp) * k * (x[b.iy[i]] * cp + b.z[i] * sp)
-        if b.iphi[i] >= 0:
-            F[b.iphi[i]] += b.Jx[i] * roll_acc
-        if b.ialpha[i] >= 0:
-            F[b.ialpha[i]] -= b.Jz[i] * (V2 * dk + A * k)
-    half = 0.5 * sy.route.spacing
+            fc[iy[i]] += mass[i] * V2 * (k / cp) * k * (z[i] * sp)
+            lin[i, 0] = mass[i] * V2 * (k / cp) * k * cp
+        if iphi[i] >= 0:
+            fc[iphi[i]] += Jx[i] * roll_acc
+        if ialpha[i] >= 0:
+            fc[ialpha[i]] -= Jz[i] * (V2 * dk + A * k)
+    spin = sy.cc.J_yw * V / sy.cc.r0 * V
+    for j in range(wheelset.size):
+        i = wheelset[j]
+        fc[ialpha[i]] += spin * ra[i, 3]
+    for e in range(lval.size):  # the terms linear in the state, as a sparse matrix (LinearTerms)
+        i, m, kind = lbody[e], lm[e], lkind[e]
+        if kind == 0:
+            lval[e] = lin[i, 0]
+        elif kind == 1:
+            lval[e] = lin[i, 1] * pk[m] + lin[i, 2] * pc[m]
+        else:
+            lval[e] = lin[i, 1] * pc[m]
+
+
+@njit(inline="always")
+def pivot_alignment(V, A, b, ra, spacing, zeta, zetad, zetadd):
+    """``track.route.cant_pivot: inner_rail``: the centreline under each wheelset moves
+    l_r (1 - cos phi_t) towards the curve's centre (l_r = spacing / 2), added to the alignment
+    zeta and its time derivatives; ``b``, ``ra``: the bodies and the route under them
+    (:func:`curve_forces`)."""
+    half = 0.5 * spacing
+    V2 = V * V
     for j in range(b.wheelset.size):
         i = b.wheelset[j]
         dphi, ddphi, sp, cp = ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
-        F[b.ialpha[i]] += sy.cc.J_yw * V / sy.cc.r0 * V * dphi
-        if b.pivot != 0.0:
-            sg = 1.0 if sp >= 0.0 else -1.0
-            d1 = half * sp * dphi  # d/ds of l_r (1 - cos phi)
-            d2 = half * (cp * dphi * dphi + sp * ddphi)
-            zeta[j] += sg * half * (1.0 - cp)
-            zetad[j] += sg * V * d1
-            zetadd[j] += sg * (V2 * d2 + A * d1)
+        sg = 1.0 if sp >= 0.0 else -1.0
+        d1 = half * sp * dphi  # d/ds of l_r (1 - cos phi)
+        d2 = half * (cp * dphi * dphi + sp * ddphi)
+        zeta[j] += sg * half * (1.0 - cp)
+        zetad[j] += sg * V * d1
+        zetadd[j] += sg * (V2 * d2 + A * d1)
 
 
 @njit(inline="always")
@@ -459,12 +557,21 @@ def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
     """dx/dt with the alignment under each wheelset given (and the vehicle's reference point at
     the distance X along the route); fills ``loads`` as a by-product."""
     F = w.F
-    if sy.route.curved != 0.0:
-        curve_forces(X, V, A, x, sy, zeta, zetad, zetadd, F, w)
-    else:  # straight track: no curve term at all (bit for bit the straight model)
-        suspension_forces_into(sy.K, sy.C, x, sy.start, sy.cols, F)
-    tab = sy.tab
+    curved = sy.route.curved != 0.0  # straight track: no curve term at all (bit for bit the straight model)
+    if curved and not (w.last[0] == X and w.last[1] == V and w.last[2] == A):
+        curve_forces(X, V, A, sy, w)
+    suspension_forces_into(sy.K, sy.C, x, sy.start, sy.cols, F)
     n = sy.minv.size
+    if curved:  # the curve terms of this time (curve_forces): the state-free ones and those linear in it
+        b, fc, lval = sy.bodies, w.fc, w.lval
+        row, col = b.linear.row, b.linear.col
+        for i in range(n):
+            F[i] += fc[i]
+        for e in range(lval.size):
+            F[row[e]] += lval[e] * x[col[e]]
+        if b.pivot != 0.0:
+            pivot_alignment(V, A, b, w.route_at, sy.route.spacing, zeta, zetad, zetadd)
+    tab = sy.tab
     for j in range(tab.shape[0]):
         F[tab[j, W_SPIN]] = 0.0
         w.f_other[j] = F[tab[j, W_FY]]
@@ -494,9 +601,11 @@ def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
     z1 = np.zeros(1)
     i1 = np.zeros(1, dtype=np.int64)
     straight = Route(np.array([0.0, 1.0]), z1, z1, z1, z1, z1, 1.5, 0.0)
-    z11 = np.zeros((1, 1))
-    nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0, z11, z11, i1 - 1, z11, z11)
+    none = SparseColumns(np.zeros(2, dtype=np.int64), i1, z1, z1)
+    i0 = np.zeros(0, dtype=np.int64)
+    nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0, none, i1 - 1, none,
+                         LinearTerms(i0, i0, i0, i0, i0))
     sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1, tab,
                 straight, nobody)
-    w = make_work(x.size, zeta.size, 1)
+    w = make_work(x.size, zeta.size, 1, 0)
     rhs_given(0.0, V, 0.0, x, sy, zeta, zetad, zetadd, xdot, loads, w)

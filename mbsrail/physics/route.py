@@ -84,18 +84,41 @@ def _bisect(nodes, s, hi):
 
 
 @njit(inline="always")
-def route_at(s, r):
-    """(kappa, dkappa/ds, h, dh/ds, d2h/ds2) at arc length s."""
+def section_of(s, nodes, guess):
+    """The section i holding arc length s among the section boundaries ``nodes`` (a route's
+    ``s``): nodes[i] <= s < nodes[i + 1], -1 at or before the route's start, n (the number of
+    sections) at or beyond its end; ``guess`` is tried first (a body's section of the previous
+    call: the look-up is then two comparisons, not a bisection). It takes the array, not the
+    Route: an inlined helper with a loop that takes a tuple of arrays made numba count references
+    to every array of it at each call, which cost 5x the look-up (tools/bench_route.py)."""
+    n = nodes.size - 1
+    if s <= nodes[0]:
+        return -1
+    if s >= nodes[n]:
+        return n
+    if 0 <= guess < n and nodes[guess] <= s < nodes[guess + 1]:
+        return guess
+    return _bisect(nodes, s, n)
+
+
+@njit(inline="always")
+def route_in(i, s, r):
+    """:func:`route_at` at arc length s in its section i (:func:`section_of`)."""
     n = r.k0.size
-    if s <= r.s[0]:
+    if i < 0:
         return r.k0[0], 0.0, r.h0[0], 0.0, 0.0
-    if s >= r.s[n]:
+    if i >= n:
         return r.k1[n - 1], 0.0, r.h1[n - 1], 0.0, 0.0
-    i = _bisect(r.s, s, n)
     L = r.s[i + 1] - r.s[i]
     f, df, ddf = _shape(r.shape[i], (s - r.s[i]) / L)
     dk, dh = r.k1[i] - r.k0[i], r.h1[i] - r.h0[i]
     return r.k0[i] + dk * f, dk * df / L, r.h0[i] + dh * f, dh * df / L, dh * ddf / (L * L)
+
+
+@njit(inline="always")
+def route_at(s, r):
+    """(kappa, dkappa/ds, h, dh/ds, d2h/ds2) at arc length s."""
+    return route_in(section_of(s, r.s, -1), s, r)
 
 
 @njit(inline="always")
@@ -142,18 +165,18 @@ GAUSS3 = ((-math.sqrt(0.6), 5.0 / 9.0), (0.0, 8.0 / 9.0), (math.sqrt(0.6), 5.0 /
 
 
 @njit(inline="always")
-def _plane_curvature_in(i, s, r):
+def _plane_curvature_in(i, s, rs, k0, k1, h0, h1, shape, spacing):
     """kappa cos phi_t at s inside section i (-1: before the route, n: beyond it, where the
-    route keeps its end values), without looking the section up."""
-    n = r.k0.size
+    route keeps its end values) of the route's arrays, without looking the section up."""
+    n = k0.size
     if i < 0:
-        k, h = r.k0[0], r.h0[0]
+        k, h = k0[0], h0[0]
     elif i >= n:
-        k, h = r.k1[n - 1], r.h1[n - 1]
+        k, h = k1[n - 1], h1[n - 1]
     else:
-        f = _shape(r.shape[i], (s - r.s[i]) / (r.s[i + 1] - r.s[i]))[0]
-        k, h = r.k0[i] + (r.k1[i] - r.k0[i]) * f, r.h0[i] + (r.h1[i] - r.h0[i]) * f
-    c = h / r.spacing
+        f = _shape(shape[i], (s - rs[i]) / (rs[i + 1] - rs[i]))[0]
+        k, h = k0[i] + (k1[i] - k0[i]) * f, h0[i] + (h1[i] - h0[i]) * f
+    c = h / spacing
     return k * math.sqrt(1.0 - c * c)  # cos(phi_t), cant_angle's without its asin
 
 
@@ -166,7 +189,7 @@ def plane_curvature(s, r):
 
 
 @njit(inline="always")
-def frame_offsets(s_ref, x, r, k_ref, k_end):
+def frame_offsets(s_ref, x, r, k_ref, k_end, guess=-1):
     """(Y, Theta, dY/ds_ref, dTheta/ds_ref): the track centreline at s_ref + x seen from the
     local frame at s_ref (module docstring), Y = int_0^x (x - u) k(s_ref + u) du and Theta =
     int_0^x k with k the curvature in the track plane (:func:`plane_curvature`; ``k_ref`` and
@@ -174,18 +197,29 @@ def frame_offsets(s_ref, x, r, k_ref, k_end):
     dY/ds_ref = Theta - x k(s_ref) and dTheta/ds_ref = k(s_ref + x) - k(s_ref). Three-point Gauss
     on each piece between section boundaries: exact for kappa of every shape (a cubic at most,
     the integrand a quartic) but for the cant's cos phi_t, which is no polynomial on a Bloss
-    cubic (its error there 2e-9 m at 300 m: tests/engines/test_curving.py)."""
+    cubic (its error there 2e-9 m at 300 m: tests/engines/test_curving.py); in closed form,
+    Y = k x^2 / 2 and Theta = k x, where s_ref and s_ref + x lie in one section of constant
+    curvature and cant (most of a route, and a third of the curve terms' cost there). ``guess``:
+    the section of the lower end, min(s_ref, s_ref + x), if known (:func:`section_of`)."""
+    rs, k0, k1, h0, h1, shape, spacing = r.s, r.k0, r.k1, r.h0, r.h1, r.shape, r.spacing  # locals: see section_of
     a, b = (s_ref, s_ref + x) if x >= 0.0 else (s_ref + x, s_ref)
     end = s_ref + x
+    i0 = section_of(a, rs, guess)  # the first boundary after a (first_boundary_after's, from a's section)
+    k = i0 + 1 if i0 >= 0 or a < rs[0] else 1
+    if k >= rs.size or rs[k] >= b:  # one piece: where the section's curvature and cant hold still
+        i, n = k - 1, k0.size  # (a circular curve, straight track, beyond the route's ends), Y and
+        if i < 0 or i >= n or (k0[i] == k1[i] and h0[i] == h1[i]):  # Theta in closed form
+            kc = _plane_curvature_in(i, a, rs, k0, k1, h0, h1, shape, spacing)
+            th = kc * x
+            return 0.5 * th * x, th, th - x * k_ref, k_end - k_ref
     th, Y = 0.0, 0.0
     lo = a
-    k = first_boundary_after(lo, r)
     while lo < b:
-        hi = r.s[k] if k < r.s.size and r.s[k] < b else b
+        hi = rs[k] if k < rs.size and rs[k] < b else b
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         for g, wt in GAUSS3:
             sg = mid + half * g
-            kg = _plane_curvature_in(k - 1, sg, r) * wt * half
+            kg = _plane_curvature_in(k - 1, sg, rs, k0, k1, h0, h1, shape, spacing) * wt * half
             th += kg
             Y += (end - sg) * kg
         lo = hi

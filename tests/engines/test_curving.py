@@ -11,9 +11,9 @@ from scipy.integrate import quad
 
 import mbsrail
 from mbsrail.analyses import curving as cv
-from mbsrail.core.coordinates import LOAD
+from mbsrail.core.coordinates import LOAD, N_LOAD
 from mbsrail.model import build_model
-from mbsrail.model.rhs import curve_bodies, curve_geometry, make_work, system
+from mbsrail.model.rhs import curve_bodies, curve_geometry, rhs, system, work
 from mbsrail.physics import route as rt
 from mbsrail.physics.suspension import point_rows
 from mbsrail.scene.schema import scene_from_dict
@@ -168,7 +168,7 @@ def test_global_roll_moment_balance(seed, case):
     st = _solve(seed, *case)
     m = cv.curve_model(seed, st.radius, st.cant, st.speed)
     lay, vd, cc = m.layout, m.vehicle, m.contact
-    w = make_work(lay.n_state, lay.n_wheelsets, len(lay.bodies))
+    w = work(system(m))
     curve_geometry(0.0, st.speed, system(m), w)
     q = st.q + w.geo[:lay.n_dof]  # in the carbody's frame
     y = np.array([q[lay.dof[f"{b}/y"]] for b in lay.bodies])
@@ -244,6 +244,37 @@ def test_zero_curvature_route_is_straight_track_bit_for_bit():
     assert straight.channels.keys() == routed.channels.keys()
     for k, v in straight.channels.items():
         assert np.array_equal(v, routed.channels[k], equal_nan=True), k
+
+
+@pytest.mark.parametrize("law", [None, [[0, 120], [4, 200]]])
+def test_curve_terms_kept_per_time_equal_a_fresh_evaluation(law):
+    """The right-hand side keeps the curve terms of the last (X, V, A) it saw: the state-free
+    ones and the coefficients of the two linear in the state (mbsrail.model.rhs.curve_forces).
+    At constant speed and under a speed law (A != 0), in a canted clothoid (every curve term
+    nonzero, the second-order frame roll included) with the inner-rail cant pivot, one work
+    buffer reused over RK4-like stage times (each time at two states, times revisited out of
+    order) gives bit for bit the derivatives and loads of a fresh buffer at every call."""
+    track = {"speed_kmh": 160, "route": {**ROUTE, "cant_pivot": "inner_rail"}}
+    if law:
+        track["speed_law"] = law
+    sc = scene_from_dict({"track": track, "simulation": {"engine": "reference", "duration": 4.0, "transient": 1.0}})
+    m = build_model(sc)
+    lay, sy = m.layout, system(m)
+    rng = np.random.default_rng(19)
+    times = [0.5, 0.5025, 0.5025, 0.505, 2.0, 2.0, 0.5025, 3.2575, 1.0, 2.0]
+    shared = work(sy)
+    for t in times:
+        for _ in range(2):
+            x = m.x0 + 1e-3 * rng.standard_normal(lay.n_state)
+            out = []
+            for w in (shared, work(sy)):
+                xd, loads, zeta = np.empty(lay.n_state), np.empty((lay.n_wheelsets, N_LOAD)), np.empty(lay.n_wheelsets)
+                rhs(t, x, sy, xd, loads, zeta, w)
+                out.append((xd, loads, zeta))
+            for a, b in zip(*out):
+                assert np.array_equal(a, b), t
+    assert np.abs(shared.fc[:lay.n_dof]).max() > 0.0  # the curve terms are there
+    assert np.abs(shared.lin[:, 0]).max() > 0.0 and np.abs(shared.lin[:, 1:]).max() > 0.0
 
 
 @pytest.fixture(scope="module")
