@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "tests" / "commands")]
 from browser import browser, free_port, kill_group  # noqa: I001  (the tests' headless-Chromium helper)
 from test_explore import Page
 
