@@ -11,9 +11,11 @@ primary suspension's lateral force from the model's K and C rows
 inside numba: in Exudyn the cost is the Python arithmetic, not the callback (EXUDYN.md).
 
 The tree coordinate layout (:func:`tree_layout`, derived from the model's body table; the
-module's TREE_* names are the seed's): per body a chain of three joints, carbody and bogies
-[y, yaw alpha, roll phi], wheelsets [y, yaw alpha, spin angle theta]. Both formulations report
-their samples in this layout.
+module's TREE_* names are the seed's): per body its DOFs (``Body.dofs``, a wheelset's with its
+spin angle theta) in the one canonical order of :data:`DOF_SLOTS`, for the seed carbody and
+bogies [y, yaw alpha, roll phi], wheelsets [y, yaw alpha, spin angle theta]. Both formulations
+report their samples in this layout, and build their bodies from the same table: the kinematic
+tree's joints, the rigid formulation's node coordinates and which of them are locked.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Layout
+from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Body, Layout
 from mbsrail.core.jit import njit
 from mbsrail.model.rhs import (
     PrimaryRows,
@@ -41,6 +43,51 @@ from mbsrail.physics.speed import SpeedLaw, kinematics
 from mbsrail.physics.track import AlignmentGrid, track_under
 
 
+class DofSlot(NamedTuple):
+    """Where one DOF name lives in the Exudyn formulations."""
+
+    joint: str  # the kinematic tree's joint (an exudyn.JointType name)
+    rigid: int | None  # its coordinate of a NodeRigidBodyRxyz [x, y, z, rot_x, rot_y, rot_z]
+    planar: int | None  # its coordinate of a NodeRigidBody2D [x, y, rot_z]; None: a planar node has none
+
+
+# Every DOF name the Exudyn formulations know, in the canonical order of a body's coordinates
+# (the kinematic tree's chain: translations, then yaw, pitch, roll, the Tait-Bryan z-y-x sequence).
+# A wheelset's spin angle theta (not in Body.dofs: the formulations add it) takes the pitch slot,
+# a rotation about the axle; the rigid formulation keeps it on separate spin nodes (rigid None).
+DOF_SLOTS: dict[str, DofSlot] = {
+    "x": DofSlot("PrismaticX", 0, 0),
+    "y": DofSlot("PrismaticY", 1, 1),
+    "z": DofSlot("PrismaticZ", 2, None),
+    "alpha": DofSlot("RevoluteZ", 5, 2),
+    "pitch": DofSlot("RevoluteY", 4, None),
+    "theta": DofSlot("RevoluteY", None, None),
+    "phi": DofSlot("RevoluteX", 3, None),
+}
+SPIN = "theta"
+
+
+def tree_dofs(body: Body) -> tuple[str, ...]:
+    """Body ``body``'s coordinates in the Exudyn formulations: its DOFs, a wheelset's with its spin
+    angle theta, in the canonical order of :data:`DOF_SLOTS` whatever their order in ``Body.dofs``.
+    ValueError for a DOF name the formulations do not know, a repeated one, or a wheelset's pitch
+    (its spin is theta)."""
+    unknown = [d for d in body.dofs if d not in DOF_SLOTS or d == SPIN]
+    if unknown:
+        known = ", ".join(d for d in DOF_SLOTS if d != SPIN)
+        raise ValueError(f"body {body.name!r}: DOF {unknown[0]!r} is not one the Exudyn formulations know "
+                         f"({known}; a wheelset's spin {SPIN!r} they add themselves)")
+    if len(set(body.dofs)) != len(body.dofs):
+        raise ValueError(f"body {body.name!r}: a DOF listed twice in {body.dofs}")
+    names = body.dofs
+    if body.kind == "wheelset":
+        if "pitch" in names:
+            raise ValueError(f"wheelset {body.name!r}: DOF 'pitch' is its spin, which the formulations add as {SPIN!r}")
+        names = names + (SPIN,)
+    order = list(DOF_SLOTS)
+    return tuple(sorted(names, key=order.index))
+
+
 class TreeLayout(NamedTuple):
     """The tree coordinates of one body table."""
 
@@ -53,7 +100,8 @@ class TreeLayout(NamedTuple):
 
 @cache
 def tree_layout(lay: Layout) -> TreeLayout:
-    coords = tuple(f"{b.name}/{d}" for b in lay.table for d in ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
+    """Every body's :func:`tree_dofs`, in body-table order."""
+    coords = tuple(f"{b.name}/{d}" for b in lay.table for d in tree_dofs(b))
     index = {name: i for i, name in enumerate(coords)}
     return TreeLayout(coords, index, len(coords), np.array([index[n] for n in lay.dof_names]),
                       np.array([index[f"{w}/theta"] for w in lay.wheelsets]))
