@@ -30,7 +30,17 @@ from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
 from mbsrail.core.coordinates import N_LOAD
-from mbsrail.engines._exudyn_loads import WheelRailArgs, exudyn_wheelrail, loads_history, scratch, tree_layout, wheelrail_args
+from mbsrail.engines._exudyn_loads import (
+    DOF_SLOTS,
+    SPIN,
+    WheelRailArgs,
+    exudyn_wheelrail,
+    loads_history,
+    scratch,
+    tree_dofs,
+    tree_layout,
+    wheelrail_args,
+)
 from mbsrail.model import Model
 from mbsrail.physics.suspension import VehicleData
 
@@ -69,32 +79,39 @@ def compiled_entry(dispatcher, *args):
         return dispatcher
 
 
-def add_kinematic_tree(mbs, vd: VehicleData, q0, qt0, force, base=(), offset=None) -> tuple[int, int]:
-    """(node, object) of one ``ObjectKinematicTree`` over a NodeGenericODE2 (identity joint
-    transformations, link CoMs at the joints) with the user function ``force``: per body of the
-    table the joints ``base`` (each (joint type, link inertia 3x3, link mass), at the parent's
-    origin; or ``base(b)``, body b's), then [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll) or
-    RevoluteY (a wheelset's spin)] with the body's mass and inertia on the last link; the first of
-    these at ``offset(b)`` (default: the body's CoM) from the base."""
-    J = exu.JointType
+def add_kinematic_tree(mbs, vd: VehicleData, q0, qt0, force, base=(), offset=None) -> tuple[int, int, tuple[int, ...]]:
+    """(node, object, each body's last link) of one ``ObjectKinematicTree`` over a NodeGenericODE2
+    (identity joint transformations, link CoMs at the joints) with the user function ``force``: per
+    body of the table the joints ``base`` (each (joint type, link inertia 3x3, link mass), at the
+    parent's origin; or ``base(b)``, body b's), then one joint per coordinate of
+    :func:`._exudyn_loads.tree_dofs` (the body's DOFs in the canonical order, their joints from
+    :data:`._exudyn_loads.DOF_SLOTS`; seed: [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll) or
+    RevoluteY (a wheelset's spin)]) with the body's mass and inertia on its last link, which also
+    carries its markers; the first of these at ``offset(b)`` (default: the body's CoM) from the base."""
     types: list = []
     parents: list[int] = []
     offsets: list[list[float]] = []
     inertias: list[np.ndarray] = []
     masses: list[float] = []
+    last: list[int] = []
     for b, body in enumerate(vd.layout.table):
         k = len(types)
         joints = base(b) if callable(base) else base
+        dofs = tree_dofs(body)
+        if not dofs:
+            raise ValueError(f"body {body.name!r} has no DOFs: the kinematic tree has no link to carry its mass")
+        own = [getattr(exu.JointType, DOF_SLOTS[d].joint) for d in dofs]
         Jx, Jy, Jz = vd.inertia[b]
-        spinning = body.kind == "wheelset"
-        if spinning:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
+        if SPIN in dofs:  # the spinning link is axisymmetric: no spurious spin/yaw coupling (J_xw -> 3.19 only)
             Jx = Jz
-        types += [j for j, _, _ in joints] + [J.PrismaticY, J.RevoluteZ, J.RevoluteY if spinning else J.RevoluteX]
-        inertias += [i for _, i, _ in joints] + [np.zeros((3, 3)), np.zeros((3, 3)), np.diag([Jx, Jy, Jz])]
-        masses += [m for _, _, m in joints] + [0.0, 0.0, vd.mass[b]]
-        n_b = len(joints) + 3
+        types += [j for j, _, _ in joints] + own
+        inertias += [i for _, i, _ in joints] + [np.zeros((3, 3))] * (len(own) - 1) + [np.diag([Jx, Jy, Jz])]
+        masses += [m for _, _, m in joints] + [0.0] * (len(own) - 1) + [vd.mass[b]]
+        n_b = len(joints) + len(own)
         parents += [-1] + [k + i for i in range(n_b - 1)]
-        offsets += [[0.0, 0.0, 0.0]] * len(joints) + [list(offset(b) if offset else vd.com[b]), [0.0] * 3, [0.0] * 3]
+        offsets += ([[0.0, 0.0, 0.0]] * len(joints) + [list(offset(b) if offset else vd.com[b])]
+                    + [[0.0] * 3] * (len(own) - 1))
+        last.append(k + n_b - 1)
     n = len(types)
     node = mbs.AddNode(ei.NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=list(q0),
                                           initialCoordinates_t=list(qt0), numberOfODE2Coordinates=n))
@@ -106,7 +123,7 @@ def add_kinematic_tree(mbs, vd: VehicleData, q0, qt0, force, base=(), offset=Non
         linkInertiasCOM=exu.Matrix3DList(inertias),  # type: ignore[call-arg]
         linkCOMs=exu.Vector3DList([[0.0, 0.0, 0.0]] * n),  # type: ignore[call-arg]
         linkMasses=masses, forceUserFunction=force, visualization=ei.VObjectKinematicTree(show=False)))
-    return node, tree
+    return node, tree, tuple(last)
 
 
 class ExudynVehicle:

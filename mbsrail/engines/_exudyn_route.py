@@ -20,8 +20,9 @@ Per body a chain of joints from ground:
   the carbody's roll (2.7 % more carbody roll at 300 m, docs/guide/curves.md). The heave carries
   what the base carried along the normal, m (g cos phi_t + V^2 kappa sin phi_t), as a load, and
   :meth:`RouteTreeVehicle.settle_heave` starts it where the springs carry nothing more;
-- the seed's coordinates in that local track frame: PrismaticY (y, at the CoM's height), RevoluteZ
-  (yaw alpha from the local tangent), RevoluteX (roll phi) or, for a wheelset, RevoluteY (spin).
+- the body's coordinates of the tree layout in that local track frame (:func:`._exudyn_loads.tree_dofs`),
+  for the seed PrismaticY (y, at the CoM's height), RevoluteZ (yaw alpha from the local tangent),
+  RevoluteX (roll phi) or, for a wheelset, RevoluteY (spin).
 The suspension elements are ``ObjectConnectorRigidBodySpringDamper`` acting in the upper body's
 axes (the Cartesian connector of the straight-track formulations acts in global axes, which the
 turning headings would mix), the roll bars the same with a roll stiffness. The floor channels are
@@ -46,6 +47,7 @@ from mbsrail.engines._exudyn_loads import (
     exudyn_route_wheelrail,
     route_loads_history,
     route_scratch,
+    tree_dofs,
     tree_layout,
     wheelrail_args,
 )
@@ -70,10 +72,16 @@ def has_heave(body) -> bool:
 
 
 def route_coords(lay: Layout) -> tuple[str, ...]:
-    """The route tree's coordinates: per body its base, a sprung body's free heave, and the seed's three."""
+    """The route tree's coordinates: per body its base, a sprung body's free heave, and its
+    coordinates of the tree layout (:func:`._exudyn_loads.tree_dofs`; the seed's three). A sprung
+    body with a DOF z of its own is refused: the heave is that coordinate (two PrismaticZ in a row
+    would make the mass matrix singular), and the heave's load and settling assume no vertical model."""
+    for b in lay.table:
+        if has_heave(b) and "z" in b.dofs:
+            raise ValueError(f"body {b.name!r}: DOF 'z' on curved track, where the Exudyn route tree gives "
+                             "sprung bodies a heave of their own (not yet combined with a vertical DOF)")
     return tuple(f"{b.name}/{d}" for b in lay.table
-                 for d in BASE + (("heave",) if has_heave(b) else ())
-                 + ("y", "alpha", "theta" if b.kind == "wheelset" else "phi"))
+                 for d in BASE + (("heave",) if has_heave(b) else ()) + tree_dofs(b))
 
 
 class RouteTreeVehicle(ExudynVehicle):
@@ -127,13 +135,12 @@ class RouteTreeVehicle(ExudynVehicle):
         def base_of(b):
             return with_heave if has_heave(table[b]) else driven
 
-        self.node, self.tree = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail, base_of,
-                                                  lambda b: [0.0, 0.0, lay.com[b][2]])
-        # each body's last link (its mass, markers), after its base and its seed's three joints
-        last = np.cumsum([len(base_of(b)) + 3 for b in range(len(table))]) - 1
+        # last: each body's last link (its mass, markers), after its base and its own joints
+        self.node, self.tree, last = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail, base_of,
+                                                        lambda b: [0.0, 0.0, lay.com[b][2]])
 
         def marker(body, local):
-            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=int(last[body]),
+            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=last[body],
                                                              localPosition=list(local)))
 
         def connector(m0, m1, k6, c6, offset6):

@@ -1,5 +1,5 @@
 """The Exudyn engine's kinematic-tree formulation (``simulation.exudyn_formulation: tree``): one
-``ObjectKinematicTree`` with the seed's 21 DOFs as minimal coordinates, the exact reference among
+``ObjectKinematicTree`` with the model's DOFs as minimal coordinates, the exact reference among
 the Exudyn models (4th order, real wheelset spin). Design notes and measurements:
 :mod:`mbsrail.engines.exudyn_engine`.
 """
@@ -13,26 +13,28 @@ from mbsrail.model import Model
 
 
 class TreeVehicle(ExudynVehicle):
-    """The assembled kinematic-tree system of one model. Per body a chain of three joints from
-    ground: carbody/bogies [PrismaticY (y), RevoluteZ (yaw), RevoluteX (roll)], wheelsets
-    [PrismaticY (y), RevoluteZ (yaw), RevoluteY (spin)]; the tree's coordinates are the common
-    tree layout itself."""
+    """The assembled kinematic-tree system of one model. Per body a chain of joints from ground,
+    one per coordinate of the body (its DOFs and a wheelset's spin in the canonical order,
+    :func:`._exudyn_loads.tree_dofs`), for the seed carbody/bogies [PrismaticY (y), RevoluteZ
+    (yaw), RevoluteX (roll)], wheelsets [PrismaticY (y), RevoluteZ (yaw), RevoluteY (spin)]; the
+    tree's coordinates are the common tree layout itself."""
 
     formulation = "tree"
-    description = "ObjectKinematicTree, 21 minimal coordinates, RK44"
+    description = "ObjectKinematicTree, minimal coordinates, RK44"  # the count is the model's, set in __init__
 
     def __init__(self, model: Model):
         super().__init__(model)
         mbs = self.mbs
         lay = layout(model)
         table, coord, n_tree = lay.layout.table, self.coords.at, self.coords.n
+        self.description = f"ObjectKinematicTree, {n_tree} minimal coordinates, RK44"
         # the tree's coordinates are the tree layout
         self._wheelrail = self.wheelrail_function(coord, n_tree)
         q0, qt0 = tree_initial(model)
-        self.node, self.tree = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail)
+        self.node, self.tree, last = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail)
 
-        def marker(body, local):
-            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=3 * body + 2,
+        def marker(body, local):  # on the body's last link, which carries its mass
+            return mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=last[body],
                                                              localPosition=list(local)))
 
         for e in lay.elements:
@@ -51,7 +53,7 @@ class TreeVehicle(ExudynVehicle):
 
         h_floor = model.run.floor_height
         ovt = exu.OutputVariableType
-        link_carbody = coord["carbody/phi"]  # the carbody's roll link carries its mass, markers and floor sensors
+        link_carbody = last[lay.layout.bodies.index("carbody")]  # the link with the carbody's mass, markers and floor sensors
         self.floor = {p: self.sensor(kind="SensorKinematicTree", objectNumber=self.tree, linkNumber=link_carbody,
                                      localPosition=[xp, 0.0, h_floor], outputVariableType=ovt.Acceleration)
                       for p, xp in model.floor.items()}
