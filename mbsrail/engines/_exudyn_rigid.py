@@ -1,7 +1,12 @@
 """The Exudyn engine's rigid-body formulation (``simulation.exudyn_formulation: rigid``): ordinary
-Exudyn rigid bodies and spring-damper connectors, the seed's 21 DOFs left free and the others
+Exudyn rigid bodies and spring-damper connectors, the model's DOFs left free and the others
 locked by CoordinateConstraints that carry no force. Design notes and measurements:
 :mod:`mbsrail.engines.exudyn_engine`.
+
+Which node a body gets and which of its coordinates are locked derive from its DOFs
+(``Body.dofs``, through :data:`._exudyn_loads.DOF_SLOTS`): a body whose DOFs lie within x, y,
+alpha is planar (``NodeRigidBody2D``), any other 3D (``NodeRigidBodyRxyz``); the node's
+coordinates not among its DOFs are locked. For the seed's body table that gives:
 
 Bodies and coordinates (34, of which 13 locked: the seed's 21 DOFs, mapped by ``tree_index``):
 - carbody and bogies: ``ObjectRigidBody`` on ``NodeRigidBodyRxyz`` [x, y, z, roll, pitch, yaw] at
@@ -31,20 +36,37 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from mbsrail.core.coordinates import Layout
+from mbsrail.core.coordinates import Body, Layout
 from mbsrail.engines._exudyn_common import ExudynVehicle, layout, tree_initial
+from mbsrail.engines._exudyn_loads import DOF_SLOTS, SPIN, tree_dofs
 from mbsrail.model import Model
 
-# NodeRigidBodyRxyz coordinates, and NodeRigidBody2D coordinates
-X, Y, Z, ROLL, PITCH, YAW = range(6)
-X2, Y2, YAW2 = range(3)
-LOCKED_BODY = (X, Z, PITCH)  # the seed has no longitudinal, vertical or pitch DOFs
-LOCKED_WHEELSET = (X2,)
+
+def _node_dofs(slot: str) -> tuple[str, ...]:
+    at = {getattr(s, slot): d for d, s in DOF_SLOTS.items() if getattr(s, slot) is not None}
+    return tuple(at[i] for i in range(len(at)))
 
 
-RIGID_DOF = ("x", "y", "z", "phi", "pitch", "alpha")  # NodeRigidBodyRxyz, in that order
-PLANAR_DOF = ("x", "y", "alpha")  # NodeRigidBody2D
+RIGID_DOF = _node_dofs("rigid")  # NodeRigidBodyRxyz's coordinates by DOF name: x, y, z, phi, pitch, alpha
+PLANAR_DOF = _node_dofs("planar")  # NodeRigidBody2D's: x, y, alpha
 WHEELSETS_PER_SPIN_NODE = 2  # a NodePoint2D holds two spin coordinates
+
+
+def is_planar(body: Body) -> bool:
+    """A body whose DOFs all lie in the horizontal plane (x, y, alpha; the seed's wheelsets) goes
+    on a NodeRigidBody2D, any other on a NodeRigidBodyRxyz."""
+    return all(d in PLANAR_DOF for d in tree_dofs(body) if d != SPIN)
+
+
+def node_dofs(body: Body) -> tuple[str, ...]:
+    """The DOF names of body ``body``'s node coordinates, in node order."""
+    return PLANAR_DOF if is_planar(body) else RIGID_DOF
+
+
+def locked(body: Body) -> tuple[int, ...]:
+    """The coordinates of body ``body``'s node that are not among its DOFs: locked by a force-free
+    constraint (seed: x, z, pitch of the carbody and bogies, x of the planar wheelsets)."""
+    return tuple(c for c, d in enumerate(node_dofs(body)) if d not in body.dofs)
 
 
 def wheelset_parents(lay: Layout) -> list[str]:
@@ -54,11 +76,12 @@ def wheelset_parents(lay: Layout) -> list[str]:
 
 
 def wheelrail_coords(lay: Layout) -> dict[str, int]:
-    """The wheel/rail object's coordinates by name: its nodes are [the wheelsets (planar), their
-    parents (3D, whose roll the normal-force equation reads), the spin nodes], in body-table order."""
-    names = [f"{w}/{d}" for w in lay.wheelsets for d in PLANAR_DOF]
-    names += [f"{b}/{d}" for b in wheelset_parents(lay) for d in RIGID_DOF]
-    names += [f"{w}/theta" for w in lay.wheelsets]
+    """The wheel/rail object's coordinates by name: its nodes are [the wheelsets (the seed's planar),
+    their parents (the seed's 3D, whose roll the normal-force equation reads), the spin nodes], in
+    body-table order."""
+    names = [f"{w}/{d}" for w in lay.wheelsets for d in node_dofs(lay.body[w])]
+    names += [f"{b}/{d}" for b in wheelset_parents(lay) for d in node_dofs(lay.body[b])]
+    names += [f"{w}/{SPIN}" for w in lay.wheelsets]
     return {n: i for i, n in enumerate(names)}
 
 
@@ -72,10 +95,9 @@ class RigidVehicle(ExudynVehicle):
         lay = layout(model)
         table, coord, n_tree = lay.layout.table, self.coords.at, self.coords.n
         wheelsets, bodies = lay.layout.wheelsets, lay.layout.bodies
-        n3 = len(table) - len(wheelsets)
-        self.description = (f"{n3} ObjectRigidBody (Rxyz) + {len(wheelsets)} ObjectRigidBody2D wheelsets + spin, "
-                            f"{n3 * len(LOCKED_BODY) + len(wheelsets) * len(LOCKED_WHEELSET)} force-free "
-                            "CoordinateConstraints, RK44")
+        n2 = sum(is_planar(body) for body in table)
+        self.description = (f"{len(table) - n2} ObjectRigidBody (Rxyz) + {n2} ObjectRigidBody2D (planar) + spin, "
+                            f"{sum(len(locked(body)) for body in table)} force-free CoordinateConstraints, RK44")
         q0, qt0 = tree_initial(model)
         ground = mbs.AddNode(ei.NodePointGround())
         m_ground = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
@@ -87,21 +109,20 @@ class RigidVehicle(ExudynVehicle):
                 mbs.AddObject(ei.ObjectConnectorCoordinate(markerNumbers=[m_ground, m],
                                                            visualization=ei.VObjectConnectorCoordinate(show=False)))
 
-        # each tree-layout coordinate's (node, coordinate of that node): the 3D bodies on
-        # NodeRigidBodyRxyz, the wheelsets on NodeRigidBody2D, the spins two per NodePoint2D
+        # each tree-layout coordinate's (node, coordinate of that node): the bodies on their nodes
+        # (NodeRigidBodyRxyz or, planar, NodeRigidBody2D), the spins two per NodePoint2D
         n_bodies = len(table)
         self.node_coord: dict[str, tuple[int, int]] = {}
         for b, body in enumerate(table):
-            n = body.name
-            if body.kind == "wheelset":
-                j = wheelsets.index(n)
-                self.node_coord.update({f"{n}/y": (b, Y2), f"{n}/alpha": (b, YAW2),
-                                        f"{n}/theta": (n_bodies + j // WHEELSETS_PER_SPIN_NODE,
-                                                       j % WHEELSETS_PER_SPIN_NODE)})
-            else:
-                self.node_coord.update({f"{n}/y": (b, Y), f"{n}/alpha": (b, YAW), f"{n}/phi": (b, ROLL)})
+            for d in tree_dofs(body):
+                if d == SPIN:
+                    j = wheelsets.index(body.name)
+                    self.node_coord[f"{body.name}/{d}"] = (n_bodies + j // WHEELSETS_PER_SPIN_NODE,
+                                                           j % WHEELSETS_PER_SPIN_NODE)
+                else:
+                    self.node_coord[f"{body.name}/{d}"] = (b, node_dofs(body).index(d))
         n_spin = -(-len(wheelsets) // WHEELSETS_PER_SPIN_NODE)
-        init = [np.zeros(6 if body.kind != "wheelset" else 3) for body in table]
+        init = [np.zeros(len(node_dofs(body))) for body in table]
         init += [np.zeros(WHEELSETS_PER_SPIN_NODE) for _ in range(n_spin)]
         init_t = [a.copy() for a in init]
         for name, (node, c) in self.node_coord.items():
@@ -109,7 +130,7 @@ class RigidVehicle(ExudynVehicle):
             init_t[node][c] = qt0[coord[name]]
         for b, body in enumerate(table):
             Jx, Jy, Jz = lay.inertia[b]
-            if body.kind != "wheelset":
+            if not is_planar(body):
                 node = mbs.AddNode(ei.NodeRigidBodyRxyz(
                     referenceCoordinates=list(lay.com[b]) + [0.0] * 3, initialCoordinates=list(init[b]),
                     initialVelocities=list(init_t[b]), visualization=ei.VNodeRigidBodyRxyz(show=False)))
@@ -118,14 +139,14 @@ class RigidVehicle(ExudynVehicle):
                     visualization=ei.VObjectRigidBody(show=False)))
                 mbs.AddLoad(ei.LoadMassProportional(
                     markerNumber=mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body_item)), loadVector=[0.0, 0.0, -lay.g]))
-                lock(node, LOCKED_BODY)
+                lock(node, locked(body))
             else:
                 node = mbs.AddNode(ei.NodeRigidBody2D(
                     referenceCoordinates=[lay.com[b][0], 0.0, 0.0], initialCoordinates=list(init[b]),
                     initialVelocities=list(init_t[b]), visualization=ei.VNodeRigidBody2D(show=False)))
                 body_item = mbs.AddObject(ei.ObjectRigidBody2D(mass=lay.mass[b], inertia=Jz, nodeNumber=node,
                                                                visualization=ei.VObjectRigidBody2D(show=False)))
-                lock(node, LOCKED_WHEELSET)
+                lock(node, locked(body))
             self.nodes.append(node)
             self.bodies.append(body_item)
         self.spin = [mbs.AddNode(ei.NodePoint2D(referenceCoordinates=[0.0, 0.0], initialCoordinates=[0.0, 0.0],
@@ -136,8 +157,9 @@ class RigidVehicle(ExudynVehicle):
                                                visualization=ei.VObjectMassPoint2D(show=False)))
 
         def marker(b, local):
-            # the planar wheelsets lie in z = 0: their attachment points are at axle height z = r0
-            z = lay.com[b][2] if table[b].kind == "wheelset" else 0.0
+            # the planar bodies (the wheelsets) lie in z = 0: their attachment points are at their
+            # CoM's height (a wheelset's: axle height z = r0)
+            z = lay.com[b][2] if is_planar(table[b]) else 0.0
             return mbs.AddMarker(ei.MarkerBodyRigid(bodyNumber=self.bodies[b],
                                                     localPosition=[local[0], local[1], local[2] + z]))
 
@@ -147,8 +169,8 @@ class RigidVehicle(ExudynVehicle):
                 damping=list(e.c), offset=e.offset, visualization=ei.VObjectConnectorCartesianSpringDamper(show=False)))
         for bar in lay.roll_bars:
             b, c = bar.b0, bar.b1
-            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[b], coordinate=ROLL))
-            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[c], coordinate=ROLL))
+            mb = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[b], coordinate=node_dofs(table[b]).index("phi")))
+            mc = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[c], coordinate=node_dofs(table[c]).index("phi")))
             mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
                 markerNumbers=[mb, mc], stiffness=bar.k, damping=0.0,
                 visualization=ei.VObjectConnectorCoordinateSpringDamper(show=False)))
