@@ -43,6 +43,15 @@ CASES: dict[str, tuple[str, list[str], bool]] = {
     "profiles_speedlaw_exudyn": ("ref_profiles.yaml", ["simulation.engine=exudyn", "simulation.duration=8",
                                                        "simulation.transient=2",
                                                        "track.speed_law=[[0,120],[8,220]]"], False),
+    # each Exudyn formulation on each vehicle, and the route tree on a curve
+    "ref_exudyn_tree": ("ref.yaml", ["simulation.engine=exudyn", "simulation.exudyn_formulation=tree",
+                                     "simulation.duration=4", "simulation.transient=1"], False),
+    "two_axle_exudyn_rigid": ("two_axle.yaml", ["simulation.engine=exudyn", "simulation.exudyn_formulation=rigid",
+                                                "simulation.duration=8", "simulation.transient=2"], False),
+    "two_axle_exudyn_tree": ("two_axle.yaml", ["simulation.engine=exudyn", "simulation.exudyn_formulation=tree",
+                                               "simulation.duration=8", "simulation.transient=2"], False),
+    "curve_exudyn": ("curve.yaml", ["simulation.engine=exudyn", "simulation.duration=4", "simulation.transient=1"],
+                     False),
 }
 
 
