@@ -94,6 +94,7 @@ def test_kinematic_tree_joints_from_the_table():
     solver = exu.MainSolverExplicit()
     settings = exu.SimulationSettings()
     settings.timeIntegration.solverType = exu.DynamicSolverType.RK44
+    settings.solution.file.write = False  # else Exudyn writes solution/ into the working directory
     solver.InitializeSolver(mbs, settings)
     solver.ComputeMassMatrix(mbs)
     M = np.array(solver.GetSystemMassMatrix())
