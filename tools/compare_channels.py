@@ -50,6 +50,15 @@ CASES: dict[str, tuple[str, list[str], bool]] = {
     "route_reference": ("route.yaml", [], False),
     "curve_profiles_reference": ("curve_profiles.yaml", [], False),
     "curve_speedlaw_reference": ("curve.yaml", ["track.speed_law=[[0,120],[26,170]]"], False),
+    # each Exudyn formulation on each vehicle, and the route tree on a curve
+    "ref_exudyn_tree": ("ref.yaml", ["simulation.engine=exudyn", "simulation.exudyn_formulation=tree",
+                                     "simulation.duration=4", "simulation.transient=1"], False),
+    "two_axle_exudyn_rigid": ("two_axle.yaml", ["simulation.engine=exudyn", "simulation.exudyn_formulation=rigid",
+                                                "simulation.duration=8", "simulation.transient=2"], False),
+    "two_axle_exudyn_tree": ("two_axle.yaml", ["simulation.engine=exudyn", "simulation.exudyn_formulation=tree",
+                                               "simulation.duration=8", "simulation.transient=2"], False),
+    "curve_exudyn": ("curve.yaml", ["simulation.engine=exudyn", "simulation.duration=4", "simulation.transient=1"],
+                     False),
 }
 
 
