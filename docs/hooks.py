@@ -16,6 +16,7 @@ import os
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from mkdocs.structure.files import File
@@ -77,10 +78,17 @@ def _figures() -> dict[str, Path]:
 
 def on_files(files, config):
     files.append(File.generated(config, "reference/scene.md", content=render()))
-    for name, path in _figures().items():
+    # the figures' commands and the notebooks' kernels are processes of their own: two at a time
+    # (the machine's cores), the figures' commands one after the other beside the notebooks
+    paths = notebooks.notebooks()
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        drawn = pool.submit(_figures)
+        executed = list(pool.map(lambda path: notebooks.executed(path)[0], paths))
+        figures_by_name = drawn.result()
+    for name, path in figures_by_name.items():
         files.append(File.generated(config, f"figures/{name}", abs_src_path=str(path)))
-    for path in notebooks.notebooks():
-        page, figures = notebooks.to_markdown(notebooks.executed(path)[0], path.stem)
+    for path, nb in zip(paths, executed):
+        page, figures = notebooks.to_markdown(nb, path.stem)
         link = f"[Download the notebook]({path.name}) (it writes its outputs to a temporary folder)."
         title, _, rest = page.partition("\n")
         files.append(File.generated(config, f"notebooks/{path.stem}.md", content=f"{title}\n\n{link}\n{rest}"))
