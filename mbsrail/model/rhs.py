@@ -368,7 +368,7 @@ def twist_roll_forces(V, sy, w, F):
     _twist_roll(V, b.frame, b.iphi, w.route_at, b.roll.start, b.roll.row, b.roll.k, b.roll.c, F)
 
 
-@njit(inline="always")
+@njit
 def curve_forces(X, V, A, sy, w):
     """The terms curved track adds at the distance X, speed V and acceleration A (CURVING.md
     sec. 2; derivation in docs/guide/curves.md), every body described in its own local track frame
@@ -412,7 +412,9 @@ def curve_forces(X, V, A, sy, w):
     One flat function on purpose: an inlined helper with loops that takes a tuple of arrays (``sy``,
     ``w``, ``sy.bodies``) makes numba incref and decref each of its arrays at every call (atomic
     operations, not always pruned), which cost more than the curve terms' arithmetic when the
-    right-hand side called them at every stage (tools/bench_route.py)."""
+    right-hand side called them at every stage (tools/bench_route.py). Not inlined: it runs once
+    per time, and inlined into :func:`rhs`, itself inlined into the RK4 kernel's four stages, it
+    made the kernel's first compilation take 4.7 min instead of 1.1 min."""
     w.last[0], w.last[1], w.last[2] = X, V, A
     r, b = sy.route, sy.bodies
     # every array in a local first: each attribute taken from a tuple inside a loop costs numba a
@@ -583,9 +585,12 @@ def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
         xdot[tab[j, W_SPIN]] = F[tab[j, W_SPIN]] / sy.cc.J_yw
 
 
-@njit
+@njit(inline="always")
 def rhs(t, x, sy, xdot, loads, zeta, w):
-    """dx/dt at time t; fills ``loads`` (wheelsets, N_LOAD) and ``zeta`` (wheelsets,) as by-products."""
+    """dx/dt at time t; fills ``loads`` (wheelsets, N_LOAD) and ``zeta`` (wheelsets,) as by-products.
+    Inlined into its compiled callers (the RK4 kernel's four stages): a call passes ``sy`` and
+    ``w``, some 60 arrays, each counted by numba at the call, which cost straight track 7-10 % of
+    the RK4 kernel's time once the curve terms' arrays had joined them (scenes/ref.yaml, 2026-12-21)."""
     X, V, A = kinematics(t, sy.law)
     track_under(X, V, A, sy.s_body, sy.track, zeta, w.zetad, w.zetadd)
     rhs_given(X, V, A, x, sy, zeta, w.zetad, w.zetadd, xdot, loads, w)
