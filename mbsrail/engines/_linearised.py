@@ -1,5 +1,6 @@
 """The frequency engine's linear vehicle: the Jacobians of the assembled model's right-hand side
-(:func:`mbsrail.engines.reference.rhs_at`, the same as the reference engine's), the output
+(:func:`mbsrail.model.rhs.rhs_at`'s, the reference engine's, with its straight-track System built once
+per Jacobian: :func:`mbsrail.model.rhs.straight_system`), the output
 matrices, the quadrature grid and the transfer functions (the equations are in
 :mod:`mbsrail.engines.frequency`). Shared by the engine, its statistical linearisation
 (:mod:`._equivalent`) and its instability message (:mod:`._stability_probe`).
@@ -12,8 +13,7 @@ import numpy as np
 
 from mbsrail.core.coordinates import LOAD, N_LOAD, SEED_LAYOUT, Layout
 from mbsrail.core.jit import njit
-from mbsrail.engines.reference import rhs_at
-from mbsrail.model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, reference_table
+from mbsrail.model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, make_work, reference_table, rhs_given, straight_system
 from mbsrail.physics.profile_contact import NPT, PT_R, ProfileContact
 from mbsrail.physics.wheelrail import ContactConstants, creepages
 
@@ -33,6 +33,7 @@ def _jacobians(V, minv, K, C, cc, cn, eps, J, LJ, NJ, tab):
     constants ``cn`` of the contact ``cc``) with respect to [x (38), zeta (4), zeta' (4), zeta'' (4)]
     (the seed's sizes; any layout's from the arrays, ``tab`` the state's index table)."""
     n_state, nw = J.shape[0], tab.shape[0]
+    sy, work = straight_system(minv, K, C, cc, tab), make_work(n_state, nw, 1, 0)  # rhs_at's, built once
     x = np.zeros(n_state)
     z = np.zeros(3 * nw)
     xd = np.empty(n_state)
@@ -48,7 +49,7 @@ def _jacobians(V, minv, K, C, cc, cn, eps, J, LJ, NJ, tab):
             zeta = z[0:nw].copy()
             zetad = z[nw:2 * nw].copy()
             zetadd = z[2 * nw:3 * nw].copy()
-            rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xd, loads, tab)
+            rhs_given(0.0, V, 0.0, x, sy, zeta, zetad, zetadd, xd, loads, work)  # rhs_at(x, V, ...)
             for i in range(n_state):
                 J[i, col] += w * xd[i]
             for j in range(nw):

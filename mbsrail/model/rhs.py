@@ -597,11 +597,11 @@ def rhs(t, x, sy, xdot, loads, zeta, w):
 
 
 @njit
-def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
-    """dx/dt at speed V (no acceleration) with the alignment under each wheelset given:
-    ``zeta`` and its time derivatives ``zetad``, ``zetadd`` (linearisation with respect to
-    the track); ``tab`` the state's index table (:func:`reference_table`). Only what
-    :func:`rhs_given` reads of a :class:`System` is needed."""
+def straight_system(minv, K, C, cc, tab):
+    """The :class:`System` on straight track with the alignment given (what :func:`rhs_given`
+    reads of it: M^-1, K, C, the contact and the index table ``tab``), for linearisation with
+    respect to the track; with :func:`make_work` (x.size, wheelsets, 1, 0), built once per
+    Jacobian rather than per evaluation."""
     start, cols = suspension_pattern(K, C)
     z1 = np.zeros(1)
     i1 = np.zeros(1, dtype=np.int64)
@@ -610,7 +610,15 @@ def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
     i0 = np.zeros(0, dtype=np.int64)
     nobody = CurveBodies(z1, z1, 0, i1, i1, i1, z1, z1, z1, z1, i1, z1, 9.81, 0.0, none, i1 - 1, none,
                          LinearTerms(i0, i0, i0, i0, i0))
-    sy = System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1, tab,
-                straight, nobody)
+    return System(minv, K, C, start, cols, cc, SpeedLaw(z1, z1, z1, z1), AlignmentGrid(z1, z1, z1, 1.0), z1, tab,
+                  straight, nobody)
+
+
+@njit
+def rhs_at(x, V, minv, K, C, cc, zeta, zetad, zetadd, xdot, loads, tab):
+    """dx/dt at speed V (no acceleration) with the alignment under each wheelset given:
+    ``zeta`` and its time derivatives ``zetad``, ``zetadd`` (linearisation with respect to
+    the track); ``tab`` the state's index table (:func:`reference_table`). Only what
+    :func:`rhs_given` reads of a :class:`System` is needed (:func:`straight_system`)."""
     w = make_work(x.size, zeta.size, 1, 0)
-    rhs_given(0.0, V, 0.0, x, sy, zeta, zetad, zetadd, xdot, loads, w)
+    rhs_given(0.0, V, 0.0, x, straight_system(minv, K, C, cc, tab), zeta, zetad, zetadd, xdot, loads, w)
