@@ -42,8 +42,9 @@ def main() -> int:
         V, g = scene.track.speed_kmh / 3.6, run.model.vehicle.g
         kappa, cant = np.abs(ch["wheelset1/kappa"]), ch["wheelset1/cant"]
         i = int(np.argmax(kappa))
-        phi = math.asin(abs(cant[i]) / 1.5)
-        deficiency = (V * V * kappa[i] / g) * 1.5 - abs(cant[i])  # mm of cant the speed lacks
+        spacing = run.model.route.spacing  # the rail spacing 2 l_r the cant is measured over
+        phi = math.asin(abs(cant[i]) / spacing)
+        deficiency = (V * V * kappa[i] / g) * spacing - abs(cant[i])  # the cant the speed lacks [m]
         a_nc = V * V * kappa[i] * math.cos(phi) - g * math.sin(phi)
         cv = s["curving"]["wheelsets"]
         flanged = [w for w, v in cv.items() if v["max_flange_force_N"] > 0.0]
