@@ -69,6 +69,8 @@ ROW_PHI, ROW_DPHI, ROW_DZ = 4 * NPT, 4 * NPT + 1, 4 * NPT + 2
 N_ROWS = 4 * NPT + 3
 NO_GAP = 1.0  # [m] gap of a missing second candidate: never reached
 
+RISE_FULL = 2e-6  # [m] a second candidate whose hump is lower than this fades out (faded_gap)
+
 # mypy cannot read fields computed at import: ContactConstants' fields and the table's
 ProfileContact = collections.namedtuple(  # type: ignore[misc]
     "ProfileContact", ContactConstants._fields + ("u0", "du", "n_grid", "tab"))
@@ -116,6 +118,22 @@ def _kalker_vec(a_over_b: np.ndarray, nu: float):
     return [np.interp(s, _S, np.array([_lagrange_nu(r, nu) for r in tab])) for tab in (_C11, _C22, _C23)]
 
 
+def faded_gap(gap2: np.ndarray, rise2: np.ndarray) -> np.ndarray:
+    """The gap the kernel gives a second candidate: g2 / w with w = S(min(1, rise / RISE_FULL))
+    (S the smoothstep 3t^2 - 2t^3),
+    so that its load fades to zero as the hump separating it from the contact sinks to nothing
+    (where the two dips merge into one band and the candidate ceases to exist). Cutting it at a
+    fixed rise made its load, and the wheel/rail forces, jump by some 10 % within one 5 um cell
+    (S1002/60E1 near |y| = 0.4 mm), which no steady state can sit across. At a contact jump
+    g2 = 0, so both points still share the load equally from either side. RISE_FULL = 2 um lies
+    below the rise at S1002/60E1's tread jump (4.3 um): there nothing changes."""
+    t = np.clip(np.nan_to_num(np.asarray(rise2, float), nan=0.0) / RISE_FULL, 0.0, 1.0)
+    w = t * t * (3.0 - 2.0 * t)  # smoothstep: no kink in the load where the fade begins
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(w > 0.0, gap2 / w, NO_GAP)
+    return np.minimum(np.where(np.isfinite(g), g, NO_GAP), NO_GAP)
+
+
 def grid_table(df, E: float, nu: float, kalker=(None, None, None), du: float = GRID_DU):
     """The numba table (N_ROWS, n) on a uniform grid in u from a geometry table ``df``
     (:mod:`mbsrail.profiles.contact_table` columns), and facts about it for ``derived``."""
@@ -143,7 +161,8 @@ def grid_table(df, E: float, nu: float, kalker=(None, None, None), du: float = G
             for k in ("r", "gamma", "Yc", "Zc", "kw", "kr"):
                 col[f"{k}2_{X}"] = np.where(missing, col[f"{k}_{X}"], col[f"{k}2_{X}"])
             r, g = col[f"r2_{X}"], col[f"gamma2_{X}"]
-            gap = np.where(missing | ~np.isfinite(col[f"gap2_{X}"]), NO_GAP, np.maximum(col[f"gap2_{X}"], 0.0))
+            gap = np.where(missing | ~np.isfinite(col[f"gap2_{X}"]), NO_GAP,
+                           faded_gap(np.maximum(col[f"gap2_{X}"], 0.0), col[f"rise2_{X}"]))
             gw = g - s * col["phi"]
             kwx = np.cos(gw) / r
         else:
@@ -197,7 +216,7 @@ def equivalent_table(df, amplitude: float, n: int = 2048):
     out["dr"] = out["r_L"] - out["r_R"]
     for X in ("L", "R"):
         out[f"n_{X}"] = np.ones(y.size, dtype=int)
-        for k in ("gap2", "r2", "gamma2", "sw2", "ur2", "kw2", "kr2", "Yc2", "Zc2"):
+        for k in ("gap2", "rise2", "r2", "gamma2", "sw2", "ur2", "kw2", "kr2", "Yc2", "Zc2"):
             out[f"{k}_{X}"] = np.full(y.size, np.nan)
     return pd.DataFrame(out)
 

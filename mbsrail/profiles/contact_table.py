@@ -41,6 +41,8 @@ Columns of the table (one row per ``y``, sorted; ``X`` is ``L`` or ``R``):
                       flange) is within ``two_point_gap`` of the rail
 ``gap2_X`` ...        that second candidate: gap [m] and ``r2_X``, ``gamma2_X``, ``sw2_X``,
                       ``ur2_X``, ``Yc2_X``, ``Zc2_X``, ``kw2_X``, ``kr2_X`` (NaN where none)
+``rise2_X``           the hump of the gap between the contact and that candidate, above the
+                      candidate's gap [m]: 0 where the two dips merge into one band
 ``res_X``             residual at the contact: vertical gap between wheel and rail points [m]
 ``resn_X``            residual of the normals: difference of the two tangent slopes [-]
 ``jump``              True on the two rows that bracket a contact jump
@@ -69,7 +71,7 @@ from mbsrail.profiles.core import Profile, ProfileError, incline, rail_top_and_g
 from mbsrail.profiles.readers import read_profile
 from mbsrail.profiles.standard import standard_rail, standard_wheel
 
-TABLE_VERSION = 1  # bump when the columns or the method change: old cache entries are then unused
+TABLE_VERSION = 2  # bump when the columns or the method change: old cache entries are then unused
 FAST = 5e-4  # [m] a contact point moving more than this in one step of y is examined for a jump
 
 
@@ -307,27 +309,31 @@ def _point(side: Side, ys: float, ph: float, zc: float, s: float) -> dict:
     }
 
 
-def _second(side: Side, ys: float, ph: float, zc: float, s1: float) -> tuple[float, dict | None]:
+def _second(side: Side, ys: float, ph: float, zc: float, s1: float) -> tuple[float, dict | None, float]:
     """The best other candidate contact on this wheel: a local minimum of the gap at least 2 mm
-    from the contact and separated from it by a rise of the gap (tread vs flange)."""
+    from the contact and separated from it by a rise of the gap (tread vs flange). Returns its
+    gap, its point and that rise: the hump of the gap between the two, above the candidate's gap
+    (it shrinks to 0 where the two dips merge into one band; the kernel fades the candidate out
+    as it does, :data:`mbsrail.physics.profile_contact.RISE_FULL`)."""
     gg = _gap_grid(side, ys, ph) + zc
     sg = side._sgrid
     i1 = int(np.searchsorted(sg, s1))
     loc = np.flatnonzero((gg[1:-1] <= gg[:-2]) & (gg[1:-1] <= gg[2:])) + 1
-    best, best_g = None, math.inf
+    best, best_g, best_hump = None, math.inf, math.nan
     for j in loc:
         if abs(sg[j] - s1) < 2e-3 or gg[j] >= best_g:
             continue
         a, b = sorted((i1, int(j)))
-        if np.max(gg[a : b + 1]) < gg[j] + 1e-6:
+        hump = float(np.max(gg[a : b + 1]))
+        if hump <= gg[j]:
             continue
-        best, best_g = j, gg[j]
+        best, best_g, best_hump = j, gg[j], hump
     if best is None:
-        return math.nan, None
+        return math.nan, None, math.nan
     s2, g, _ = _min_s(side, ys, ph, float(sg[best]))
     if abs(s2 - s1) < 1e-3:
         s2, g = float(sg[best]), float(best_g - zc)
-    return g + zc, _point(side, ys, ph, zc, s2)
+    return g + zc, _point(side, ys, ph, zc, s2), max(best_hump - (g + zc), 0.0)
 
 
 def _row(L: Side, R: Side, sol: _Sol, two_point_gap: float) -> dict:
@@ -340,8 +346,9 @@ def _row(L: Side, R: Side, sol: _Sol, two_point_gap: float) -> dict:
             row[f"{k}_{X}"] = p[k]
         row[f"Yc_{X}"] = sign * p["Y"]
         row[f"Zc_{X}"] = p["Z"]
-        g2, p2 = _second(side, ys, ph, sol.zc, s)
+        g2, p2, rise = _second(side, ys, ph, sol.zc, s)
         row[f"gap2_{X}"] = g2
+        row[f"rise2_{X}"] = rise
         for k in ("r", "gamma", "sw", "ur", "kw", "kr"):
             row[f"{k}2_{X}"] = p2[k] if p2 else math.nan
         row[f"Yc2_{X}"] = sign * p2["Y"] if p2 else math.nan

@@ -92,8 +92,8 @@ def test_profiles_match_the_time_domain_at_the_critical_points():
     """6 realisations x 65 s of the reference engine on the table (non-linear, two-point contact)
     against the frequency engine (tangent, the scene's method): at the front and rear floor points,
     which carry the largest r.m.s., within 9.4 %, the largest gap README's Verification states for
-    the statistical linearisation (c_yb = 1e5). Measured: -2.8 / -5.0 %; the centre (not asserted)
-    is under-predicted by 16 %: README's Verification."""
+    the statistical linearisation (c_yb = 1e5). Measured (tools/verify_frequency.py profiles):
+    -2.8 / -4.8 %; the centre (not asserted) is under-predicted by 15 %: README's Verification."""
     from mbsrail.commands.compare import time_domain
 
     td = time_domain(mbsrail.load_scene(PROFILES, {"simulation.engine": "reference", "output.mcap": False}), 6,

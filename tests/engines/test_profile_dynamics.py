@@ -228,6 +228,30 @@ def test_flange_contact_is_a_contact_point_not_a_spring():
     assert (Y1 - y_sig) / Q1 < 0 and abs((Y1 - y_sig) / Q1) <= math.tan(g) * 1.0001
 
 
+def test_wheel_rail_forces_do_not_jump_where_a_second_contact_point_vanishes():
+    """New S1002 on 60E1: near |y| = 0.4 mm the hump of the gap between a wheel's contact and its
+    second candidate sinks to nothing, 7 um above the rail, well within the elastic approach.
+    Dropping the candidate there made F_y jump by 700 N within one 5 um cell of the table, some
+    130 times the steps beside it; the candidate now fades out with its hump
+    (mbsrail.physics.profile_contact.faded_gap). Across the tread and the flange's onset (to 6.2
+    mm, with the creepage of rolling at V) no 5 um step of F_y, Q1 or Q2 is more than 10 times
+    the larger of its neighbours."""
+    sc = mbsrail.load_scene("scenes/ref_profiles.yaml", NO_TRACK)
+    m = build_model(sc)
+    c = m.contact
+    from mbsrail.physics.profile_contact import profile_wheelset_loads
+
+    k0, k1 = (int(round((u - c.u0) / c.du)) for u in (-6.2e-3, 6.2e-3))
+    rows = [profile_wheelset_loads(c.u0 + k * c.du, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m.V, c)
+            for k in range(k0, k1 + 1)]
+    F = np.array([[r[0], r[7], r[8]] for r in rows])
+    d = np.abs(np.diff(F, axis=0))
+    beside = np.maximum(np.vstack([d[1:], d[-1:]]), np.vstack([d[:1], d[:-1]]))
+    assert (d / (beside + 1e-9)).max() < 10.0
+    tread = np.abs(c.u0 + np.arange(k0, k1) * c.du) < 1e-3
+    assert d[tread, 0].max() < 350.0  # N per 5 um on the tread (the dropped candidate: 700 N in one)
+
+
 @pytest.mark.parametrize("formulation", ["rigid"])
 def test_exudyn_and_reference_agree_on_profiles(formulation):
     pytest.importorskip("exudyn")
