@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mbsrail.analyses.curving_cases import check_case, check_direction, solve_case
+from mbsrail.analyses.safety import flange_angle_deg, nadal_limit
 from mbsrail.engines import get_engine
 from mbsrail.errors import InputError
 from mbsrail.model import build_model
@@ -149,4 +150,6 @@ def steady_curving(scene: Scene | str | Path | Mapping[str, Any], *, radius: flo
         check_direction(direction)
     except InputError as exc:
         raise SceneError(str(exc)) from None
-    return solve_case(build_model(scene, alignment=False), float(radius), float(cant), float(speed), direction)
+    model = build_model(scene, alignment=False)
+    nadal = nadal_limit(math.radians(flange_angle_deg(scene, model)[0]), float(scene.contact.mu))
+    return solve_case(model, float(radius), float(cant), float(speed), direction, nadal)

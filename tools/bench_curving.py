@@ -74,8 +74,8 @@ def main() -> None:
     # iteration more (a central-difference Jacobian, 2 (n + nw) residuals, and one solve)
     lay = model.layout
     m_unknowns = lay.n_dof + lay.n_wheelsets
-    t0 = median_time(lambda: curving.steady_state(model, 1200.0, 0.12, 160.0 / 3.6, max_iter=0), 5 * args.repeat)
-    t1 = median_time(lambda: curving.steady_state(model, 1200.0, 0.12, 160.0 / 3.6, max_iter=1), 5 * args.repeat)
+    t0 = median_time(lambda: curving.steady_state(model, 1200.0, 0.12, 160.0 / 3.6, max_iter=0, transient=False), 5 * args.repeat)
+    t1 = median_time(lambda: curving.steady_state(model, 1200.0, 0.12, 160.0 / 3.6, max_iter=1, transient=False), 5 * args.repeat)
     t_res = (t1 - t0) / (2 * m_unknowns + 1)
     iters = case.state.iterations
 

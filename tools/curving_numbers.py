@@ -19,6 +19,8 @@
 - with --crosscheck, the cross-check's curve check (mbsrail.commands.crosscheck.curve_check)
   through 80 m Bloss and clothoid transitions and a 40 m Bloss one into 1200 m / 120 mm at
   160 km/h, 4 s, at 1 ms and 2.5 ms steps: the worst mean and r.m.s. differences (minutes);
+- with --profiles, quasi-static curving on S1002 / 60E1 over a grid of 24 cases: how many have a
+  steady state with Newton alone and with the pseudo-transient fallback (a minute);
 - with --front, the design scenes/designs/stability_curving.yaml (NSGA-II, 601 evaluations,
   serial: some minutes) and the two ends of its Pareto front with the reference vehicle.
 Prints the machine and the date.
@@ -214,11 +216,33 @@ def transitions() -> None:
               f"{worst_mean:.2%}, worst r.m.s. difference {worst_rms:.2%} ({'ok' if res['ok'] else 'FAIL'})")
 
 
+def profile_grid() -> None:
+    """Quasi-static curving on S1002 / 60E1 1:40 (scenes/curve_profiles.yaml) over radii
+    3000/1200/800/600 m x 80/120/160 km/h x cant 0/120 mm: how many cases have a steady state with
+    Newton alone and with the pseudo-transient fallback, and what the others' last iterates show."""
+    from mbsrail.analyses import curving_cases as cc
+
+    model = build_model(mbsrail.load_scene(ROOT / "scenes" / "curve_profiles.yaml"), alignment=False)
+    grid = [(r, h, v) for r in (3000.0, 1200.0, 800.0, 600.0) for v in (80.0, 120.0, 160.0) for h in (0.0, 0.12)]
+    ptc = cv.PTC_ITER
+    for label, iters in (("Newton alone", 0), ("Newton, then pseudo-transient continuation", ptc)):
+        cv.PTC_ITER = iters
+        cases = [cc.solve_case(model, r, h, v) for r, h, v in grid]
+        print(f"profiles, {label}: {sum(c.state.converged for c in cases)} of {len(cases)} cases converge")
+    cv.PTC_ITER = ptc
+    for c in cases:
+        if not c.state.converged:
+            climb = max(w.climbing_yq for w in c.wheelsets)
+            print(f"  no steady state: R {c.radius:.0f} m, cant {c.cant * 1e3:.0f} mm, {c.speed_kmh:.0f} km/h "
+                  f"(a_nc {c.a_nc:.2f} m/s2): last iterate's Y/Q towards a flange {climb:.2f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--front", action="store_true", help="also run the stability/curving design (minutes)")
     p.add_argument("--exudyn", action="store_true", help="also hold the quasi-static state on the Exudyn engine")
     p.add_argument("--crosscheck", action="store_true", help="also the engines through transitions (minutes)")
+    p.add_argument("--profiles", action="store_true", help="also the quasi-static grid on S1002 / 60E1 (a minute)")
     a = p.parse_args(argv)
     print(f"# {platform.node()} ({os.cpu_count()} cores), {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
           f"mbsrail {mbsrail.__version__}")
@@ -235,6 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         exudyn_hold()
     if a.crosscheck:
         transitions()
+    if a.profiles:
+        profile_grid()
     if a.front:
         from mbsrail.commands.design import main as design
 

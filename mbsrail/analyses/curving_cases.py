@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mbsrail.analyses import curving
-from mbsrail.analyses.safety import FLANGE_ANGLE_CIRCULAR_DEG, nadal_limit
+from mbsrail.analyses.safety import model_flange_angle_deg, nadal_limit
 from mbsrail.core.channels import flange_share
 from mbsrail.core.coordinates import LOAD
 from mbsrail.errors import InputError
@@ -172,25 +172,43 @@ def solve_case(model: Model, radius: float, cant: float, speed_kmh: float, direc
                nadal: float | None = None, start: curving.Steady | None = None) -> CurvingCase:
     """One case (radius [m] and cant [m] as magnitudes, ``direction`` 'left' or 'right'), from
     ``start`` (a neighbouring case's state; else continuation, :func:`curving.solve`).
-    ``nadal``: the Y/Q limit (default: :func:`mbsrail.analyses.safety.nadal_limit` at 70 deg and the contact's mu)."""
+    ``nadal``: the Y/Q limit (default: :func:`mbsrail.analyses.safety.nadal_limit` at the model's
+    flange angle, :func:`~mbsrail.analyses.safety.model_flange_angle_deg`, and the contact's mu)."""
     check_direction(direction)
     sign = 1.0 if direction == "left" else -1.0
     V = speed_kmh / 3.6
     where = f"R = {radius:g} m, cant {cant * 1e3:g} mm, {speed_kmh:g} km/h {direction}"
+    if nadal is None:
+        nadal = nadal_limit(math.radians(model_flange_angle_deg(model)[0]), float(model.contact.mu))
     try:
         state = curving.solve(model, sign * radius, sign * cant, V, start)
-        failure = None
+        unsolved = None
     except curving.CurvingError as exc:
-        state, failure = exc.state, f"{where}: no steady state (the last attempt: {exc})"
+        state, unsolved = exc.state, str(exc)
     ws = wheelsets(model, state)
-    if failure is None:
-        if nadal is None:
-            nadal = nadal_limit(math.radians(FLANGE_ANGLE_CIRCULAR_DEG), float(model.contact.mu))
+    if unsolved is None:
         why = verdict(ws, nadal)
         failure = None if why is None else f"{where}: {why}"
+    else:
+        failure = f"{where}: {unsolved}; {last_iterate(ws, nadal, state)}"
     g, spacing = model.vehicle.g, model.route.spacing
-    return CurvingCase(float(radius), float(cant), float(speed_kmh), direction, state.a_nc, state.a_nc * spacing / g,
+    a_nc = curving.uncompensated(sign * radius, sign * cant, V, spacing, g)  # the case's, not the last iterate's
+    return CurvingCase(float(radius), float(cant), float(speed_kmh), direction, a_nc, a_nc * spacing / g,
                        ws, state, failure)
+
+
+def last_iterate(ws: Sequence[WheelsetCurving], nadal: float, state: curving.Steady) -> str:
+    """What the last iterate of a case without a steady state says: is it near a limit of the
+    vehicle (a flange climbing, a wheel lifting) or did the solver give up short of one?"""
+    climb = max((w.climbing_yq for w in ws), default=math.nan)
+    q_min = min(min(w.Q_left, w.Q_right) for w in ws)
+    text = (f"at the last iterate (R = {abs(state.radius):.0f} m) the largest Y/Q towards a flange is {climb:.2f} "
+            f"against Nadal's {nadal:.2f} and the smallest wheel load {q_min / 1e3:.1f} kN")
+    if climb > nadal:
+        return text + ": the wheel would climb the rail"
+    if not q_min > 0:
+        return text + ": a wheel lifts"
+    return text + " (no limit reached: the solver did not settle)"
 
 
 def sweep(model: Model, radii: Sequence[float], cants: Sequence[float], speeds_kmh: Sequence[float],

@@ -43,6 +43,7 @@ from mbsrail.analyses import filters
 from mbsrail.analyses.criteria import _numbers, prudhomme_limit_N, sum_y
 from mbsrail.core.channels import flange_share
 from mbsrail.model import static_wheel_load
+from mbsrail.physics.profile_contact import NPT, PT_G
 from mbsrail.physics.speed import distance_travelled
 
 LOW_PASS_HZ = 20.0
@@ -247,15 +248,18 @@ def _section(sig: dict[str, dict[str, np.ndarray]], s: np.ndarray, s0: float, s1
 
 
 def flange_angle_deg(scene, model) -> tuple[float, str]:
-    """beta for Nadal: ``output.safety.flange_angle_deg`` if set; with ``contact.geometry:
-    profiles`` the steepest contact angle of the model's contact table (the flange's); else 70 deg."""
+    """beta for Nadal: ``output.safety.flange_angle_deg`` if set, else :func:`model_flange_angle_deg`."""
     cfg = scene.output.safety
     if cfg.flange_angle_deg is not None:
         return cfg.flange_angle_deg, "output.safety.flange_angle_deg"
+    return model_flange_angle_deg(model)
+
+
+def model_flange_angle_deg(model) -> tuple[float, str]:
+    """beta for Nadal from the model's contact: with ``contact.geometry: profiles`` the steepest
+    contact angle of its contact table (the flange's); else 70 deg."""
     tab = getattr(model.contact, "tab", None)
     if tab is not None:
-        from mbsrail.physics.profile_contact import NPT, PT_G  # the table's layout; the model has built it already
-
         gamma = np.asarray(tab)[:, [p * NPT + PT_G for p in range(4)]]
         return float(np.degrees(np.max(np.abs(gamma)))), "the steepest contact angle of the profiles' contact table"
     return FLANGE_ANGLE_CIRCULAR_DEG, "70 deg, the usual flange angle of the circular contact"

@@ -63,9 +63,6 @@ def build_parser(prog: str = "mbsrail curving") -> argparse.ArgumentParser:
         MAX_SPEED_KMH,
         MIN_SPEED_KMH,
     )
-    from mbsrail.analyses.safety import (  # lazy: numba's compiled model, after the input checks
-        FLANGE_ANGLE_CIRCULAR_DEG as FLANGE_ANGLE_DEG,
-    )
     p = kit.parser(prog, "Quasi-static curving: the steady state of the scene's vehicle in constant curves.",
                    "scenes/ref.yaml --radius 3000 1200 600 --speed 120 160 --cant 120 --out logs/curving",
                    scene="scene file (YAML): the vehicle, contact and rail spacing (track.route.rail_spacing); "
@@ -79,8 +76,10 @@ def build_parser(prog: str = "mbsrail curving") -> argparse.ArgumentParser:
                    help=f"cants [mm]: the outer rail's height above the inner, 0 to {MAX_CANT * 1e3:g} mm (default 0)")
     p.add_argument("--direction", choices=("left", "right"), default="left",
                    help="which way the curves turn (left: the centre on +y, wheel 1's side)")
-    p.add_argument("--flange-angle", type=_numbers("--flange-angle", "deg"), default=FLANGE_ANGLE_DEG,
-                   help="flange angle beta of Nadal's limit (tan beta - mu)/(1 + mu tan beta), mu = contact.mu [deg]")
+    p.add_argument("--flange-angle", type=_numbers("--flange-angle", "deg"), default=None,
+                   help="flange angle beta of Nadal's limit (tan beta - mu)/(1 + mu tan beta), mu = contact.mu [deg] "
+                        "(default: the scene's output.safety.flange_angle_deg, else the steepest contact angle of "
+                        "its profiles' contact table, else 70 deg)")
     p.add_argument("--no-figures", action="store_true", help="write the CSV and the summary only")
     return p
 
@@ -103,7 +102,8 @@ def check_args(args, speeds: list[float]) -> None:
         check_case(args.radius[0], h / 1e3, speeds[0], ("--radius", "--cant", "--speed"), 1e3, "mm")
     for v in speeds:
         check_case(args.radius[0], 0.0, v, ("--radius", "--cant", "--speed"))
-    check_value("--flange-angle", args.flange_angle, 45.0, 89.0, "deg", "a flange angle")
+    if args.flange_angle is not None:
+        check_value("--flange-angle", args.flange_angle, 45.0, 89.0, "deg", "a flange angle")
     n = len(args.radius) * len(speeds) * len(args.cant)
     kit.refuse_work("--radius", n, MAX_CASES, "cases", f"{len(args.radius)} radii x {len(speeds)} speeds x "
                     f"{len(args.cant)} cants, about 10 ms each; give fewer --radius, --speed or --cant values")
@@ -115,6 +115,7 @@ def _main(args, work: kit.Work) -> int:
         sweep,
     )
     from mbsrail.analyses.safety import (  # lazy: numba's compiled model, after the input checks
+        flange_angle_deg,
         nadal_limit,
     )
     from mbsrail.model import build_model  # lazy: numba's compiled model, after the input checks
@@ -124,16 +125,19 @@ def _main(args, work: kit.Work) -> int:
     radii, cants = sorted(set(args.radius), reverse=True), [h / 1e3 for h in dict.fromkeys(args.cant)]
     speeds = list(dict.fromkeys(speeds))
     mu = float(scene.contact.mu)
-    nadal = nadal_limit(math.radians(args.flange_angle), mu)
     out = work.open(args.out, f"{scene.name}-curving", FILES, args.overwrite)
+    model = build_model(scene, alignment=False)
+    beta, beta_source = ((args.flange_angle, "--flange-angle") if args.flange_angle is not None
+                         else flange_angle_deg(scene, model))
+    nadal = nadal_limit(math.radians(beta), mu)
     summary = work.summary
     summary.update(provenance(scene))
     summary.update({
-        "engine": "the shared right-hand side (mbsrail.model.rhs), Newton at every velocity zero",
+        "engine": "the shared right-hand side (mbsrail.model.rhs) at every velocity zero: Newton, pseudo-transient "
+                  "continuation where it does not converge",
         "grid": {"radii_m": radii, "speeds_kmh": speeds, "cants_m": cants, "direction": args.direction},
-        "nadal": {"flange_angle_deg": args.flange_angle, "mu": mu, "limit": nadal},
+        "nadal": {"flange_angle_deg": beta, "flange_angle_source": beta_source, "mu": mu, "limit": nadal},
         "columns": {c: UNITS[c] for c in COLUMNS}, "sign_conventions": SIGNS, "timing_s": {}})
-    model = build_model(scene, alignment=False)
     n = len(radii) * len(speeds) * len(cants)
     cases, seconds = [], []
     bar = kit.progress(n, "curving", "cases", quiet=args.quiet)
@@ -163,7 +167,7 @@ def _main(args, work: kit.Work) -> int:
     if not args.no_figures and valid:
         t1 = time.perf_counter()
         title = (f"{scene.name}: quasi-static curving, {args.direction} curves "
-                 f"(Nadal {nadal:.2f}: beta {args.flange_angle:g} deg, mu {mu:g})")
+                 f"(Nadal {nadal:.2f}: beta {beta:.3g} deg, mu {mu:g})")
         for name, x in (("curving_radius.png", "radius"), ("curving_deficiency.png", "deficiency")):
             work.stop.check()
             out.write(name, functools.partial(_figure, cases=valid, x=x, nadal=nadal, title=title),

@@ -190,9 +190,10 @@ def test_a_section_shorter_than_one_window_is_not_evaluated():
 # runs
 
 
-def test_ref_profiles_run_shows_processed_values_peaks_and_a_verdict(tmp_path):
+def test_ref_profiles_run_shows_processed_values_peaks_and_a_verdict(tmp_path, monkeypatch):
     """scenes/ref_profiles.yaml at 200 km/h: single 5 ms samples reach |Y/Q| > 2 and Q = 0 near
     t = 9.7-10 s (issue 19); 11 s on the reference engine include them."""
+    monkeypatch.setenv("COLUMNS", "160")  # the table's rows unwrapped, whatever the numbers' widths
     out = tmp_path / "run"
     code, stdout, err = invoke_module("mbsrail.run", [
         REF_PROFILES, "--set", "simulation.engine=reference", "--set", "simulation.duration=11",

@@ -23,6 +23,7 @@ import mbsrail
 
 ROOT = Path(__file__).resolve().parents[2]
 REF = str(ROOT / "scenes" / "ref.yaml")
+PROFILES = str(ROOT / "scenes" / "curve_profiles.yaml")
 # the columns as issue 19 item 5 lists them, in its order
 COLUMNS = ["radius_m", "cant_m", "speed_kmh", "cant_deficiency_mm", "a_nc_ms2", "wheelset", "y_mm", "aoa_mrad",
            "Y_left_kN", "Y_right_kN", "Q_left_kN", "Q_right_kN", "yq_left", "yq_right", "flange_force_kN",
@@ -172,13 +173,20 @@ def test_flange_climbing_beyond_nadal_exits_3_with_the_last_state(tmp_path):
 
 
 def test_no_steady_state_exits_3_with_the_reason(tmp_path):
+    # S1002 / 60E1 at 160 km/h in a 600 m curve with 120 mm cant (a_nc 2.5 m/s2, far beyond any
+    # permitted cant deficiency): neither Newton nor pseudo-transient continuation settles, also by
+    # continuation in the load. (Which absurd case does so depends on the solver: on the seed's
+    # conical contact every such case now converges, to a state with a wheel lifted.)
     out = tmp_path / "o"
-    code, _, err = curving([REF, "--radius", "3000", "800", "--speed", "220", "--out", out, "--quiet"])
+    code, _, err = curving([PROFILES, "--radius", "3000", "600", "--speed", "160", "--cant", "120", "--out", out,
+                            "--quiet", "--no-figures"])
     assert code == 3, err
-    assert "Traceback" not in err and "no steady state" in err and "R = 800 m" in err
+    assert "Traceback" not in err and "no steady state found" in err and "R = 600 m" in err
+    assert "no limit reached: the solver did not settle" in err  # the last iterate is not at Nadal or lift-off
     s = json.loads((out / "summary.json").read_text())
     failed = s["failed"][0]
     assert failed["converged"] is False and failed["residual_N"] > 1e-6 and len(failed["wheelsets"]) == 4
+    assert s["nadal"]["flange_angle_source"].startswith("the steepest contact angle")
     _, rows = read_csv(out / "curving.csv")
     assert {r["radius_m"] for r in rows} == {3000.0}
 
@@ -207,16 +215,17 @@ def test_a_wheel_lifting_exits_3_with_the_last_state(tmp_path):
 
 def test_a_singular_jacobian_is_a_failed_case_not_a_traceback(tmp_path):
     # 150 m at 200 km/h (a_nc 21 m/s2): from centred running Newton's Jacobian becomes singular
-    # (numpy's LinAlgError inside the compiled solver), then the continuation does not converge.
-    # (Which absurd case does so depends on Newton's path: 300 km/h did until the curve's
-    # second-order terms of issue 19's tight curve, and runs out of iterations now.)
+    # (numpy's LinAlgError inside the compiled solver), which is recorded, not raised; pseudo-
+    # transient continuation (its Jacobian shifted by D / dt) then finds the state, with a wheel
+    # lifted, and the command says so.
     from mbsrail.analyses import curving as cv
     from mbsrail.model import build_model
 
     model = build_model(mbsrail.load_scene(REF), alignment=False)
-    direct = cv.steady_state(model, 150.0, 0.0, 200 / 3.6)
+    direct = cv.steady_state(model, 150.0, 0.0, 200 / 3.6, transient=False)
     assert not direct.converged and direct.iterations == -1  # the singular Jacobian, recorded
+    assert cv.steady_state(model, 150.0, 0.0, 200 / 3.6).converged
     out = tmp_path / "o"
     code, _, err = curving([REF, "--radius", "150", "--speed", "200", "--out", out, "--quiet"])
-    assert code == 3 and "Traceback" not in err and "no steady state" in err, err
+    assert code == 3 and "Traceback" not in err and "lifts" in err, err
     assert json.loads((out / "summary.json").read_text())["cases"]["failed"] == 1

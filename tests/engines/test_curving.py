@@ -307,6 +307,34 @@ def test_time_domain_settles_on_the_quasi_static_state(curve_run):
     assert np.abs(st.loads[:, LOAD["Y_sigma"]]).max() > 1e3  # the case is in flange contact
 
 
+def test_quasi_static_state_on_profiles_is_the_time_domain_steady_state(monkeypatch):
+    """S1002 / 60E1 (scenes/curve_profiles.yaml) at 120 km/h in a 1200 m curve with 120 mm cant:
+    Newton alone does not converge, also by continuation (its steps cycle where the two-point
+    contact bends the forces), pseudo-transient continuation does; its state is the time-domain
+    steady state in the body of the curve (the vehicle 700 m past the transition, means over the
+    last 2 s) within 0.5 % for every wheelset's lateral position, angle of attack and wheel loads."""
+    R, cant, kmh = 1200.0, 0.12, 120.0
+    route = {"sections": [{"type": "straight", "length": 30}, {"type": "transition", "length": 120},
+                          {"type": "curve", "length": 900, "radius": R, "cant": cant}]}
+    sc = mbsrail.load_scene("scenes/curve_profiles.yaml", {
+        "track.irregularity.spectrum": "none", "track.speed_kmh": kmh, "track.route": route,
+        "simulation.duration": 24.0, "simulation.transient": 1.0, "output.mcap": False})
+    m = build_model(sc, alignment=False)
+    with monkeypatch.context() as mp:
+        mp.setattr(cv, "PTC_ITER", 0)
+        with pytest.raises(cv.CurvingError):
+            cv.solve(m, R, cant, kmh / 3.6)
+    st = cv.solve(m, R, cant, kmh / 3.6)
+    run = mbsrail.simulate(sc)
+    ch, last = run.channels, run.t >= run.t[-1] - 2.0
+    lay = m.layout
+    for j, w in enumerate(lay.wheelsets):
+        assert ch[f"{w}/y"][last].mean() == pytest.approx(st.q[lay.wheelset_y[j]], rel=5e-3)
+        assert ch[f"{w}/alpha"][last].mean() == pytest.approx(st.q[lay.wheelset_alpha[j]], rel=5e-3)
+        for k in (1, 2):
+            assert ch[f"{w}/wheel{k}/Q"][last].mean() == pytest.approx(st.loads[j, LOAD[f"Q{k}"]], rel=5e-3)
+
+
 def test_forces_do_not_jump_through_the_transition():
     """Curvature and cant are continuous (clothoid and Bloss transitions into a curve without
     flange contact), so the wheel forces are too: no change between two output samples (5 ms)
