@@ -308,6 +308,7 @@ def profile_contact_constants(scene: Scene, cc: ContactConstants, derived: dict)
     e3 = con["3mm"]
     out = {k: v for k, v in derived.items() if k in ("Q_0_N", "G_Pa")} | d | {
         "geometry_table_hash": info["hash"], "geometry_table_cached": info["cached"],
+        **({"geometry_table_cache_error": info["cache_error"]} if "cache_error" in info else {}),
         "tan_gamma_e_en15302": con,
         "tan_gamma_e_3mm": e3, "gamma_e": e3, "equivalent_amplitude_m": c.equivalent_amplitude,
         "hertz_a_m_at_Q0": pc.ca * pc.cbrt_Q0, "hertz_b_m_at_Q0": pc.cb * pc.cbrt_Q0, "a_over_b": pc.ca / pc.cb,

@@ -59,6 +59,7 @@ import hashlib
 import json
 import math
 import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -472,12 +473,29 @@ def geometry_table(
     seconds = time.perf_counter() - t0
     df.attrs["input_hash"] = h
     df.attrs["inputs"] = json.dumps(setup.digest() | {"grid": grid}, sort_keys=True)
+    info = {"hash": h, "cached": False, "seconds": seconds, "path": str(path) if path else None}
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
+        try:
+            _write_cache(df, path)
+        except OSError as exc:  # the cache is a convenience: a table that cannot be kept is still used
+            info["path"] = None
+            info["cache_error"] = f"{path.parent}: {exc.strerror or exc}"
+    return df, info
+
+
+def _write_cache(df: pd.DataFrame, path: Path) -> None:
+    """``df`` to ``path`` atomically, under a temporary name of this writer's own: two runs
+    building the same table at once each write theirs whole and the last rename wins (one shared
+    ``.tmp`` could be renamed while the other still writes it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=path.stem + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
         df.to_parquet(tmp, index=False)
         tmp.replace(path)
-    return df, {"hash": h, "cached": False, "seconds": seconds, "path": str(path) if path else None}
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 # --------------------------------------------------------------------------------------------

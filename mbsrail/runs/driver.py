@@ -62,6 +62,10 @@ def warnings(scene: Scene, summary: dict, processed: bool = False) -> list[str]:
     if fl is not None and math.isfinite(fl) and fl > 0:
         out.append(f"flange contact after the transient: a wheelset used up the clearance sigma/2 "
                    f"(max flange force {fl / 1e3:.2f} kN)")
+    cache = summary.get("derived", {}).get("geometry_table_cache_error")
+    if cache:
+        out.append(f"the contact-geometry table was built but could not be cached ({cache}): each run builds it "
+                   "again; set MBSRAIL_CACHE to a writable folder")
     return out
 
 

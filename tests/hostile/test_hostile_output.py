@@ -501,6 +501,60 @@ def test_disk_full_in_a_sink_keeps_the_run(monkeypatch, tmp_path):
     assert summary["files"]["log"] == "run.mcap"
 
 
+def test_an_unwritable_geometry_cache_does_not_stop_a_profile_run(monkeypatch, tmp_path):
+    """The contact-geometry table's cache is a convenience: where MBSRAIL_CACHE cannot hold it (here
+    a file, not a folder) the table is built, used, and the run says it could not keep it."""
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x")
+    monkeypatch.setenv("MBSRAIL_CACHE", str(blocker))
+    code, _, err = invoke("run", [str(ROOT / "scenes" / "ref_profiles.yaml"), *SHORT, "--out", str(tmp_path / "out")])
+    assert code == 0 and "Traceback" not in err, err
+    summary = assert_run_complete(tmp_path / "out")
+    assert "not-a-folder" in summary["derived"]["geometry_table_cache_error"]
+    assert any("could not be cached" in w and "MBSRAIL_CACHE" in w for w in summary["warnings"])
+
+
+def test_two_builders_of_one_geometry_table_both_finish(monkeypatch, tmp_path):
+    """Two builders of the same table into one cache folder at once (two runs of a new profile
+    pair), both with their files written before either renames it (a barrier in the writer):
+    each writes a temporary file of its own, both finish, and the cached table is whole. (With
+    one shared temporary name the second rename found no file.)"""
+    import threading
+
+    import mbsrail
+    from mbsrail.profiles.contact_table import geometry_table, setup_from_scene
+
+    setup = setup_from_scene(mbsrail.load_scene(ROOT / "scenes" / "ref_profiles.yaml"))
+    out, errors = [], []
+    written = threading.Barrier(2, timeout=60)
+    real = pd.DataFrame.to_parquet
+
+    def to_parquet(self, path, *a, **k):
+        real(self, path, *a, **k)
+        written.wait()
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", to_parquet)
+
+    def build():
+        try:
+            out.append(geometry_table(setup, cache_dir=tmp_path)[0])
+        except Exception as exc:  # noqa: BLE001 - the point of the test
+            errors.append(exc)
+
+    threads = [threading.Thread(target=build) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len(out) == 2, errors
+    monkeypatch.undo()
+    files = list(tmp_path.iterdir())
+    assert len(files) == 1 and files[0].suffix == ".parquet"  # no temporary file left
+    cached, info = geometry_table(setup, cache_dir=tmp_path)
+    assert info["cached"]
+    pd.testing.assert_frame_equal(cached, out[0])
+
+
 def test_disk_full_in_the_log_writer_leaves_a_salvageable_partial(monkeypatch, tmp_path):
     from mbsrail.recording import mcap_log
 
