@@ -1,11 +1,12 @@
 """Shared fixtures of the physics verification tests (issue 2, item 8).
 
 Scenes are built from the validated defaults (seed Table 1, ORE B176 low, 200 km/h) with typed
-dotted-key overrides, never by editing files. Runs are kept short: the whole suite has to fit in
-well under three minutes on two shared cores.
+dotted-key overrides, never by editing files. Runs are kept short.
 """
 from __future__ import annotations
 
+import os
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -16,6 +17,11 @@ from mbsrail.core.results import RunResult
 from mbsrail.engines import reference
 from mbsrail.model import Model, build_model
 from mbsrail.scene.schema import Scene, apply_overrides, scene_dict, scene_from_dict
+
+# One notebook-session id for the whole test session (tools/notebooks.py), set in pytest's main
+# process before pytest-xdist starts its workers, which inherit it: a notebook the docs build
+# executed in one worker is not executed again by the notebook test in another.
+os.environ.setdefault("MBSRAIL_NOTEBOOK_SESSION", f"{os.getpid()}-{time.time_ns()}")
 
 # A short run on the default irregular track: 3 s at 200 km/h, 1 s discarded.
 SHORT = {"simulation.duration": 3.0, "simulation.transient": 1.0}

@@ -25,9 +25,10 @@ ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "docs" / "notebooks"
 CACHE = ROOT / "build" / "docs-notebooks"
 CELL_TIMEOUT_S = 300
-# Which run executed a copy: set once per test session (the first import in the pytest process) and
-# inherited by the docs build it starts, so a notebook the site build of tests/project/test_docs.py executed
-# is not executed a second time by tests/project/test_notebooks.py in the same session.
+# Which run executed a copy: set once per test session (tests/conftest.py sets it in pytest's main
+# process, so that pytest-xdist's workers share it) and inherited by the docs build it starts, so a
+# notebook the site build of tests/project/test_docs.py executed is not executed a second time by
+# tests/project/test_notebooks.py in the same session.
 SESSION = os.environ.setdefault("MBSRAIL_NOTEBOOK_SESSION", f"{os.getpid()}-{time.time_ns()}")
 
 
@@ -86,14 +87,22 @@ def store(path: Path, nb: nbformat.NotebookNode) -> Path:
     """Keep an executed notebook as the copy for the current sources (written atomically)."""
     target = cached(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_suffix(".ipynb.tmp")
-    nbformat.write(nb, tmp)
-    os.replace(tmp, target)
-    for old in CACHE.glob(f"*/{path.name}"):  # the copies for earlier sources
+    # a temporary name of this writer's own: the docs build and the notebook test may store the same
+    # notebook at once (pytest-xdist workers), and one shared name made the second rename fail
+    fd, name = tempfile.mkstemp(prefix=f"{path.stem}.", suffix=".ipynb.tmp", dir=target.parent)
+    os.close(fd)
+    try:
+        nbformat.write(nb, name)
+        os.replace(name, target)
+    finally:
+        Path(name).unlink(missing_ok=True)
+    for old in CACHE.glob(f"*/{path.name}"):  # the copies for earlier sources (another writer may remove them too)
         if old != target:
-            old.unlink()
-            if not any(old.parent.iterdir()):
+            old.unlink(missing_ok=True)
+            try:
                 old.parent.rmdir()
+            except OSError:  # not empty (another notebook's copy), or already gone
+                pass
     return target
 
 
