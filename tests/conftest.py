@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mbsrail.core.results import RunResult
-from mbsrail.engines import reference
+from mbsrail.engines import get_engine, reference
 from mbsrail.model import Model, build_model
 from mbsrail.scene.schema import Scene, apply_overrides, scene_dict, scene_from_dict
 
@@ -39,6 +39,19 @@ def _run(overrides: dict[str, Any] | None = None) -> RunResult:
     result = reference.simulate(_make_model(overrides))
     assert result.ok, result.message
     return result
+
+
+@pytest.fixture(scope="session")
+def compiled_reference() -> None:
+    """The engines' compiled model loaded, or compiled, before a test that times a run against a
+    hang limit: from a cold numba cache the first compilation takes 40-70 s, and which test meets
+    it first depends on how pytest-xdist shares the files out (a fresh clone's CI). The reference
+    engine's RK4 and Jacobian, and the Exudyn engine's wheel/rail loads (ref.yaml's engine)."""
+    model = _make_model({"simulation.duration": 0.05, "simulation.transient": 0.0})
+    for engine in (reference, get_engine("exudyn")):
+        result = engine.simulate(model)
+        assert result.ok, result.message
+    assert reference.linearize(model).A.shape[0] == model.layout.n_state
 
 
 @pytest.fixture(scope="session")

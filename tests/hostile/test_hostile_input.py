@@ -311,7 +311,7 @@ def _check_out(case: Case, code: int, out_dir: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def corpus_tmp(tmp_path_factory) -> Path:
+def corpus_tmp(tmp_path_factory, compiled_reference) -> Path:  # compiled first: the cases are timed
     t = tmp_path_factory.mktemp("hostile")
     _generated(t)
     return t

@@ -587,7 +587,7 @@ def test_stability_locus_interrupted_keeps_the_modes(tmp_path, monkeypatch, sig)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_stability_bifurcation_interrupted(tmp_path, monkeypatch, sig):
+def test_stability_bifurcation_interrupted(tmp_path, monkeypatch, sig, compiled_reference):  # timed: compiled first
     import time
 
     import mbsrail.stability.nonlinear as nl

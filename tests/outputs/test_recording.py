@@ -226,7 +226,7 @@ def _listening(port: int) -> list[str]:
 
 
 @pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc")
-def test_live_sink_serves_on_localhost_only_and_stops(tmp_path, capsys):
+def test_live_sink_serves_on_localhost_only_and_stops(tmp_path, capsys, compiled_reference):  # the run is timed
     import mbsrail
     from mbsrail.recording.live import LiveSink
 
