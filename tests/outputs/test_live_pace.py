@@ -134,7 +134,7 @@ def test_live_run_is_paced_serves_after_the_run_and_ctrl_c_exits_0(tmp_path):
     assert time.monotonic() - t0 >= 0.95 * summary["simulated_s"] / 4 + 0.5
 
 
-def test_ctrl_c_during_a_paced_run_stops_it_at_once(tmp_path):
+def test_ctrl_c_during_a_paced_run_stops_it_at_once(tmp_path, compiled_reference):  # timed: compiled first
     """At pace 0.01 the run would take 200 s: a Ctrl-C ends the waiting, the run stops at the next
     chunk (exit 130, the folder complete with status 'interrupted') and the viewer goes."""
     d = tmp_path / "slow"
