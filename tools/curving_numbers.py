@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import platform
 import sys
@@ -221,6 +222,7 @@ def profile_grid() -> None:
     3000/1200/800/600 m x 80/120/160 km/h x cant 0/120 mm: how many cases have a steady state with
     Newton alone and with the pseudo-transient fallback, and what the others' last iterates show."""
     from mbsrail.analyses import curving_cases as cc
+    from mbsrail.analyses.safety import model_flange_angle_deg, nadal_limit
 
     model = build_model(mbsrail.load_scene(ROOT / "scenes" / "curve_profiles.yaml"), alignment=False)
     grid = [(r, h, v) for r in (3000.0, 1200.0, 800.0, 600.0) for v in (80.0, 120.0, 160.0) for h in (0.0, 0.12)]
@@ -230,6 +232,8 @@ def profile_grid() -> None:
         cases = [cc.solve_case(model, r, h, v) for r, h, v in grid]
         print(f"profiles, {label}: {sum(c.state.converged for c in cases)} of {len(cases)} cases converge")
     cv.PTC_ITER = ptc
+    beta, source = model_flange_angle_deg(model)
+    print(f"  Nadal's limit {nadal_limit(math.radians(beta), float(model.contact.mu)):.2f} (beta {beta:.1f} deg: {source})")
     for c in cases:
         if not c.state.converged:
             climb = max(w.climbing_yq for w in c.wheelsets)

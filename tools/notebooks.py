@@ -21,6 +21,8 @@ from pathlib import Path
 
 import nbformat
 
+from mbsrail.core.shared_files import replace_shared
+
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "docs" / "notebooks"
 CACHE = ROOT / "build" / "docs-notebooks"
@@ -87,15 +89,8 @@ def store(path: Path, nb: nbformat.NotebookNode) -> Path:
     """Keep an executed notebook as the copy for the current sources (written atomically)."""
     target = cached(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    # a temporary name of this writer's own: the docs build and the notebook test may store the same
-    # notebook at once (pytest-xdist workers), and one shared name made the second rename fail
-    fd, name = tempfile.mkstemp(prefix=f"{path.stem}.", suffix=".ipynb.tmp", dir=target.parent)
-    os.close(fd)
-    try:
-        nbformat.write(nb, name)
-        os.replace(name, target)
-    finally:
-        Path(name).unlink(missing_ok=True)
+    # the docs build and the notebook test may store the same notebook at once (pytest-xdist workers)
+    replace_shared(target, lambda tmp: nbformat.write(nb, tmp))
     for old in CACHE.glob(f"*/{path.name}"):  # the copies for earlier sources (another writer may remove them too)
         if old != target:
             old.unlink(missing_ok=True)

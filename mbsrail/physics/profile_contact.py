@@ -119,14 +119,14 @@ def _kalker_vec(a_over_b: np.ndarray, nu: float):
 
 
 def faded_gap(gap2: np.ndarray, rise2: np.ndarray) -> np.ndarray:
-    """The gap the kernel gives a second candidate: g2 / w with w = S(min(1, rise / RISE_FULL))
-    (S the smoothstep 3t^2 - 2t^3),
-    so that its load fades to zero as the hump separating it from the contact sinks to nothing
-    (where the two dips merge into one band and the candidate ceases to exist). Cutting it at a
-    fixed rise made its load, and the wheel/rail forces, jump by some 10 % within one 5 um cell
-    (S1002/60E1 near |y| = 0.4 mm), which no steady state can sit across. At a contact jump
-    g2 = 0, so both points still share the load equally from either side. RISE_FULL = 2 um lies
-    below the rise at S1002/60E1's tread jump (4.3 um): there nothing changes."""
+    """The gap the kernel gives a second candidate: g2 / w with w = S(min(1, rise / RISE_FULL)),
+    S the smoothstep 3t^2 - 2t^3, so that its load fades to zero as the hump separating it from
+    the contact sinks to nothing (where the two dips merge into one band and the candidate
+    ceases to exist). Cutting it at a fixed rise made the wheel/rail forces jump within one 5 um
+    cell (S1002/60E1 near |y| = 0.4 mm, tests/engines/test_profile_dynamics.py), which no steady
+    state can sit across. At a contact jump g2 = 0, so both points still share the load equally
+    from either side. RISE_FULL = 2 um lies below the rise at S1002/60E1's tread jump (4.3 um):
+    there nothing changes."""
     t = np.clip(np.nan_to_num(np.asarray(rise2, float), nan=0.0) / RISE_FULL, 0.0, 1.0)
     w = t * t * (3.0 - 2.0 * t)  # smoothstep: no kink in the load where the fade begins
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -59,7 +59,6 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +67,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from mbsrail.core.shared_files import replace_shared
 from mbsrail.profiles.core import Profile, ProfileError, incline, rail_top_and_gauge_point
 from mbsrail.profiles.readers import read_profile
 from mbsrail.profiles.standard import standard_rail, standard_wheel
@@ -476,26 +476,11 @@ def geometry_table(
     info = {"hash": h, "cached": False, "seconds": seconds, "path": str(path) if path else None}
     if path is not None:
         try:
-            _write_cache(df, path)
+            replace_shared(path, lambda tmp: df.to_parquet(tmp, index=False))
         except OSError as exc:  # the cache is a convenience: a table that cannot be kept is still used
             info["path"] = None
             info["cache_error"] = f"{path.parent}: {exc.strerror or exc}"
     return df, info
-
-
-def _write_cache(df: pd.DataFrame, path: Path) -> None:
-    """``df`` to ``path`` atomically, under a temporary name of this writer's own: two runs
-    building the same table at once each write theirs whole and the last rename wins (one shared
-    ``.tmp`` could be renamed while the other still writes it)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=path.stem + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        df.to_parquet(tmp, index=False)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 # --------------------------------------------------------------------------------------------
