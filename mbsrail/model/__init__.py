@@ -340,6 +340,8 @@ def build_model(scene: Scene, alignment: bool = True) -> Model:
     offsets = np.array(vehicle.layout.wheelset_offsets(v.a_c, v.a_b))
     route, info = build_route(scene, float(offsets[-1]))
     derived.update(info)
+    if route.curved:  # the normal-force iteration starts nearer a curve's wheel loads (wheelrail.normal_forces)
+        cc = cc._replace(start_balance=1.0)
     return Model(
         V=scene.speed, law=scene_law(scene.speed, scene.track.speed_law), vehicle=vehicle,
         run=run_settings(scene), floor=floor_points(scene), spectrum=alignment_spectrum(scene),

@@ -279,7 +279,9 @@ class Work(NamedTuple):
     # (bodies, 7): kappa cos phi_t (the curvature in the track plane) and its d/ds, phi_t, dphi_t/ds,
     # d2phi_t/ds2, sin and cos phi_t
     route_at: np.ndarray
-    last: np.ndarray  # (3,) X, V and A of the last curve_forces (NaN: none yet)
+    # (4,) X, V and A of the last curve_forces (NaN: none yet), and the section all bodies were in
+    # then if it has constant curvature and cant (NaN: none such)
+    last: np.ndarray
     sec: np.ndarray  # (bodies,) the route section under each body at the last curve_forces (a look-up's guess)
 
 
@@ -287,7 +289,7 @@ class Work(NamedTuple):
 def make_work(n_state, n_wheelsets, n_bodies, n_linear):
     return Work(np.empty(n_state), np.empty(n_wheelsets), np.empty(n_wheelsets), np.empty(n_wheelsets),
                 np.zeros(n_wheelsets), np.zeros(n_state), np.zeros(n_state), np.zeros((n_bodies, 3)),
-                np.zeros(n_linear), np.zeros((n_bodies, 7)), np.full(3, np.nan), np.zeros(n_bodies, dtype=np.int64))
+                np.zeros(n_linear), np.zeros((n_bodies, 7)), np.full(4, np.nan), np.zeros(n_bodies, dtype=np.int64))
 
 
 def work(sy: System) -> Work:
@@ -414,17 +416,22 @@ def curve_forces(X, V, A, sy, w):
     operations, not always pruned), which cost more than the curve terms' arithmetic when the
     right-hand side called them at every stage (tools/bench_route.py). Not inlined: it runs once
     per time, and inlined into :func:`rhs`, itself inlined into the RK4 kernel's four stages, it
-    made the kernel's first compilation take 4.7 min instead of 1.1 min."""
-    w.last[0], w.last[1], w.last[2] = X, V, A
+    made the kernel's first compilation take 4.7 min instead of 1.1 min. Its callers skip it where
+    :func:`curve_terms_held` says its terms are those of the last call."""
     r, b = sy.route, sy.bodies
+    rs, xs, last, sec = r.s, b.xs, w.last, w.sec
+    last[0], last[1], last[2] = X, V, A
     # every array in a local first: each attribute taken from a tuple inside a loop costs numba a
     # reference count's increment and decrement
-    rs, spacing = r.s, r.spacing
-    xs, xc, iy, iphi, ialpha, upper = b.xs, b.xc, b.iy, b.iphi, b.ialpha, b.upper
+    spacing = r.spacing
+    xc, iy, iphi, ialpha, upper = b.xc, b.iy, b.iphi, b.ialpha, b.upper
     mass, Jx, Jz, z, Kg, g, wheelset, c = b.m, b.Jx, b.Jz, b.z, b.Kg, b.g, b.wheelset, b.frame
     pst, prow, pk, pc = b.pair.start, b.pair.row, b.pair.k, b.pair.c
+    rst, rrow, rk, rc = b.roll.start, b.roll.row, b.roll.k, b.roll.c
     lbody, lm, lkind = b.linear.body, b.linear.m, b.linear.kind
-    ra, geo, fc, lin, lval, sec, frame_yaw = w.route_at, w.geo, w.fc, w.lin, w.lval, w.sec, w.frame_yaw
+    K, C, kst, kcols = sy.K, sy.C, sy.start, sy.cols
+    spin = sy.cc.J_yw * V / sy.cc.r0 * V
+    ra, geo, fc, lin, lval, frame_yaw = w.route_at, w.geo, w.fc, w.lin, w.lval, w.frame_yaw
     nb, n = xs.size, sy.minv.size
     ph = pdh = pddh = np.nan  # the cant of the last cant_angle: bodies in one curve share it
     phi, dphi, ddphi, sp, cp = 0.0, 0.0, 0.0, 0.0, 1.0
@@ -440,6 +447,11 @@ def curve_forces(X, V, A, sy, w):
         # track's normal; a horizontal turn d psi seen in a canted frame is d psi cos(phi_t) of yaw
         ra[i, 0], ra[i, 1] = k * cp, dk * cp - k * sp * dphi
         ra[i, 2], ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6] = phi, dphi, ddphi, sp, cp
+    u = sec[0]  # one section of constant curvature and cant under every body: the next call may keep these terms
+    held = u < 0 or u >= r.k0.size or (r.k0[u] == r.k1[u] and r.h0[u] == r.h1[u])
+    for i in range(nb):
+        held = held and sec[i] == u
+    last[3] = float(u) if held else np.nan
     for j in range(wheelset.size):  # each wheelset's frame yaw rate about the track's normal, read by wheelrail
         frame_yaw[j] = V * ra[wheelset[j], 0]
     for i in range(2 * n):
@@ -460,10 +472,10 @@ def curve_forces(X, V, A, sy, w):
         if ialpha[i] >= 0:
             geo[ialpha[i]] = Th
             geo[n + ialpha[i]] = V * dTh
-    suspension_forces_into(sy.K, sy.C, geo, sy.start, sy.cols, fc)  # -(K q_geo + C dq_geo/dt)
+    suspension_forces_into(K, C, geo, kst, kcols, fc)  # -(K q_geo + C dq_geo/dt)
     for i in range(n):
         fc[i] += Kg[i] * geo[i]
-    _twist_roll(V, c, iphi, ra, b.roll.start, b.roll.row, b.roll.k, b.roll.c, fc)
+    _twist_roll(V, c, iphi, ra, rst, rrow, rk, rc, fc)
     for i in range(nb):  # the frames' second-order roll between a body and the one it hangs from
         lin[i, 1] = lin[i, 2] = 0.0
         p = upper[i]
@@ -493,7 +505,6 @@ def curve_forces(X, V, A, sy, w):
             fc[iphi[i]] += Jx[i] * roll_acc
         if ialpha[i] >= 0:
             fc[ialpha[i]] -= Jz[i] * (V2 * dk + A * k)
-    spin = sy.cc.J_yw * V / sy.cc.r0 * V
     for j in range(wheelset.size):
         i = wheelset[j]
         fc[ialpha[i]] += spin * ra[i, 3]
@@ -505,6 +516,28 @@ def curve_forces(X, V, A, sy, w):
             lval[e] = lin[i, 1] * pk[m] + lin[i, 2] * pc[m]
         else:
             lval[e] = lin[i, 1] * pc[m]
+
+
+@njit(inline="always")
+def curve_terms_held(X, V, A, xs, rs, last):
+    """Whether the curve terms at (X, V, A) are those :func:`curve_forces` left in the work
+    arrays at its last call (``last``: ``w.last``; ``xs``: the bodies' arc lengths, ``rs``: the
+    route's section boundaries), which then become the terms of X. They are where every body is
+    in the section of constant curvature and cant that held all of them then (a circular curve,
+    the straight between curves: the offsets are k x^2 / 2 and k x, their rates zero) at the
+    same speed and acceleration, bit for bit what a new call would give. Most of a route's
+    calls are spared so: a call costs some 0.45 us even when it does nothing, since numba counts
+    the references of the 60 arrays it passes (tools/bench_route.py)."""
+    if X == last[0] and V == last[1] and A == last[2]:
+        return True
+    if not (V == last[1] and A == last[2] and last[3] == last[3]):
+        return False
+    u = int(last[3])
+    for i in range(xs.size):
+        if section_of(X + xs[i], rs, u) != u:
+            return False
+    last[0] = X
+    return True
 
 
 @njit(inline="always")
@@ -560,7 +593,7 @@ def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
     the distance X along the route); fills ``loads`` as a by-product."""
     F = w.F
     curved = sy.route.curved != 0.0  # straight track: no curve term at all (bit for bit the straight model)
-    if curved and not (w.last[0] == X and w.last[1] == V and w.last[2] == A):
+    if curved and not curve_terms_held(X, V, A, sy.bodies.xs, sy.route.s, w.last):
         curve_forces(X, V, A, sy, w)
     suspension_forces_into(sy.K, sy.C, x, sy.start, sy.cols, F)
     n = sy.minv.size

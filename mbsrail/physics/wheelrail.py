@@ -59,6 +59,7 @@ class ContactConstants(NamedTuple):
     tol: float         # relative tolerance of the normal-force iteration
     max_iter: float
     fastsim_n: float = 0.0  # > 0: FASTSIM creep on an n x n grid (overrides ``linear``)
+    start_balance: float = 0.0  # 1.0: normal_forces starts from a balance estimate (curved track), 0.0: from Q0
 
 
 @njit
@@ -179,7 +180,13 @@ def normal_force_update(P1, P2, gr1, gr2, cj, c):
 @njit
 def normal_forces(nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2, y_sig, f_other, zetadd, d_static, c):
     """Normal forces N1, N2 of one wheelset by the simple iteration of eqs 3.18-3.21 (with the
-    wheel-lift handling of :func:`normal_force_update`), started from the static load Q0.
+    wheel-lift handling of :func:`normal_force_update`), started from the static load Q0, or
+    with ``c.start_balance`` (curved track) from the balance 3.18 whose creep forces' lateral sum
+    is that of the wheelset's quasi-static lateral equilibrium, T_y1 + T_y2 = Y_sigma - f_other +
+    Q0 (gamma_r1 - gamma_r2), shared equally (P1 = P2), and y'' = 0 in c_j. A curve's wheel loads
+    differ from Q0 by the load transfer of its cant deficiency and flange force, kilonewtons that
+    cost the iteration one more step in two (tools/bench_route.py); straight track keeps Q0, bit
+    for bit its results of before.
 
     c_j of eq. 3.19 with E8 (+ r_0 Y_sigma): J_xw phi_w'' comes from the wheelset's lateral
     acceleration y'' = (Y1 + Y2 - Y_sigma + f_other) / m_w through the implied roll phi_w =
@@ -191,6 +198,10 @@ def normal_forces(nu_x1, nu_x2, nu_y, nu_s1, nu_s2, gr1, gr2, y_sig, f_other, ze
     inv_m = 1.0 / c.m_w
     N1 = Q0
     N2 = Q0
+    if c.start_balance != 0.0:
+        P0 = -(y_sig - f_other + Q0 * (gr1 - gr2)) / (2.0 * Q0)  # P = -T_y / N of eq. 3.19
+        cj0 = -c.J_xw * c.sigma_roll * zetadd + d_static + c.r0 * y_sig
+        N1, N2 = normal_force_update(P0, P0, gr1, gr2, cj0, c)
     it = 0
     prev_change = 0.0
     f1 = wheel_creep_factors(nu_x1, nu_y, nu_s1, c)  # once per call: only N changes below

@@ -246,6 +246,19 @@ def test_zero_curvature_route_is_straight_track_bit_for_bit():
         assert np.array_equal(v, routed.channels[k], equal_nan=True), k
 
 
+def _assert_shared_buffer_is_fresh(m, sy, shared, t, x):
+    """The right-hand side at (t, x) through the work buffer ``shared`` equals, bit for bit, the
+    same through a fresh buffer."""
+    lay = m.layout
+    out = []
+    for w in (shared, work(sy)):
+        xd, loads, zeta = np.empty(lay.n_state), np.empty((lay.n_wheelsets, N_LOAD)), np.empty(lay.n_wheelsets)
+        rhs(t, x, sy, xd, loads, zeta, w)
+        out.append((xd, loads, zeta))
+    for a, b in zip(*out):
+        assert np.array_equal(a, b), t
+
+
 @pytest.mark.parametrize("law", [None, [[0, 120], [4, 200]]])
 def test_curve_terms_kept_per_time_equal_a_fresh_evaluation(law):
     """The right-hand side keeps the curve terms of the last (X, V, A) it saw: the state-free
@@ -265,16 +278,33 @@ def test_curve_terms_kept_per_time_equal_a_fresh_evaluation(law):
     shared = work(sy)
     for t in times:
         for _ in range(2):
-            x = m.x0 + 1e-3 * rng.standard_normal(lay.n_state)
-            out = []
-            for w in (shared, work(sy)):
-                xd, loads, zeta = np.empty(lay.n_state), np.empty((lay.n_wheelsets, N_LOAD)), np.empty(lay.n_wheelsets)
-                rhs(t, x, sy, xd, loads, zeta, w)
-                out.append((xd, loads, zeta))
-            for a, b in zip(*out):
-                assert np.array_equal(a, b), t
+            _assert_shared_buffer_is_fresh(m, sy, shared, t, m.x0 + 1e-3 * rng.standard_normal(lay.n_state))
     assert np.abs(shared.fc[:lay.n_dof]).max() > 0.0  # the curve terms are there
     assert np.abs(shared.lin[:, 0]).max() > 0.0 and np.abs(shared.lin[:, 1:]).max() > 0.0
+
+
+def test_curve_terms_held_in_a_circular_curve_equal_a_fresh_evaluation():
+    """Where every body is in one section of constant curvature and cant, at the speed and
+    acceleration of the last evaluation, the right-hand side keeps the curve terms it has
+    (mbsrail.model.rhs.curve_terms_held) instead of recomputing them: bit for bit what a fresh
+    buffer computes, in the body of the curve and beyond the route's end, and after a time in
+    the transition, where they are recomputed."""
+    sc = scene_from_dict({"track": {"speed_kmh": 160, "route": ROUTE},
+                          "simulation": {"engine": "reference", "duration": 40.0, "transient": 1.0}})
+    m = build_model(sc)
+    lay, sy = m.layout, system(m)
+    rng = np.random.default_rng(7)
+    V = 160 / 3.6
+    # X = V t (the leading wheelset, the rear one 21.56 m behind): 2 s in the transition
+    # (30-150 m), 8-12 s in the curve, 22 s the whole vehicle beyond the route's end (950 m)
+    times = [2.0, 8.0, 8.0025, 9.0, 12.0, 2.0, 22.0, 22.0025]
+    shared = work(sy)
+    held = []
+    for t in times:
+        _assert_shared_buffer_is_fresh(m, sy, shared, t, m.x0 + 1e-3 * rng.standard_normal(lay.n_state))
+        held.append(bool(np.isfinite(shared.last[3])))
+    assert held == [False, True, True, True, True, False, True, True]
+    assert V * times[6] - 21.56 > 950 and np.abs(shared.fc[:lay.n_dof]).max() > 0.0
 
 
 @pytest.fixture(scope="module")

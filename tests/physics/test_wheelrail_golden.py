@@ -60,3 +60,22 @@ def test_converged_normal_forces_satisfy_eq_318():
         # the iteration stops at |dN1| + |dN2| <= tol Q0, so the balance holds to that order
         assert abs(Q1 + Q2 - 2 * cc.Q0) <= 2 * cc.tol * cc.Q0
 
+
+
+@pytest.mark.parametrize("name", ("polach", "linear", "nospin"))
+def test_balance_start_converges_to_the_same_normal_forces(name):
+    """On curved track the normal-force iteration starts from the balance 3.18 with the creep
+    forces' lateral sum taken from the wheelset's quasi-static lateral equilibrium
+    (ContactConstants.start_balance) instead of from Q0: it meets the same fixed point. On the
+    golden inputs (flange contact, lifted wheels, large creepages) that both converge on, the normal forces agree within
+    a few times the iteration's tolerance tol Q0 (each end point lies within about tol Q0 of the
+    fixed point), the same wheels lift, and the forces follow."""
+    cc = _constants(name)
+    a = np.array([wheelset_loads(*row[:11], row[11], cc) for row in GOLDEN["inputs"]])
+    b = np.array([wheelset_loads(*row[:11], row[11], cc._replace(start_balance=1.0)) for row in GOLDEN["inputs"]])
+    ok = (a[:, 13] == 0.0) & (b[:, 13] == 0.0)
+    assert ok.sum() >= 0.9 * len(a)
+    assert np.array_equal(a[ok][:, 9:11] == 0.0, b[ok][:, 9:11] == 0.0)
+    assert np.abs(a[ok][:, 9:11] - b[ok][:, 9:11]).max() <= 10.0 * cc.tol * cc.Q0
+    assert np.abs(a[ok][:, 0] - b[ok][:, 0]).max() <= 10.0 * cc.tol * cc.Q0  # F_y
+    assert not np.array_equal(a[:, 9:11], b[:, 9:11])  # the start did change the iteration
