@@ -149,7 +149,7 @@ def grid_table(df, E: float, nu: float, kalker=(None, None, None), du: float = G
         return np.interp(u, y, v)
 
     tab = np.empty((N_ROWS, n))
-    phi, z = at(col["phi"]), at(col["z"])
+    phi = at(col["phi"])
     hertz = _hertz_inverse(nu, E)
     clamped = 0
     for p, (X, sec) in enumerate((("L", ""), ("L", "2"), ("R", ""), ("R", "2"))):
@@ -182,9 +182,44 @@ def grid_table(df, E: float, nu: float, kalker=(None, None, None), du: float = G
         for n, v in enumerate(vals):
             tab[p * NPT + n] = at(np.broadcast_to(v, y.shape))
     tab[ROW_PHI] = phi
-    tab[ROW_DPHI] = np.gradient(phi, du)
-    tab[ROW_DZ] = np.gradient(z, du)
+    tab[ROW_DPHI] = row_slope(y, col["phi"], u)
+    tab[ROW_DZ] = row_slope(y, col["z"], u)
     return tab, u[0], {"grid_points": n, "hertz_clamped_rows": clamped}
+
+
+JUMP_SPACING = 1e-8  # [m] rows closer than this bracket a contact jump (the table puts them 1e-10 apart)
+
+
+def row_slope(y: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """dv/dy at the grid points u from the table's rows (y increasing): the derivative of the
+    shape-preserving piecewise cubic through the rows (PCHIP, Fritsch & Carlson, SIAM J. Numer.
+    Anal. 17, 1980), on each piece between two contact jumps. It is continuous between the jumps
+    and integrates over each row interval to v's increment there, so it agrees with v's linear
+    interpolation in the mean. The slope of the interpolated v (np.gradient on the grid) was
+    instead constant between rows and jumped at each: in flange contact, where the rows are
+    50 um apart and the roll's slope falls from 17 to 5 rad/m within 0.4 mm (S1002/60E1), the
+    J_xw phi'' term of eq. 3.19 made the normal forces step by kilonewtons at every row
+    (tests/engines/test_profile_dynamics.py)."""
+    from scipy.interpolate import PchipInterpolator  # lazy: scipy.interpolate 1.3 s at import (tools/import_costs.py)
+
+    out = np.empty_like(u)
+    cuts = np.flatnonzero(np.diff(y) < JUMP_SPACING) + 1  # the first row after each jump
+    piece = np.searchsorted(y[cuts], u, side="right")  # the piece each grid point lies in
+    for k, (a, b) in enumerate(zip(np.r_[0, cuts], np.r_[cuts, y.size])):
+        at = piece == k
+        if b - a < 2:  # a single row between two jumps: no slope to take (no table has one)
+            out[at] = 0.0
+            continue
+        out[at] = PchipInterpolator(y[a:b], v[a:b], extrapolate=True).derivative()(u[at])
+    # at a jump v has a kink (its slope jumps from one contact point's to the other's); the
+    # elastic two-point contact spreads it, so the grid points whose neighbours straddle it keep
+    # the central difference across it, which shares the slope's jump between two cells
+    du = u[1] - u[0]
+    for yj in y[cuts]:
+        i = np.flatnonzero(np.abs(u - yj) < du)
+        i = i[(i > 0) & (i < u.size - 1)]
+        out[i] = (np.interp(u[i + 1], y, v) - np.interp(u[i - 1], y, v)) / (u[i + 1] - u[i - 1])
+    return out
 
 
 EQ_COLUMNS = ("phi", "z") + tuple(f"{k}_{X}" for X in ("L", "R") for k in (

@@ -93,7 +93,7 @@ def test_profiles_match_the_time_domain_at_the_critical_points():
     against the frequency engine (tangent, the scene's method): at the front and rear floor points,
     which carry the largest r.m.s., within 9.4 %, the largest gap README's Verification states for
     the statistical linearisation (c_yb = 1e5). Measured (tools/verify_frequency.py profiles):
-    -2.8 / -4.8 %; the centre (not asserted) is under-predicted by 15 %: README's Verification."""
+    -2.7 / -4.9 %; the centre (not asserted) is under-predicted by 16 %: README's Verification."""
     from mbsrail.commands.compare import time_domain
 
     td = time_domain(mbsrail.load_scene(PROFILES, {"simulation.engine": "reference", "output.mcap": False}), 6,

@@ -252,6 +252,27 @@ def test_wheel_rail_forces_do_not_jump_where_a_second_contact_point_vanishes():
     assert d[tread, 0].max() < 350.0  # N per 5 um on the tread (the dropped candidate: 700 N in one)
 
 
+def test_wheel_rail_forces_do_not_step_at_the_table_rows_in_flange_contact():
+    """In flange contact (S1002/60E1 beyond |y| = 6.45 mm, the geometry rows 50 um apart) the
+    roll's slope dphi/du falls from 17 to 5 rad/m, and the J_xw phi'' term of eq. 3.19 carries it
+    into the normal forces. Taken as the slope of the linearly interpolated roll, dphi/du was
+    constant between rows and jumped at each: F_y stepped by 3.7 kN at a row, Q by 1.6 kN. From
+    the rows' piecewise cubic (mbsrail.physics.profile_contact.row_slope) it is continuous: no 5 um
+    step of F_y, Q1 or Q2 differs from the step before by more than 2 % of the quantity's range
+    over the flange (it was 10 %), on either side."""
+    m = build_model(mbsrail.load_scene("scenes/ref_profiles.yaml", NO_TRACK))
+    c = m.contact
+    from mbsrail.physics.profile_contact import profile_wheelset_loads
+
+    for lo, hi in ((6.45e-3, 7.2e-3), (-7.2e-3, -6.45e-3)):
+        k0, k1 = (int(round((u - c.u0) / c.du)) for u in (lo, hi))
+        rows = [profile_wheelset_loads(c.u0 + k * c.du, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m.V, c)
+                for k in range(k0, k1 + 1)]
+        F = np.array([[r[0], r[7], r[8]] for r in rows])
+        kink = np.abs(np.diff(F, 2, axis=0)).max(axis=0)
+        assert np.all(kink <= 0.02 * np.ptp(F, axis=0)), (lo, kink, np.ptp(F, axis=0))
+
+
 @pytest.mark.parametrize("formulation", ["rigid"])
 def test_exudyn_and_reference_agree_on_profiles(formulation):
     pytest.importorskip("exudyn")
