@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The curving numbers the README and the docs quote, measured again (issue 19).
 
-    python tools/dev.py exec python tools/curving_numbers.py [--exudyn] [--crosscheck] [--front]
+    python tools/dev.py exec python tools/curving_numbers.py [--exudyn] [--crosscheck] [--drive] [--profiles] [--front]
 
 - the seed's vehicle in steady curving (mbsrail.steady_curving) at 600, 1200 and 3000 m: the
   leading wheelset's angle of attack, the largest wear number T gamma and the flange force;
@@ -19,6 +19,9 @@
 - with --crosscheck, the cross-check's curve check (mbsrail.commands.crosscheck.curve_check)
   through 80 m Bloss and clothoid transitions and a 40 m Bloss one into 1200 m / 120 mm at
   160 km/h, 4 s, at 1 ms and 2.5 ms steps: the worst mean and r.m.s. differences (minutes);
+- with --drive, the same check through the 80 m clothoid at 1 ms with the Exudyn route tree's
+  large-mass drive (mbsrail.engines._exudyn_route.DRIVE) at 100 (its value), 400 and 1000 rad/s:
+  the r.m.s. difference and where it is largest (a minute or two);
 - with --profiles, quasi-static curving on S1002 / 60E1 over a grid of 24 cases: how many have a
   steady state with Newton alone and with the pseudo-transient fallback (a minute);
 - with --front, the design scenes/designs/stability_curving.yaml (NSGA-II, 601 evaluations,
@@ -217,6 +220,31 @@ def transitions() -> None:
               f"{worst_mean:.2%}, worst r.m.s. difference {worst_rms:.2%} ({'ok' if res['ok'] else 'FAIL'})")
 
 
+def drive_stiffness() -> None:
+    """The curve check through the 80 m clothoid into 1200 m at 1 ms with the Exudyn route tree's
+    base drive at three rates: the engines' difference at the clothoid's kinks against the time
+    Exudyn's bases take to follow a kink in the cant (the reference engine's frame does at once)."""
+    from mbsrail.engines import _exudyn_route
+
+    route = {"sections": [{"type": "straight", "length": 10.0},
+                          {"type": "transition", "length": 80.0, "shape": "clothoid"},
+                          {"type": "curve", "length": 1000.0, "radius": 1200.0, "cant": 0.12}]}
+    sc = mbsrail.load_scene(REF, {"track.route": route, "track.speed_kmh": 160.0, "simulation.duration": 4.0,
+                                  "simulation.transient": 0.0, "simulation.step": 0.001})
+    kept = _exudyn_route.DRIVE.copy()
+    try:
+        for omega in (100.0, 400.0, 1000.0):
+            _exudyn_route.DRIVE[1] = omega
+            res = curve_check(sc)
+            ch = res["channels"]
+            worst = max(ch, key=lambda n: ch[n][3])
+            alpha = max(v[3] for n, v in ch.items() if n.endswith("/alpha"))
+            print(f"curve check, 80 m clothoid into 1200 m, 1 ms, Exudyn's base drive at {omega:.0f} rad/s: worst "
+                  f"r.m.s. difference {ch[worst][3]:.2%} ({worst}), the wheelsets' alpha {alpha:.2%}")
+    finally:
+        _exudyn_route.DRIVE[:] = kept
+
+
 def profile_grid() -> None:
     """Quasi-static curving on S1002 / 60E1 1:40 (scenes/curve_profiles.yaml) over radii
     3000/1200/800/600 m x 80/120/160 km/h x cant 0/120 mm: how many cases have a steady state with
@@ -247,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--exudyn", action="store_true", help="also hold the quasi-static state on the Exudyn engine")
     p.add_argument("--crosscheck", action="store_true", help="also the engines through transitions (minutes)")
     p.add_argument("--profiles", action="store_true", help="also the quasi-static grid on S1002 / 60E1 (a minute)")
+    p.add_argument("--drive", action="store_true", help="also the clothoid's check at three Exudyn drive rates")
     a = p.parse_args(argv)
     print(f"# {platform.node()} ({os.cpu_count()} cores), {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
           f"mbsrail {mbsrail.__version__}")
@@ -265,6 +294,8 @@ def main(argv: list[str] | None = None) -> int:
         transitions()
     if a.profiles:
         profile_grid()
+    if a.drive:
+        drive_stiffness()
     if a.front:
         from mbsrail.commands.design import main as design
 
