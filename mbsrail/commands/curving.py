@@ -100,6 +100,10 @@ def check_args(args, speeds: list[float]) -> None:
         check_case(r, 0.0, speeds[0], ("--radius", "--cant", "--speed"))
     for h in args.cant:
         check_case(args.radius[0], h / 1e3, speeds[0], ("--radius", "--cant", "--speed"), 1e3, "mm")
+    tiny = [h for h in args.cant if 0.0 < abs(h) < 1.0]  # a cant in metres, as the scene keys take it
+    if tiny:
+        print(f"warning: --cant is in millimetres: {tiny[0]:g} mm is hardly any cant "
+              f"(for {tiny[0]:g} m give {tiny[0] * 1e3:g})", file=sys.stderr)
     for v in speeds:
         check_case(args.radius[0], 0.0, v, ("--radius", "--cant", "--speed"))
     if args.flange_angle is not None:

@@ -229,3 +229,17 @@ def test_a_singular_jacobian_is_a_failed_case_not_a_traceback(tmp_path):
     code, _, err = curving([REF, "--radius", "150", "--speed", "200", "--out", out, "--quiet"])
     assert code == 3 and "Traceback" not in err and "lifts" in err, err
     assert json.loads((out / "summary.json").read_text())["cases"]["failed"] == 1
+
+
+def test_a_cant_given_in_metres_is_warned_of(tmp_path):
+    """--cant is in millimetres, the scene's cant keys in metres: a cant below 1 mm (0.12, meant as
+    0.12 m) runs as given, with a warning that says what to write; 120 runs without one."""
+    code, _, err = curving([REF, "--radius", "1200", "--speed", "120", "--cant", "0.12", "--out", tmp_path / "a",
+                            "--quiet"])
+    assert code == 0, err
+    assert "warning: --cant is in millimetres: 0.12 mm" in err and "give 120" in err
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["grid"]["cants_m"] == [pytest.approx(1.2e-4, rel=1e-12)]
+    code, _, err = curving([REF, "--radius", "1200", "--speed", "120", "--cant", "120", "--out", tmp_path / "b",
+                            "--quiet"])
+    assert code == 0 and "warning" not in err
