@@ -14,6 +14,10 @@ term is evaluated at every right-hand side:
 Reports the medians of the RK4 kernel's wall time (the engine call, compiled beforehand) and
 their ratios to straight track; prints the machine and the date. No test asserts a timing.
 
+With --calls: the cost of one evaluation of the curve terms (model/rhs.py::curve_forces) in a
+circular curve and in a transition, called directly and through the check that keeps them
+(curve_terms_held), and the share of the wide route's evaluation times at which they are kept.
+
 With --exudyn (4 s simulated, 1 ms step): the Exudyn engine on the same routes (its bodies moving
 along them in inertial coordinates, mbsrail/engines/_exudyn_route.py, 52 coordinates) against its
 straight-track formulations 'rigid' (the default) and 'tree' (21 coordinates).
@@ -35,8 +39,10 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 import mbsrail  # noqa: E402
+from mbsrail.core.jit import njit  # noqa: E402
 from mbsrail.engines import exudyn_engine, reference  # noqa: E402
 from mbsrail.model import build_model  # noqa: E402
+from mbsrail.model.rhs import curve_forces, curve_terms_held, system, work  # noqa: E402
 from mbsrail.scene.schema import load_scene  # noqa: E402
 
 REF = ROOT / "scenes" / "ref.yaml"
@@ -64,9 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=7)
     p.add_argument("--exudyn", action="store_true", help="the Exudyn engine (4 s, 1 ms) instead of the reference")
+    p.add_argument("--calls", action="store_true", help="the cost of one evaluation of the curve terms")
     a = p.parse_args(argv)
     if a.exudyn:
         return exudyn_main(a.repeat)
+    if a.calls:
+        return calls_main(max(a.repeat, 15))
     scenes = {"straight": load_scene(REF, SETS), **{k: load_scene(REF, [*SETS, r]) for k, r in ROUTES.items()}}
     straight = build_model(scenes["straight"])
     curved = {k: build_model(scenes[k]) for k in ROUTES}
@@ -81,9 +90,56 @@ def main(argv: list[str] | None = None) -> int:
     report(times, straight.run.duration)
     for k, sc in scenes.items():  # what the right-hand side's main cost, the normal-force iteration, does there
         ch = mbsrail.simulate(sc).channels
-        its = np.mean([ch[f"{w}/iterations"].mean() for w in straight.layout.wheelsets])
-        print(f"{k:14s}: {its:.2f} normal-force iterations per wheelset and evaluation (mean)")
+        per = [ch[f"{w}/iterations"].mean() for w in straight.layout.wheelsets]
+        print(f"{k:14s}: {np.mean(per):.2f} normal-force iterations per wheelset and evaluation (mean; "
+              f"per wheelset {' / '.join(f'{x:.2f}' for x in per)})")
     return 0
+
+
+@njit
+def _direct(n, X0, dX, V, sy, w):
+    for i in range(n):
+        curve_forces(X0 + i * dX, V, 0.0, sy, w)
+
+
+@njit
+def _checked(n, X0, dX, V, sy, w):
+    held = 0
+    for i in range(n):
+        X = X0 + i * dX
+        if curve_terms_held(X, V, 0.0, sy.bodies.xs, sy.route.s, w.last):
+            held += 1
+        else:
+            curve_forces(X, V, 0.0, sy, w)
+    return held
+
+
+def calls_main(repeat: int) -> int:
+    """Per call of the curve terms (ns, the best of ``repeat`` loops of 20000 calls 1 mm apart)."""
+    model = build_model(load_scene(REF, [*SETS, ROUTES["wide"]]))
+    sy, V, n = system(model), float(model.V), 20000
+    print(f"# {platform.node()} ({os.cpu_count()} cores), {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
+          f"load {os.getloadavg()[0]:.2f}")
+    for where, X0 in (("circular curve (300 m)", 300.0), ("transition (100 m)", 100.0)):
+        for label, fn in (("curve_forces", _direct), ("through curve_terms_held", _checked)):
+            w = work(sy)
+            fn(n, X0, 1e-3, V, sy, w)  # compile
+            best = min(_timed_loop(fn, n, X0, V, sy, w) for _ in range(repeat))
+            print(f"{where:24s} {label:26s}: {best / n * 1e9:7.0f} ns per call")
+    steps = reference.RK4Stepper(model)
+    t = np.arange(steps.n_steps) * steps.h
+    X = np.unique(V * np.concatenate([t, t + 0.5 * steps.h]))  # the RK4 stages' distinct times, in order
+    w = work(sy)
+    held = sum(_checked(1, float(x), 0.0, V, sy, w) for x in X)
+    print(f"the wide route's {X.size} evaluation times at {steps.h * 1e3:g} ms steps: the curve terms kept at "
+          f"{held / X.size:.0%}")
+    return 0
+
+
+def _timed_loop(fn, n, X0, V, sy, w) -> float:
+    t0 = time.perf_counter()
+    fn(n, X0, 1e-3, V, sy, w)
+    return time.perf_counter() - t0
 
 
 def exudyn_main(repeat: int) -> int:

@@ -526,8 +526,10 @@ def curve_terms_held(X, V, A, xs, rs, last):
     in the section of constant curvature and cant that held all of them then (a circular curve,
     the straight between curves: the offsets are k x^2 / 2 and k x, their rates zero) at the
     same speed and acceleration, bit for bit what a new call would give. Most of a route's
-    calls are spared so: a call costs some 0.45 us even when it does nothing, since numba counts
-    the references of the 60 arrays it passes (tools/bench_route.py)."""
+    calls are spared so (tools/bench_route.py --calls). The check is made here, in the caller,
+    and not at the top of :func:`curve_forces`: a call passes some 60 arrays, whose references
+    numba counts at every call, so that a call that kept the terms would still cost much of one
+    that computes them."""
     if X == last[0] and V == last[1] and A == last[2]:
         return True
     if not (V == last[1] and A == last[2] and last[3] == last[3]):
