@@ -88,7 +88,6 @@ def cached(path: Path) -> Path:
 def store(path: Path, nb: nbformat.NotebookNode) -> Path:
     """Keep an executed notebook as the copy for the current sources (written atomically)."""
     target = cached(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
     # the docs build and the notebook test may store the same notebook at once (pytest-xdist workers)
     replace_shared(target, lambda tmp: nbformat.write(nb, tmp))
     for old in CACHE.glob(f"*/{path.name}"):  # the copies for earlier sources (another writer may remove them too)

@@ -304,7 +304,7 @@ def test_curve_terms_held_in_a_circular_curve_equal_a_fresh_evaluation():
         _assert_shared_buffer_is_fresh(m, sy, shared, t, m.x0 + 1e-3 * rng.standard_normal(lay.n_state))
         held.append(bool(np.isfinite(shared.last[3])))
     assert held == [False, True, True, True, True, False, True, True]
-    assert V * times[6] - 21.56 > 950 and np.abs(shared.fc[:lay.n_dof]).max() > 0.0
+    assert V * times[6] + sy.bodies.xs.min() > 950 and np.abs(shared.fc[:lay.n_dof]).max() > 0.0  # the rear body too
 
 
 @pytest.fixture(scope="module")
