@@ -31,11 +31,44 @@ def floor_points(scene) -> dict[str, float]:
     return {"centre": 0.0, "front": a_c, "rear": -a_c}
 
 
-def floor_acceleration(qdd: np.ndarray, x_p: float, h_floor: float, lay: Layout = SEED_LAYOUT) -> np.ndarray:
-    """Lateral acceleration of a carbody point at x_p ahead of, h_floor above the CoM:
-    y'' + x_p alpha'' - h_floor phi'' (seed sign convention; DOMAIN.md sec. 6.3), in the track
-    frame. Like the seed, it leaves out the g phi_c that a carbody-fixed accelerometer would add."""
-    return qdd[:, lay.yc] + x_p * qdd[:, lay.ac] - h_floor * qdd[:, lay.pc]
+def floor_terms(x_p: float, h_floor: float, lay: Layout = SEED_LAYOUT) -> dict[str, tuple[tuple[int, float], ...]]:
+    """Each floor channel of a carbody point at x_p ahead of, h_floor above the CoM, as terms
+    (DOF index, coefficient) of the DOFs' accelerations in the track frame: the lateral
+    a_y = y'' + x_p alpha'' - h_floor phi'' (seed sign convention; DOMAIN.md sec. 6.3). Like the
+    seed, it leaves out the g phi_c that a carbody-fixed accelerometer would add. The one place
+    that says what the floor channels are: the time-domain engines (:func:`floor_channels`), the
+    frequency engine's output rows and the Exudyn sensors (:func:`floor_from_sensor`) read it."""
+    return {"a_y": ((lay.yc, 1.0), (lay.ac, x_p), (lay.pc, -h_floor))}
+
+
+# each floor quantity's column in an acceleration sensor's samples [t, a_x, a_y, a_z] (global axes)
+SENSOR_COLUMN = {"a_y": 2}
+FLOOR_QUANTITIES = tuple(SENSOR_COLUMN)
+
+
+def floor_channel_names() -> list[str]:
+    return [f"floor/{p}/{q}" for p in FLOOR_POINTS for q in FLOOR_QUANTITIES]
+
+
+def floor_channels(qdd: np.ndarray, points: dict[str, float], h_floor: float,
+                   lay: Layout = SEED_LAYOUT) -> dict[str, np.ndarray]:
+    """``"floor/<point>/<quantity>"`` -> its samples, from the DOFs' accelerations qdd (n, n_dof)
+    and the points' x_p (:func:`floor_terms`)."""
+    out = {}
+    for p, x_p in points.items():
+        for q, terms in floor_terms(x_p, h_floor, lay).items():
+            (i, c), *rest = terms
+            a = c * qdd[:, i]
+            for i, c in rest:
+                a = a + c * qdd[:, i]
+            out[f"floor/{p}/{q}"] = a
+    return out
+
+
+def floor_from_sensor(point: str, samples: np.ndarray) -> dict[str, np.ndarray]:
+    """The floor channels of an acceleration sensor's samples [t, a_x, a_y, a_z] at the point
+    (global axes, the Exudyn engine's straight-track formulations)."""
+    return {f"floor/{point}/{q}": samples[:, c] for q, c in SENSOR_COLUMN.items()}
 
 
 def flange_share(y_sigma, k: int):
@@ -47,7 +80,7 @@ def flange_share(y_sigma, k: int):
 
 def channel_names(lay: Layout = SEED_LAYOUT) -> list[str]:
     names = list(lay.dof_names) + list(lay.spin_names)
-    names += [f"floor/{p}/a_y" for p in FLOOR_POINTS]
+    names += floor_channel_names()
     for w in lay.wheelsets:
         names += [f"{w}/zeta", f"{w}/y_rel", f"{w}/Y_sigma", f"{w}/iterations", f"{w}/not_converged"]
         for k in (1, 2):
@@ -66,15 +99,15 @@ def build_channels(
     q: np.ndarray, omega: np.ndarray, floor: dict[str, np.ndarray], loads: np.ndarray, zeta: np.ndarray,
     lay: Layout = SEED_LAYOUT,
 ) -> dict[str, np.ndarray]:
-    """Named channels from engine arrays: q (n, n_dof), omega (n, wheelsets), floor accelerations
-    by point, loads (n, wheelsets, N_LOAD) as :data:`LOAD_COLUMNS`, zeta (n, wheelsets)."""
+    """Named channels from engine arrays: q (n, n_dof), omega (n, wheelsets), the floor channels
+    (:func:`floor_channels`), loads (n, wheelsets, N_LOAD) as :data:`LOAD_COLUMNS`, zeta (n, wheelsets)."""
     ch: dict[str, np.ndarray] = {}
     for i, name in enumerate(lay.dof_names):
         ch[name] = q[:, i]
     for j, name in enumerate(lay.spin_names):
         ch[name] = omega[:, j]
-    for p in FLOOR_POINTS:
-        ch[f"floor/{p}/a_y"] = floor[p]
+    for name in floor_channel_names():
+        ch[name] = floor[name]
     for j, w in enumerate(lay.wheelsets):
         ysig = loads[:, j, L["Y_sigma"]]
         ch[f"{w}/zeta"] = zeta[:, j]

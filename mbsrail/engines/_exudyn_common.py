@@ -29,6 +29,7 @@ import numpy as np
 from exudyn import itemInterface as ei
 from exudyn.solver import SolveDynamic
 
+from mbsrail.core.channels import floor_from_sensor
 from mbsrail.core.coordinates import N_LOAD
 from mbsrail.engines._exudyn_loads import (
     DOF_SLOTS,
@@ -190,7 +191,7 @@ class ExudynVehicle:
     def history(self, t: np.ndarray, raw: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, dict]:
         """(loads, zeta, floor accelerations) at the output samples ``t`` of a chunk's sensor
         samples ``raw`` (:meth:`run`, rows already on ``t``): the wheel/rail kernel again on the
-        tree-layout states, the floor sensors' global y components."""
+        tree-layout states, the floor channels from the floor sensors (:func:`floor_from_sensor`)."""
         model = self.model
         nw = model.layout.n_wheelsets
         loads = np.zeros((t.size, nw, N_LOAD))
@@ -201,7 +202,7 @@ class ExudynVehicle:
             with np.errstate(all="ignore"):
                 loads_history(np.ascontiguousarray(t), np.ascontiguousarray(raw["q"][:, 1:]),
                               np.ascontiguousarray(raw["qt"][:, 1:]), *self._history, loads, zeta)
-        return loads, zeta, {p: raw[p][:, 2] for p in model.floor}
+        return loads, zeta, {k: a for p in model.floor for k, a in floor_from_sensor(p, raw[p]).items()}
 
     def run(self, t0: float, n_steps: int) -> dict[str, np.ndarray]:
         """Integrate n_steps from t0 (the state of the previous call); the sensor samples as

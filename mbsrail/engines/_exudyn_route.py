@@ -38,7 +38,7 @@ import exudyn as exu
 import numpy as np
 from exudyn import itemInterface as ei
 
-from mbsrail.core.channels import floor_acceleration
+from mbsrail.core.channels import floor_channels
 from mbsrail.core.coordinates import N_LOAD, Layout
 from mbsrail.engines._exudyn_common import ExudynVehicle, add_kinematic_tree, compiled_entry, layout
 from mbsrail.engines._exudyn_loads import (
@@ -240,5 +240,5 @@ class RouteTreeVehicle(ExudynVehicle):
                 route_loads_history(np.ascontiguousarray(t), np.ascontiguousarray(q), np.ascontiguousarray(qt),
                                     self.args, route_scratch(q.shape[1], self.args.sy), loads, zeta)
         qdd = qtt[:, self.tree_index][:, self.free.of_q]
-        floor = {p: floor_acceleration(qdd, xp, self.model.run.floor_height, lay) for p, xp in self.model.floor.items()}
+        floor = floor_channels(qdd, self.model.floor, self.model.run.floor_height, lay)
         return loads, zeta, floor

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mbsrail.core.channels import floor_terms
 from mbsrail.core.coordinates import LOAD, N_LOAD, SEED_LAYOUT, Layout
 from mbsrail.core.jit import njit
 from mbsrail.model.rhs import R_A, R_AD, R_SPIN, R_Y, R_YD, make_work, reference_table, rhs_given, straight_system
@@ -152,15 +153,16 @@ def output_matrices(model, LJ: np.ndarray, NJ: np.ndarray) -> Outputs:
     n_state, nq, nw = lay.n_state, lay.n_dof, lay.n_wheelsets
     per_wheelset = ["zeta", "y_rel", *(f"wheel{k}/{q}" for k in (1, 2) for q in WHEEL_OUT), "sum_Y", "Y_sigma",
                     "nu_x1", "nu_x2", "nu_y"]
-    names = ([f"floor/{p}/a_y" for p in model.floor] + [f"{b}/a_y" for b in lay.bogies] + list(lay.dof_names)
+    h = model.run.floor_height
+    floor = [(f"floor/{p}/{q}", terms) for p, xp in model.floor.items() for q, terms in floor_terms(xp, h, lay).items()]
+    names = ([name for name, _ in floor] + [f"{b}/a_y" for b in lay.bogies] + list(lay.dof_names)
              + list(lay.spin_names) + [f"{w}/{q}" for w in lay.wheelsets for q in per_wheelset])
     n = len(names)
     Cx, Cxd, D = np.zeros((n, n_state)), np.zeros((n, n_state)), np.zeros((n, 3, nw))
-    unit = np.eye(n_state)
-    h = model.run.floor_height
     k = 0
-    for xp in model.floor.values():  # seed sign convention, results.floor_acceleration: y'' + x_p alpha'' - h phi''
-        Cxd[k] = unit[nq + lay.yc] + xp * unit[nq + lay.ac] - h * unit[nq + lay.pc]
+    for _, terms in floor:
+        for i, c in terms:
+            Cxd[k, nq + i] += c
         k += 1
     for i in range(len(lay.bogies)):
         Cxd[k, nq + lay.bogie_index(i)[0]] = 1.0

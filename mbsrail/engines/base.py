@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 
 from mbsrail.analyses.curving_outputs import curving_channels
-from mbsrail.core.channels import FLOOR_POINTS, build_channels
+from mbsrail.core.channels import build_channels, floor_channel_names
 from mbsrail.core.coordinates import N_LOAD, SEED_LAYOUT, Layout
 from mbsrail.core.results import RunResult, Status
 
@@ -39,7 +39,7 @@ class Samples:
     t: np.ndarray  # (n,)
     q: np.ndarray  # (n, n_dof)
     omega: np.ndarray  # (n, wheelsets)
-    floor: dict[str, np.ndarray]  # point -> (n,)
+    floor: dict[str, np.ndarray]  # floor channel (core.channels.floor_channels) -> (n,)
     loads: np.ndarray  # (n, wheelsets, N_LOAD)
     zeta: np.ndarray  # (n, wheelsets)
     layout: Layout = SEED_LAYOUT  # the vehicle's body table (the channels' names)
@@ -55,7 +55,7 @@ class Samples:
     def empty(lay: Layout = SEED_LAYOUT) -> Samples:
         nw = lay.n_wheelsets
         return Samples(np.zeros(0), np.zeros((0, lay.n_dof)), np.zeros((0, nw)),
-                       {p: np.zeros(0) for p in FLOOR_POINTS}, np.zeros((0, nw, N_LOAD)), np.zeros((0, nw)), lay)
+                       {name: np.zeros(0) for name in floor_channel_names()}, np.zeros((0, nw, N_LOAD)), np.zeros((0, nw)), lay)
 
     @staticmethod
     def concat(parts: list[Samples], lay: Layout = SEED_LAYOUT) -> Samples:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from mbsrail.analyses import curving
-from mbsrail.core.channels import floor_acceleration
+from mbsrail.core.channels import floor_channels
 from mbsrail.core.coordinates import N_LOAD
 from mbsrail.core.jit import njit
 from mbsrail.core.results import Status
@@ -220,7 +220,7 @@ def _samples(model: Model, t, xs, xds, loads, zeta) -> Samples:
     n = lay.n_dof
     qdd = xds[:, n:2 * n]
     h_floor = model.run.floor_height
-    floor = {p: floor_acceleration(qdd, xp, h_floor, lay) for p, xp in model.floor.items()}
+    floor = floor_channels(qdd, model.floor, h_floor, lay)
     return Samples(t=t, q=xs[:, :n], omega=xs[:, 2 * n:], floor=floor, loads=loads, zeta=zeta, layout=lay)
 
 

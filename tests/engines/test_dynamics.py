@@ -16,7 +16,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from mbsrail.analyses.metrics import statistics
-from mbsrail.core.coordinates import DOF_NAMES
+from mbsrail.core.channels import floor_channels, floor_from_sensor, floor_terms
+from mbsrail.core.coordinates import DOF_NAMES, SEED_LAYOUT, TWO_AXLE_LAYOUT
 from mbsrail.engines import reference
 from mbsrail.model import build_model
 from mbsrail.physics import track
@@ -398,3 +399,25 @@ def test_all_channels_present_and_finite(short_run):
         assert x.shape == short_run.t.shape, name
         if not name.endswith("Y_Q"):
             assert np.all(np.isfinite(x)), name
+
+
+@pytest.mark.parametrize("layout", ["seed", "two_axle"])
+def test_floor_channels_are_the_seed_formula(layout, rng):
+    """The floor channels every engine reports (core.channels.floor_channels, the frequency
+    engine's rows through floor_terms): a_y = y'' + x_p alpha'' - h phi'' of the carbody
+    (DOMAIN.md sec. 6.3), bit for bit as written out here, in any body table; an Exudyn
+    acceleration sensor's samples [t, a_x, a_y, a_z] give a_y from their third column."""
+    lay = SEED_LAYOUT if layout == "seed" else TWO_AXLE_LAYOUT
+    qdd = rng.standard_normal((50, lay.n_dof))
+    points, h = {"centre": 0.0, "front": 9.5, "rear": -9.5}, 1.21
+    got = floor_channels(qdd, points, h, lay)
+    assert list(got) == [f"floor/{p}/a_y" for p in points]
+    for p, xp in points.items():
+        oracle = qdd[:, lay.yc] + xp * qdd[:, lay.ac] - h * qdd[:, lay.pc]
+        assert np.array_equal(got[f"floor/{p}/a_y"], oracle), p
+        row = np.zeros(lay.n_dof)
+        for i, c in floor_terms(xp, h, lay)["a_y"]:
+            row[i] += c
+        np.testing.assert_allclose(qdd @ row, oracle, rtol=0, atol=1e-12)
+    samples = rng.standard_normal((7, 4))
+    assert np.array_equal(floor_from_sensor("front", samples)["floor/front/a_y"], samples[:, 2])
