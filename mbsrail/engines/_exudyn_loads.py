@@ -184,7 +184,7 @@ class RouteArgs(NamedTuple):
     base: np.ndarray  # (bodies, 4) tree index of each body's track x, y, heading and cant roll
     of_q: np.ndarray  # (n_dof,) tree index of each reference DOF
     drive: np.ndarray  # (3,) the large mass [kg, kg m2], and the drive's frequency omega [rad/s] and damping ratio
-    heave: np.ndarray  # (bodies,) tree index of each sprung body's free heave (-1: none, a wheelset)
+    heave: np.ndarray  # (bodies,) tree index of each body's normal coordinate, its heave or z (-1: none)
 
 
 class RouteScratch(NamedTuple):

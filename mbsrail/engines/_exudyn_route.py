@@ -10,8 +10,8 @@ Per body a chain of joints from ground:
   the large-mass method): PrismaticX and PrismaticY (the centreline's plan-view position,
   :func:`mbsrail.physics.route.pose_at`), RevoluteZ (the heading), RevoluteX at rail level (the
   cant, -phi_t);
-- for a body on springs (carbody, bogie), a free PrismaticZ along the canted frame's normal: the
-  heave. The lateral model has no vertical coordinate, and its vertical elements carry their
+- for a body on springs (carbody, bogie) without a DOF z of its own, a free PrismaticZ along the
+  canted frame's normal: the heave. The lateral model has no vertical coordinate, and its vertical elements carry their
   preload and the rolls' differences only; a real body rises or sinks on its springs until they
   do. Held at its own rail level, a body would not: on a canted curve a bogie's frame, a versine
   (1 - cos kappa x) / kappa inside the carbody's, lies that times sin(phi_t) above the carbody's
@@ -19,7 +19,10 @@ Per body a chain of joints from ground:
   secondary points; the vertical springs would push with k_z times that, a force that turns with
   the carbody's roll (2.7 % more carbody roll at 300 m, docs/guide/curves.md). The heave carries
   what the base carried along the normal, m (g cos phi_t + V^2 kappa sin phi_t), as a load, and
-  :meth:`RouteTreeVehicle.settle_heave` starts it where the springs carry nothing more;
+  :meth:`RouteTreeVehicle.settle_heave` starts it where the springs carry nothing more. A body
+  whose table row has a z (a vertical model) has that z take the heave's place, load and settling
+  included (:func:`normal_coord`): z is then, like every coordinate of the model, measured from the
+  quasi-static state, whose loads the shared kernel carries;
 - the body's coordinates of the tree layout in that local track frame (:func:`._exudyn_loads.tree_dofs`),
   for the seed PrismaticY (y, at the CoM's height), RevoluteZ (yaw alpha from the local tangent),
   RevoluteX (roll phi) or, for a wheelset, RevoluteY (spin).
@@ -66,22 +69,37 @@ POSE_STEP = 0.5  # m between the plan view's nodes
 
 
 def has_heave(body) -> bool:
-    """A body that rests on springs (carbody, bogie) has a free heave (module docstring); a
-    wheelset's height is the rails'."""
-    return body.kind != "wheelset"
+    """A body that rests on springs (carbody, bogie) and has no z of its own gets a free heave
+    (module docstring); a wheelset's height is the rails'."""
+    return body.kind != "wheelset" and "z" not in body.dofs
+
+
+def normal_coord(body) -> str | None:
+    """The body's coordinate along the canted frame's normal, which carries the weight and the
+    centripetal force's normal component as a load and is settled at the start (module docstring):
+    its own z if the table gives it one, else its heave; None for a wheelset without z."""
+    if "z" in body.dofs:
+        return f"{body.name}/z"
+    return f"{body.name}/heave" if has_heave(body) else None
 
 
 def route_coords(lay: Layout) -> tuple[str, ...]:
     """The route tree's coordinates: per body its base, a sprung body's free heave, and its
-    coordinates of the tree layout (:func:`._exudyn_loads.tree_dofs`; the seed's three). A sprung
-    body with a DOF z of its own is refused: the heave is that coordinate (two PrismaticZ in a row
-    would make the mass matrix singular), and the heave's load and settling assume no vertical model."""
-    for b in lay.table:
-        if has_heave(b) and "z" in b.dofs:
-            raise ValueError(f"body {b.name!r}: DOF 'z' on curved track, where the Exudyn route tree gives "
-                             "sprung bodies a heave of their own (not yet combined with a vertical DOF)")
+    coordinates of the tree layout (:func:`._exudyn_loads.tree_dofs`; the seed's three). A body
+    with a z of its own has no heave: its z is the heave (two PrismaticZ in a row would make the
+    mass matrix singular)."""
     return tuple(f"{b.name}/{d}" for b in lay.table
                  for d in BASE + (("heave",) if has_heave(b) else ()) + tree_dofs(b))
+
+
+def base_joints(body) -> list[tuple]:
+    """(joint type, inertia, mass) of the links from ground to a body's own coordinates: its base,
+    driven along the route by the large mass (module docstring), then a sprung body's free heave,
+    after the cant: along the canted frame's normal."""
+    J, zero, M_big = exu.JointType, np.zeros((3, 3)), float(DRIVE[0])
+    driven = [(J.PrismaticX, zero, 0.0), (J.PrismaticY, zero, M_big), (J.RevoluteZ, np.diag([0.0, 0.0, M_big]), 0.0),
+              (J.RevoluteX, np.diag([M_big, 0.0, 0.0]), 0.0)]
+    return driven + [(J.PrismaticZ, zero, 0.0)] if has_heave(body) else driven
 
 
 class RouteTreeVehicle(ExudynVehicle):
@@ -111,7 +129,7 @@ class RouteTreeVehicle(ExudynVehicle):
         pose = pose_table(model.route, s0, s1, POSE_STEP)
         base = np.array([[at[f"{b.name}/{d}"] for d in BASE] for b in table], dtype=np.int64)
         of_q = np.array([at[n] for n in lay.layout.dof_names], dtype=np.int64)
-        heave = np.array([at.get(f"{b.name}/heave", -1) for b in table], dtype=np.int64)
+        heave = np.array([at.get(normal_coord(b) or "", -1) for b in table], dtype=np.int64)
         self.heave = heave[heave >= 0]
         self.args = RouteArgs(wheelrail_args(model, at), sy, pose, base, of_q, DRIVE.copy(), heave)
         self.work = route_scratch(n_coords, sy)
@@ -125,15 +143,9 @@ class RouteTreeVehicle(ExudynVehicle):
 
         self._wheelrail = user_function
         q0, qt0 = self.initial(model, at, free)
-        J = exu.JointType
-        M_big = float(DRIVE[0])
-        zero = np.zeros((3, 3))
-        driven = [(J.PrismaticX, zero, 0.0), (J.PrismaticY, zero, M_big), (J.RevoluteZ, np.diag([0.0, 0.0, M_big]), 0.0),
-                (J.RevoluteX, np.diag([M_big, 0.0, 0.0]), 0.0)]  # the large mass: module docstring
-        with_heave = driven + [(J.PrismaticZ, zero, 0.0)]  # free, after the cant: along the canted frame's normal
 
         def base_of(b):
-            return with_heave if has_heave(table[b]) else driven
+            return base_joints(table[b])
 
         # last: each body's last link (its mass, markers), after its base and its own joints
         self.node, self.tree, last = add_kinematic_tree(mbs, lay, q0, qt0, self._wheelrail, base_of,
@@ -169,8 +181,8 @@ class RouteTreeVehicle(ExudynVehicle):
         self.settle_heave()
 
     def settle_heave(self, iterations: int = 3) -> None:
-        """Start the sprung bodies at the heave where their vertical springs carry no common-mode
-        force (module docstring): Newton's method on the heave coordinates' accelerations from
+        """Start the bodies' normal coordinates (:func:`normal_coord`) where their vertical springs
+        carry no common-mode force (module docstring): Newton's method on their accelerations from
         Exudyn's own right-hand side and mass matrix, with a finite-difference Jacobian. On
         straight, level track the heave is zero and nothing moves."""
         mbs, idx = self.mbs, self.heave

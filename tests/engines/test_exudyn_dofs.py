@@ -18,8 +18,8 @@ from mbsrail.core.coordinates import SEED_LAYOUT, TWO_AXLE_LAYOUT, Body, Layout
 from mbsrail.engines._exudyn_common import add_kinematic_tree
 from mbsrail.engines._exudyn_loads import tree_dofs, tree_layout
 from mbsrail.engines._exudyn_rigid import PLANAR_DOF, RIGID_DOF, is_planar, locked, node_dofs, wheelrail_coords
-from mbsrail.engines._exudyn_route import route_coords
-from mbsrail.physics.suspension import two_axle_vehicle
+from mbsrail.engines._exudyn_route import base_joints, normal_coord, route_coords
+from mbsrail.physics.suspension import seed_vehicle, two_axle_vehicle
 from mbsrail.scene.schema import Scene
 
 pytestmark = pytest.mark.exudyn
@@ -128,8 +128,9 @@ def test_unknown_or_conflicting_dof_is_a_clear_error(dofs, kind, match):
 
 
 def test_route_tree_free_part_from_the_table():
-    """The route tree: per body its base, a sprung body's heave, then the body's tree coordinates;
-    a sprung body with its own z is refused (it would duplicate the heave)."""
+    """The route tree: per body its base, a sprung body's heave, then the body's tree coordinates.
+    A body with a z of its own has no heave: its z takes the heave's place (its load and settling
+    go to the coordinate normal_coord names), a wheelset without z has none."""
     assert route_coords(SEED_LAYOUT)[:8] == ("carbody/track_x", "carbody/track_y", "carbody/track_psi",
                                              "carbody/track_roll", "carbody/heave", "carbody/y", "carbody/alpha",
                                              "carbody/phi")
@@ -137,5 +138,46 @@ def test_route_tree_free_part_from_the_table():
     assert route_coords(Layout(flat))[5:] == ("carbody/y", "carbody/alpha", "carbody/phi", "wheelset1/track_x",
                                               "wheelset1/track_y", "wheelset1/track_psi", "wheelset1/track_roll",
                                               "wheelset1/y", "wheelset1/alpha", "wheelset1/theta")
-    with pytest.raises(ValueError, match="carbody.*'z'"):
-        route_coords(Layout(VERTICAL))
+    base = ["track_x", "track_y", "track_psi", "track_roll"]
+    assert route_coords(Layout(VERTICAL)) == tuple(
+        [f"carbody/{d}" for d in base + ["y", "z", "alpha", "pitch", "phi"]]
+        + [f"wheelset1/{d}" for d in base + ["y", "alpha", "theta"]]
+        + [f"wheelset2/{d}" for d in base + ["y", "z", "alpha", "theta", "phi"]])
+    assert [normal_coord(b) for b in SEED_LAYOUT.table] == [
+        f"{b.name}/heave" if b.kind != "wheelset" else None for b in SEED_LAYOUT.table]
+    assert [normal_coord(b) for b in VERTICAL] == ["carbody/z", None, "wheelset2/z"]
+
+
+@pytest.mark.parametrize("table", [SEED_LAYOUT.table, VERTICAL], ids=["seed", "vertical"])
+def test_route_tree_mass_matrix_has_the_body_mass_on_each_normal_coordinate(table):
+    """The route tree's links (base_joints, then the body's own) built for the seed's table and for
+    VERTICAL, at rest: Exudyn's mass matrix is positive definite, its least eigenvalue no less than
+    half the least body inertia (a heave beside a body's own z, two PrismaticZ in a row, would make
+    it singular), and each body's normal coordinate carries
+    its whole mass and nothing else's (generalised mass m, no coupling to another body's)."""
+    lay = Layout(table)
+    vehicle = two_axle_vehicle(Scene().vehicle, z_axle=0.46) if table is VERTICAL else seed_vehicle(Scene().vehicle, z_axle=0.46)
+    vd = replace(vehicle, layout=lay)
+    names = route_coords(lay)
+    mbs = exu.SystemContainer().AddSystem()
+    zero = np.zeros(len(names))
+    add_kinematic_tree(mbs, vd, zero, zero, 0, lambda b: base_joints(table[b]), lambda b: [0.0, 0.0, vd.com[b][2]])
+    mbs.Assemble()
+    solver = exu.MainSolverExplicit()
+    settings = exu.SimulationSettings()
+    settings.timeIntegration.solverType = exu.DynamicSolverType.RK44
+    settings.solution.file.write = False
+    solver.InitializeSolver(mbs, settings)
+    solver.ComputeMassMatrix(mbs)
+    M = np.array(solver.GetSystemMassMatrix())
+    assert M.shape == (len(names), len(names))
+    # the least eigenvalue is the least body inertia (349 kg m2 for VERTICAL); two PrismaticZ in a row give 5e-10
+    assert np.linalg.eigvalsh(M).min() > 0.5 * min(np.min(vd.mass), np.min(vd.inertia))
+    for b, body in enumerate(table):
+        name = normal_coord(body)
+        if name is None:
+            continue
+        i = names.index(name)
+        assert M[i, i] == pytest.approx(vd.mass[b], rel=1e-12)
+        others = [j for j, n in enumerate(names) if not n.startswith(f"{body.name}/")]
+        assert np.all(M[i, others] == 0.0)
