@@ -58,10 +58,10 @@ def floor_channels(qdd: np.ndarray, points: dict[str, float], h_floor: float,
     for p, x_p in points.items():
         for q, terms in floor_terms(x_p, h_floor, lay).items():
             (i, c), *rest = terms
-            a = c * qdd[:, i]
+            a = qdd[:, i] if c == 1.0 else c * qdd[:, i]  # 1.0 x is x: one product fewer
             for i, c in rest:
                 a = a + c * qdd[:, i]
-            out[f"floor/{p}/{q}"] = a
+            out[f"floor/{p}/{q}"] = a if rest else a.copy()
     return out
 
 

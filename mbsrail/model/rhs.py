@@ -16,6 +16,7 @@ extracts those rows for engines that do not assemble K.
 """
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping
 from typing import NamedTuple
 
@@ -258,10 +259,23 @@ def curve_bodies(model) -> CurveBodies:
                        upper, pair, linear_terms(iy, ialpha, upper, pair, lay.n_dof))
 
 
+# each live Model's System, by identity: a Model is frozen and nothing writes to its arrays, and
+# building one costs about 1.3 ms (the curve bodies' columns), paid twice per run and once per
+# Jacobian before (tools/benchmark.py's reference engine: 25 s of ref.yaml in about 70 ms)
+_SYSTEMS: dict[int, System] = {}
+
+
 def system(model) -> System:
-    start, cols = suspension_pattern(model.K, model.C)
-    return System(model.minv, model.K, model.C, start, cols, model.contact, model.law, model.track, model.s_body,
-                  reference_table(model.layout), model.route, curve_bodies(model))
+    """The :class:`System` of an assembled model, built once per model (it lives as long as the model)."""
+    key = id(model)
+    sy = _SYSTEMS.get(key)
+    if sy is None:
+        start, cols = suspension_pattern(model.K, model.C)
+        sy = System(model.minv, model.K, model.C, start, cols, model.contact, model.law, model.track, model.s_body,
+                    reference_table(model.layout), model.route, curve_bodies(model))
+        _SYSTEMS[key] = sy
+        weakref.finalize(model, _SYSTEMS.pop, key, None)
+    return sy
 
 
 class Work(NamedTuple):
