@@ -4,12 +4,14 @@
 - ``help``: ``mbsrail --help``;
 - ``reference``: ``python -m mbsrail.run scenes/ref.yaml --set simulation.engine=reference``;
 - ``exudyn``: ``python -m mbsrail.run scenes/ref.yaml`` (the default engine);
+- ``frequency``: the same on the frequency engine (issue 18: no longer than ``reference``);
 - ``studies``: the five seed studies on the frequency engine in one command (issue 11),
   ``python -m mbsrail.commands.study scenes/studies/{speed,k_yc,c_yc,k_yb,c_yb}.yaml --set engine=frequency
   --no-figures`` (tables and summaries; ``studies_figures`` with the five PNG figures too).
 Every output of the run is on (table, summary.json, parquet, MCAP log, figure). Warm: the numba
 cache exists (median of ``repeat`` runs); cold: mbsrail's numba cache and bytecode removed first
-(the first run after an install; one run, it compiles).
+(the first run after an install; one run, it compiles). The warm runs take the commands in turn,
+round by round, so that a shared machine's load hits each alike.
 
     python tools/bench_commands.py [--root DIR] [--repeat 5] [--cold] [--against DIR] [--floor] [NAMES]
 """
@@ -31,10 +33,12 @@ COMMANDS = {
     "help": ["-c", "import sys; from mbsrail.commands.cli import main; sys.exit(main(['--help']))"],
     "reference": ["-m", "mbsrail.run", "scenes/ref.yaml", "--set", "simulation.engine=reference"],
     "exudyn": ["-m", "mbsrail.run", "scenes/ref.yaml"],
+    "frequency": ["-m", "mbsrail.run", "scenes/ref.yaml", "--set", "simulation.engine=frequency"],
     "studies": ["-m", "mbsrail.commands.study", *SEED_STUDIES, "--set", "engine=frequency", "--no-figures"],
     "studies_figures": ["-m", "mbsrail.commands.study", *SEED_STUDIES, "--set", "engine=frequency"],
 }
-GOALS_S = {"help": 0.3, "reference": 1.0, "exudyn": 1.5, "studies": 2.0, "studies_figures": 2.0}
+# frequency: issue 18, no longer than the reference run (whose goal it shares)
+GOALS_S = {"help": 0.3, "reference": 1.0, "exudyn": 1.5, "frequency": 1.0, "studies": 2.0, "studies_figures": 2.0}
 
 
 def clear_caches(root: Path) -> Path:
@@ -65,19 +69,19 @@ def time_command(root: Path, name: str, out: Path, cache_home: Path | None = Non
 def bench(root: Path = ROOT, repeat: int = 5, cold: bool = True, names=tuple(COMMANDS)) -> dict:
     """{name: {"warm_s": median, "warm_all_s": [...], "cold_s": one run}}."""
     out_root = Path(tempfile.mkdtemp(prefix="mbsrail-bench-"))
-    res: dict = {}
+    res: dict = {name: {"warm_all_s": []} for name in names}
     try:
         for name in names:
-            r: dict = {}
             if cold and name != "help":
                 fresh = clear_caches(root)
-                r["cold_s"] = time_command(root, name, out_root, fresh)
+                res[name]["cold_s"] = time_command(root, name, out_root, fresh)
                 shutil.rmtree(fresh, ignore_errors=True)
             time_command(root, name, out_root)  # warm the cache (and the OS page cache)
-            walls = [time_command(root, name, out_root) for _ in range(repeat)]
-            r["warm_s"] = statistics.median(walls)
-            r["warm_all_s"] = walls
-            res[name] = r
+        for _ in range(repeat):  # the commands in turn: a shared machine's load hits each alike
+            for name in names:
+                res[name]["warm_all_s"].append(time_command(root, name, out_root))
+        for r in res.values():
+            r["warm_s"] = statistics.median(r["warm_all_s"])
     finally:
         shutil.rmtree(out_root, ignore_errors=True)
     return res

@@ -4,9 +4,11 @@
     python tools/dev.py exec python tools/benchmark.py [--repeat 5] [--skip-exudyn] [--no-cold] [--skip-study]
 
 Prints each figure next to its goal (issue 14): the commands' wall times, warm and cold
-(tools/bench_commands.py), the engines' real-time factors, the right-hand side's cost by part
-(tools/profile_rhs.py), the Exudyn step by part (tools/profile_exudyn.py) and the studies'
-per-task overhead (tools/bench_study.py). Reports medians (the machine has 2 shared cores) of:
+(tools/bench_commands.py; the frequency-engine run against the reference run, issue 18), the
+engines' real-time factors, the right-hand side's cost by part (tools/profile_rhs.py), the Exudyn
+step by part (tools/profile_exudyn.py) and the studies' per-task overhead (tools/bench_study.py).
+Against an older checkout: tools/bench_engine_against.py (the engine), tools/bench_commands.py
+--against (the commands). Reports medians (the machine has 2 shared cores) of:
 - the reference engine (numba RK4) on scenes/ref.yaml: the full model (Polach with spin, the
   normal-force iteration, the flange force), real-time factor = simulated / wall time;
 - the baseline a user would otherwise write: the very same model imported as plain Python and
@@ -144,11 +146,13 @@ def main(argv: list[str] | None = None) -> int:
     from bench_commands import bench as bench_commands
 
     cmds = bench_commands(ROOT, args.repeat, cold=not args.no_cold,
-                          names=("help", "reference") if args.skip_exudyn else ("help", "reference", "exudyn"))
+                          names=("help", "reference", "frequency") + (() if args.skip_exudyn else ("exudyn",)))
     for name, r in cmds.items():
         goals.append((f"command {name}, warm", f"{r['warm_s']:.2f} s", f"< {GOALS_S[name]} s", r["warm_s"] < GOALS_S[name]))
         if "cold_s" in r:
             goals.append((f"command {name}, cold (compiles)", f"{r['cold_s']:.1f} s", "(reported)", None))
+    ratio = cmds["frequency"]["warm_s"] / cmds["reference"]["warm_s"]  # issue 18: no longer than a reference run
+    goals.append(("command frequency / command reference", f"{ratio:.2f}", "<= 1", ratio <= 1.0))
     ref = bench_reference(args.repeat)
     rows.append(("reference engine (numba RK4)", f"{ref['rtf']:.0f}x real time",
                  f"{ref['duration_s']:g} s in {ref['wall_s'] * 1e3:.0f} ms, step {ref['step_s'] * 1e3:g} ms (ref.yaml)"))
