@@ -3,11 +3,12 @@
 
     python tools/dev.py exec python tools/bench_engine_against.py --against DIR [--rounds 6] [--repeat 15]
 
-Each round runs one fresh interpreter per checkout (this one, then DIR), in turn, so that a shared
-machine's load hits both alike. Each interpreter builds the model, runs it once (compile or cache
-load), then ``repeat`` times, and reports the least wall time of ``reference.simulate`` (the
-reference engine's real-time factor is 25 s over it) and the least time spent in ``rk4_chunk``
-(the compiled kernel; the rest is the Python around it: chunking, failure checks, channels).
+Each round runs one fresh interpreter per checkout (this one and DIR, in turn, the order reversed
+every other round), so that a shared machine's load hits both alike. Each interpreter builds the
+model, runs it once (compile or cache load), then ``repeat`` times, and reports the least wall
+time of ``reference.simulate`` (the reference engine's real-time factor is 25 s over it) and the
+least time spent in ``rk4_chunk`` (the compiled kernel; the rest is the Python around it:
+chunking, failure checks, channels).
 The least of many is the figure least disturbed by other tenants; ratios are the reliable ones.
 The baseline may be any older checkout: its scene loader is found under either module path.
 """
@@ -79,7 +80,8 @@ def main() -> int:
           f"load {os.getloadavg()[0]:.2f}")
     rows: dict[str, list[tuple[float, float]]] = {"this": [], "baseline": []}
     for k in range(a.rounds):
-        for name, root in (("this", ROOT), ("baseline", a.against)):
+        pair = [("this", ROOT), ("baseline", a.against)]
+        for name, root in pair if k % 2 == 0 else pair[::-1]:  # the order alternates: a first place's cost cancels
             wall, kern, sim = measure(root, a.repeat)
             rows[name].append((wall, kern))
             print(f"round {k + 1} {name:<8} run {wall * 1e3:6.1f} ms ({sim / wall:4.0f}x real time)  "
