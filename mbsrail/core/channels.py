@@ -41,9 +41,9 @@ def floor_terms(x_p: float, h_floor: float, lay: Layout = SEED_LAYOUT) -> dict[s
     return {"a_y": ((lay.yc, 1.0), (lay.ac, x_p), (lay.pc, -h_floor))}
 
 
+FLOOR_QUANTITIES = tuple(floor_terms(0.0, 0.0))
 # each floor quantity's column in an acceleration sensor's samples [t, a_x, a_y, a_z] (global axes)
 SENSOR_COLUMN = {"a_y": 2}
-FLOOR_QUANTITIES = tuple(SENSOR_COLUMN)
 
 
 def floor_channel_names() -> list[str]:
@@ -58,10 +58,10 @@ def floor_channels(qdd: np.ndarray, points: dict[str, float], h_floor: float,
     for p, x_p in points.items():
         for q, terms in floor_terms(x_p, h_floor, lay).items():
             (i, c), *rest = terms
-            a = qdd[:, i] if c == 1.0 else c * qdd[:, i]  # 1.0 x is x: one product fewer
+            a = c * qdd[:, i]
             for i, c in rest:
                 a = a + c * qdd[:, i]
-            out[f"floor/{p}/{q}"] = a if rest else a.copy()
+            out[f"floor/{p}/{q}"] = a
     return out
 
 

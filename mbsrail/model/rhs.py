@@ -260,8 +260,8 @@ def curve_bodies(model) -> CurveBodies:
 
 
 # each live Model's System, by identity: a Model is frozen and nothing writes to its arrays, and
-# building one costs about 1.3 ms (the curve bodies' columns), paid twice per run and once per
-# Jacobian before (tools/benchmark.py's reference engine: 25 s of ref.yaml in about 70 ms)
+# building one cost about 1.3 ms (mostly the curve bodies' columns; cProfile of reference.simulate
+# on ref.yaml, 2026-12-21), twice per reference run (of some 70 ms) and once per Jacobian
 _SYSTEMS: dict[int, System] = {}
 
 
