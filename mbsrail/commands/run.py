@@ -38,7 +38,7 @@ def _compiled_cache_present() -> bool:
     """numba's on-disk cache of the reference engine (written by the first run; keyed by the
     package's sources, see :func:`mbsrail._key_numba_cache`)."""
     root = os.environ.get("NUMBA_CACHE_DIR")
-    return root is not None and any(Path(root).rglob("reference.rk4_chunk*.nbi"))
+    return root is not None and any(Path(root).rglob("reference._rk4_kernel*.nbi"))
 
 
 def print_table(summary: dict, run_dir: Path) -> None:

@@ -21,7 +21,19 @@ from mbsrail.engines.base import EngineFunctions, Failure, Samples, derail_bound
 from mbsrail.errors import RunFailed
 from mbsrail.model import Model
 from mbsrail.model.linear import LinearModel, second_order_form
-from mbsrail.model.rhs import R_Y, frame_kicks, make_work, reference_table, rhs, rhs_at, system, work
+from mbsrail.model.rhs import (
+    R_Y,
+    System,
+    frame_kicks,
+    make_work,
+    reference_table,
+    rhs,
+    rhs_arrays,
+    rhs_at,
+    system,
+    unpacked,
+    work,
+)
 from mbsrail.physics.route import cant_rate_jump
 from mbsrail.physics.speed import kinematics
 from mbsrail.scene.schema import SceneError
@@ -44,59 +56,86 @@ def _check(x, tab, zeta, bound):
     return STATUS_OK
 
 
-@njit
-def rk4_chunk(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out_zeta, out_start):
+def _rk4_kernel(curved: bool):
+    """The RK4 kernel compiled for straight (``curved`` False) or curved track: :func:`rk4_chunk`."""
+
+    @njit
+    def kernel(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out_zeta, out_start):
+        n = x.size
+        # every buffer is allocated here, once per chunk: the step loop allocates nothing
+        k1s = np.empty(n)
+        k2 = np.empty(n)
+        k3 = np.empty(n)
+        k4 = np.empty(n)
+        xs = np.empty(n)
+        nw = sy.tab.shape[0]
+        w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
+        loads_s = np.empty((nw, N_LOAD))
+        zeta_s = np.empty(nw)
+        # the arrays every evaluation reads, out of their tuples once (rhs.unpacked says why)
+        law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, _on_route, F, f_other, zetad, zetadd, frame_yaw = \
+            unpacked(sy, w)
+        row = out_start
+        X0 = kinematics(t0, law)[0]  # the distance at the start of each step (the kicks' interval)
+        for s in range(n_steps):
+            t = t0 + s * h
+            # a sampled step evaluates its first stage straight into the output rows
+            sample = s % every == 0
+            k1 = out_xd[row] if sample else k1s
+            loads = out_loads[row] if sample else loads_s
+            zeta = out_zeta[row] if sample else zeta_s
+            rhs_arrays(t, x, k1, loads, zeta,
+                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
+                       frame_yaw, sy, w)
+            if sample:
+                for i in range(n):
+                    out_x[row, i] = x[i]
+                row += 1
+            st = _check(x, tab, zeta, bound)
+            if st != STATUS_OK:
+                return st, s, row
+            for i in range(n):
+                xs[i] = x[i] + 0.5 * h * k1[i]
+            rhs_arrays(t + 0.5 * h, xs, k2, loads_s, zeta_s,
+                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
+                       frame_yaw, sy, w)
+            for i in range(n):
+                xs[i] = x[i] + 0.5 * h * k2[i]
+            rhs_arrays(t + 0.5 * h, xs, k3, loads_s, zeta_s,
+                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
+                       frame_yaw, sy, w)
+            for i in range(n):
+                xs[i] = x[i] + h * k3[i]
+            # on curved track the last stage is at the next step's own time t0 + (s + 1) h, which t + h
+            # misses by round-off, so that the two share their curve terms (rhs_given keeps those of
+            # the last time); straight track keeps t + h, bit for bit its results of before
+            t4 = t0 + (s + 1) * h if curved else t + h
+            rhs_arrays(t4, xs, k4, loads_s, zeta_s,
+                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
+                       frame_yaw, sy, w)
+            for i in range(n):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            if curved:  # the intervals [X0, X1] of consecutive steps join exactly
+                X1, V1, _ = kinematics(t + h, law)
+                frame_kicks(X0, X1, V1, sy, x)
+                X0 = X1
+        return STATUS_OK, n_steps, row
+
+    return kernel
+
+
+# ``curved`` a constant of each kernel: the curve terms' code in the loop, even where never run,
+# cost straight track 15 % of the kernel's time (tools/bench_engine_against.py, 2026-12-22)
+_RK4 = (_rk4_kernel(False), _rk4_kernel(True))
+
+
+def rk4_chunk(x: np.ndarray, t0: float, h: float, n_steps: int, every: int, sy: System, bound: float,
+              out_x: np.ndarray, out_xd: np.ndarray, out_loads: np.ndarray, out_zeta: np.ndarray,
+              out_start: int) -> tuple[int, int, int]:
     """Advance ``n_steps`` RK4 steps from (t0, x) in place, writing an output sample every
     ``every`` steps (the first at t0) from row ``out_start``. Returns (status, steps done, rows)."""
-    n = x.size
-    # every buffer is allocated here, once per chunk: the step loop allocates nothing
-    k1s = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    xs = np.empty(n)
-    nw = sy.tab.shape[0]
-    w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
-    loads_s = np.empty((nw, N_LOAD))
-    zeta_s = np.empty(nw)
-    row = out_start
-    X0 = kinematics(t0, sy.law)[0]  # the distance at the start of each step (the kicks' interval)
-    curved = sy.route.curved != 0.0
-    for s in range(n_steps):
-        t = t0 + s * h
-        # a sampled step evaluates its first stage straight into the output rows
-        sample = s % every == 0
-        k1 = out_xd[row] if sample else k1s
-        loads = out_loads[row] if sample else loads_s
-        zeta = out_zeta[row] if sample else zeta_s
-        rhs(t, x, sy, k1, loads, zeta, w)
-        if sample:
-            for i in range(n):
-                out_x[row, i] = x[i]
-            row += 1
-        st = _check(x, sy.tab, zeta, bound)
-        if st != STATUS_OK:
-            return st, s, row
-        for i in range(n):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        rhs(t + 0.5 * h, xs, sy, k2, loads_s, zeta_s, w)
-        for i in range(n):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        rhs(t + 0.5 * h, xs, sy, k3, loads_s, zeta_s, w)
-        for i in range(n):
-            xs[i] = x[i] + h * k3[i]
-        # on curved track the last stage is at the next step's own time t0 + (s + 1) h, which t + h
-        # misses by round-off, so that the two share their curve terms (rhs_given keeps those of
-        # the last time); straight track keeps t + h, bit for bit its results of before
-        t4 = t0 + (s + 1) * h if curved else t + h
-        rhs(t4, xs, sy, k4, loads_s, zeta_s, w)
-        for i in range(n):
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        if curved:  # the intervals [X0, X1] of consecutive steps join exactly
-            X1, V1, _ = kinematics(t + h, sy.law)
-            frame_kicks(X0, X1, V1, sy, x)
-            X0 = X1
-    return STATUS_OK, n_steps, row
+    return _RK4[int(sy.route.curved != 0.0)](x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads,
+                                             out_zeta, out_start)
 
 
 def evaluate(model: Model, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -131,27 +170,45 @@ def jacobian(model: Model, x: np.ndarray | None = None, t: float = -1.0, eps: fl
     return J
 
 
-@njit
-def _fd_jacobian(t, x, eps, sy, J):
-    """The loop of :func:`jacobian` compiled: 76 right-hand sides without 76 Python calls into
-    numba (a linearisation 0.7 -> 0.2 ms; a stability study point makes four)."""
-    n = x.size
-    xp, xm = x.copy(), x.copy()
-    fp, fm = np.empty(n), np.empty(n)
-    nw = sy.tab.shape[0]
-    loads = np.empty((nw, N_LOAD))
-    zeta = np.empty(nw)
-    w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
-    for i in range(n):
-        step = eps * max(1.0, abs(x[i]))
-        xp[i] = x[i] + step
-        xm[i] = x[i] - step
-        rhs(t, xp, sy, fp, loads, zeta, w)
-        rhs(t, xm, sy, fm, loads, zeta, w)
-        for r in range(n):
-            J[r, i] = (fp[r] - fm[r]) / (2 * step)
-        xp[i] = x[i]
-        xm[i] = x[i]
+def _jacobian_kernel(curved: bool):
+    """:func:`_fd_jacobian` compiled for straight or curved track (as :func:`_rk4_kernel`)."""
+
+    @njit
+    def kernel(t, x, eps, sy, J):
+        """The loop of :func:`jacobian` compiled: 76 right-hand sides without 76 Python calls into
+        numba (a linearisation 0.7 -> 0.2 ms; a stability study point makes four)."""
+        n = x.size
+        xp, xm = x.copy(), x.copy()
+        fp, fm = np.empty(n), np.empty(n)
+        nw = sy.tab.shape[0]
+        loads = np.empty((nw, N_LOAD))
+        zeta = np.empty(nw)
+        w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
+        law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, _on_route, F, f_other, zetad, zetadd, frame_yaw = \
+            unpacked(sy, w)
+        for i in range(n):
+            step = eps * max(1.0, abs(x[i]))
+            xp[i] = x[i] + step
+            xm[i] = x[i] - step
+            rhs_arrays(t, xp, fp, loads, zeta,
+                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
+                       frame_yaw, sy, w)
+            rhs_arrays(t, xm, fm, loads, zeta,
+                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
+                       frame_yaw, sy, w)
+            for r in range(n):
+                J[r, i] = (fp[r] - fm[r]) / (2 * step)
+            xp[i] = x[i]
+            xm[i] = x[i]
+
+    return kernel
+
+
+_JACOBIAN = (_jacobian_kernel(False), _jacobian_kernel(True))
+
+
+def _fd_jacobian(t: float, x: np.ndarray, eps: float, sy: System, J: np.ndarray) -> None:
+    _JACOBIAN[int(sy.route.curved != 0.0)](t, x, eps, sy, J)
 
 
 def input_matrices(model: Model, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

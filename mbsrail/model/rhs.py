@@ -37,7 +37,7 @@ from mbsrail.physics.route import (
     section_of,
 )
 from mbsrail.physics.speed import SpeedLaw, kinematics
-from mbsrail.physics.track import AlignmentGrid, track_under
+from mbsrail.physics.track import AlignmentGrid, track_at
 
 # columns of an index table (one row per wheelset): what the kernel reads from q, q' and the
 # spin-rate array, and where it adds F_y, M_z and the spin moment in the force vector
@@ -604,15 +604,28 @@ def frame_kicks(X0, X1, V, sy, x):
 
 
 @njit(inline="always")
-def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
+def unpacked(sy, w):
+    """What the right-hand side reads at every evaluation, taken out of the tuples ``sy``
+    (:class:`System`) and ``w`` (:class:`Work`) once, for :func:`rhs_arrays`. Each array taken
+    from a tuple costs numba an atomic increment and decrement of its reference count, and a
+    tuple passed to a function that is not inlined one per member: done at each of the RK4
+    kernel's 20 000 evaluations of scenes/ref.yaml that cost 13 % of the kernel's time
+    (tools/bench_engine_against.py against the code before issue 18, 2026-12-22)."""
+    tr = sy.track
+    return (sy.law, sy.s_body, tr.z0, tr.z1, tr.z2, tr.dx, sy.minv, sy.K, sy.C, sy.start, sy.cols, sy.cc,
+            sy.tab, sy.route.curved != 0.0, w.F, w.f_other, w.zetad, w.zetadd, w.frame_yaw)
+
+
+@njit(inline="always")
+def given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start, cols, cc, tab, curved,
+                 F, f_other, frame_yaw, sy, w):
     """dx/dt with the alignment under each wheelset given (and the vehicle's reference point at
-    the distance X along the route); fills ``loads`` as a by-product."""
-    F = w.F
-    curved = sy.route.curved != 0.0  # straight track: no curve term at all (bit for bit the straight model)
+    the distance X along the route), the arrays it reads given (:func:`unpacked`); fills
+    ``loads`` as a by-product. ``sy`` and ``w`` are read on curved track only."""
     if curved and not curve_terms_held(X, V, A, sy.bodies.xs, sy.route.s, w.last):
         curve_forces(X, V, A, sy, w)
-    suspension_forces_into(sy.K, sy.C, x, sy.start, sy.cols, F)
-    n = sy.minv.size
+    suspension_forces_into(K, C, x, start, cols, F)
+    n = minv.size
     if curved:  # the curve terms of this time (curve_forces): the state-free ones and those linear in it
         b, fc, lval = sy.bodies, w.fc, w.lval
         row, col = b.linear.row, b.linear.col
@@ -622,27 +635,45 @@ def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
             F[row[e]] += lval[e] * x[col[e]]
         if b.pivot != 0.0:
             pivot_alignment(V, A, b, w.route_at, sy.route.spacing, zeta, zetad, zetadd)
-    tab = sy.tab
     for j in range(tab.shape[0]):
         F[tab[j, W_SPIN]] = 0.0
-        w.f_other[j] = F[tab[j, W_FY]]
-    wheelrail(V, A, x, x, x, False, tab, w.f_other, sy.cc, zeta, zetad, zetadd, w.frame_yaw, F, loads)
+        f_other[j] = F[tab[j, W_FY]]
+    wheelrail(V, A, x, x, x, False, tab, f_other, cc, zeta, zetad, zetadd, frame_yaw, F, loads)
     for i in range(n):
         xdot[i] = x[n + i]
-        xdot[n + i] = F[i] * sy.minv[i]
+        xdot[n + i] = F[i] * minv[i]
     for j in range(tab.shape[0]):
-        xdot[tab[j, W_SPIN]] = F[tab[j, W_SPIN]] / sy.cc.J_yw
+        xdot[tab[j, W_SPIN]] = F[tab[j, W_SPIN]] / cc.J_yw
+
+
+@njit(inline="always")
+def rhs_arrays(t, x, xdot, loads, zeta, law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved,
+               F, f_other, zetad, zetadd, frame_yaw, sy, w):
+    """:func:`rhs` with the arrays it reads given (:func:`unpacked`): the form the compiled
+    loops call (the RK4 kernel, the Jacobian), which unpack once per call rather than per
+    evaluation. Inlined: a call that is not passes ``sy`` and ``w``, some 60 arrays, each counted."""
+    X, V, A = kinematics(t, law)
+    track_at(X, V, A, s_body, z0, z1, z2, dx, zeta, zetad, zetadd)
+    given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start, cols, cc, tab, curved,
+                 F, f_other, frame_yaw, sy, w)
+
+
+@njit(inline="always")
+def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
+    """dx/dt with the alignment under each wheelset given (:func:`given_arrays`)."""
+    law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, _, _, frame_yaw = unpacked(sy, w)
+    given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start, cols, cc, tab, curved,
+                 F, f_other, frame_yaw, sy, w)
 
 
 @njit(inline="always")
 def rhs(t, x, sy, xdot, loads, zeta, w):
     """dx/dt at time t; fills ``loads`` (wheelsets, N_LOAD) and ``zeta`` (wheelsets,) as by-products.
-    Inlined into its compiled callers (the RK4 kernel's four stages): a call passes ``sy`` and
-    ``w``, some 60 arrays, each counted by numba at the call, which cost straight track 7-10 % of
-    the RK4 kernel's time once the curve terms' arrays had joined them (scenes/ref.yaml, 2026-12-21)."""
-    X, V, A = kinematics(t, sy.law)
-    track_under(X, V, A, sy.s_body, sy.track, zeta, w.zetad, w.zetadd)
-    rhs_given(X, V, A, x, sy, zeta, w.zetad, w.zetadd, xdot, loads, w)
+    The one right-hand side (:func:`rhs_arrays`) for a caller that evaluates it now and then."""
+    law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd, frame_yaw = \
+        unpacked(sy, w)
+    rhs_arrays(t, x, xdot, loads, zeta, law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved,
+               F, f_other, zetad, zetadd, frame_yaw, sy, w)
 
 
 @njit

@@ -170,8 +170,15 @@ def track_under(X, V, A, s_body, trk, zeta, zetad, zetadd):
     has travelled; s_body[j] = -d_j, eqs 2.3/2.4 with E2); at speed V and acceleration A its
     alignment zeta(s) moves by d zeta/dt = V zeta' and d2 zeta/dt2 = V^2 zeta'' + A zeta'.
     The design geometry is straight here; curvature and cant at s join this function."""
+    track_at(X, V, A, s_body, trk.z0, trk.z1, trk.z2, trk.dx, zeta, zetad, zetadd)
+
+
+@njit(inline="always")
+def track_at(X, V, A, s_body, z0, z1, z2, dx, zeta, zetad, zetadd):
+    """:func:`track_under` with the alignment grid's arrays given (a hot loop takes them out of
+    the tuple once: :func:`mbsrail.model.rhs.unpacked`)."""
     for j in range(s_body.size):
-        z, dz, ddz = alignment_at(X + s_body[j], trk.z0, trk.z1, trk.z2, trk.dx)
+        z, dz, ddz = alignment_at(X + s_body[j], z0, z1, z2, dx)
         zeta[j] = z
         zetad[j] = V * dz
         zetadd[j] = V * V * ddz + A * dz

@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 
 from mbsrail.analyses.metrics import statistics
+from mbsrail.core.coordinates import N_LOAD
 from mbsrail.engines import reference
+from mbsrail.engines.base import derail_bound, steps_of
 from mbsrail.model import build_model
+from mbsrail.model.rhs import system
 from mbsrail.scene.schema import apply_overrides, load_scene, scene_dict, scene_from_dict
 
 REF = Path(__file__).resolve().parents[2] / "scenes" / "ref.yaml"
@@ -32,6 +35,36 @@ def test_rk4_agrees_with_lsoda():
         assert abs(r1[p] / r2[p] - 1) < 1e-4, (p, r1[p], r2[p])
     y1, y2 = rk.channels["carbody/y"], ls.channels["carbody/y"]
     assert np.max(np.abs(y1 - y2)) < 5e-4 * np.max(np.abs(y2))  # measured 1.1e-4 at ref.yaml's step
+
+
+def test_the_straight_track_kernels_are_the_general_ones_without_their_zero_terms():
+    """The RK4 and Jacobian kernels are compiled for straight and for curved track (the curve
+    terms' code, even where it never ran, cost straight track 15 % of the kernel). On straight
+    track the curved-track kernel evaluates every curve term, each zero there: it must give what
+    the straight-track kernel gives, which therefore leaves out nothing else. The RK4 states
+    agree to round-off (the curved kernel takes its fourth stage at t0 + (s + 1) h, not t + h),
+    the Jacobians bit for bit."""
+    model = build_model(_scene(**{"simulation.duration": 2.0}))
+    sy, lay = system(model), model.layout
+    assert sy.route.curved == 0.0
+    h, every, n_steps = steps_of(model)
+    runs = []
+    for kernel in reference._RK4:
+        x = model.x0.copy()
+        rows = n_steps // every + 2
+        out = (np.zeros((rows, lay.n_state)), np.zeros((rows, lay.n_state)),
+               np.zeros((rows, lay.n_wheelsets, N_LOAD)), np.zeros((rows, lay.n_wheelsets)))
+        status, steps, _ = kernel(x, 0.0, h, n_steps, every, sy, derail_bound(model), *out, 0)
+        assert (status, steps) == (reference.STATUS_OK, n_steps)
+        runs.append((out[0], out[1]))
+    for a, b in zip(*runs):  # the sampled states, then their rates, each column against its own largest value
+        assert np.max(np.abs(b - a) / np.maximum(np.max(np.abs(a), axis=0), 1e-30)) < 1e-10  # measured 6e-15, 2e-13
+    J = [np.empty((lay.n_state, lay.n_state)) for _ in range(2)]
+    x = np.linspace(-1e-3, 1e-3, lay.n_state)
+    for kernel, out_J in zip(reference._JACOBIAN, J):
+        kernel(0.3, x, 1e-7, sy, out_J)
+    assert np.array_equal(J[0], J[1])
+    assert np.array_equal(J[0], reference.jacobian(model, x, t=0.3))
 
 
 # ------------------------------------------------------------------------------------------
