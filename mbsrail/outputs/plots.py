@@ -13,6 +13,7 @@ import io
 import os
 import pickle
 import re
+import select
 import signal
 import subprocess
 import sys
@@ -23,7 +24,6 @@ import numpy as np
 
 from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.core.results import RunResult
-from mbsrail.scene.schema import Scene
 
 COLOURS = {"centre": "tab:blue", "front": "tab:red", "rear": "tab:green"}
 # (colour, line style) of wheelsets 1-4: the hue tells the axle's place in its bogie (leading
@@ -43,12 +43,25 @@ def pyplot():
     return plt
 
 
+def log_minor_ticks(*axes) -> None:
+    """Minor ticks and grid lines at 2 and 5 of each decade of a log y axis, not 2 to 9: the
+    grid of a six-decade axis stays legible, and fewer ticks take a quarter off psd.png's render,
+    which the frequency run waits for (CPU time 0.49 s against 0.66 s, median of 12, a scratch
+    measurement on 2026-12-22)."""
+    from matplotlib.ticker import LogLocator  # lazy: with matplotlib (pyplot())
+
+    for ax in axes:
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+
+
 def parameter_unit(key: str) -> str | None:
     """The unit of a scene key (``vehicle.k_yc`` -> ``N/m``) as the scene schema's description
     states it in brackets at its end; None when the key or a bracketed unit is not found."""
 
-    # here, not at the top: the figure worker imports this module and must not pay for the
-    # schema (pydantic, 0.2 s); the callers that label axes by scene key have it loaded already
+    # the figure worker imports this module and must not pay for the schema: 0.2 s of the 1.0 s
+    # before it can draw, which each run command waited for (the worker was ready only after the
+    # command had sent its figure, 2026-12-22); the callers have the schema loaded already
+    from mbsrail.scene.schema import Scene  # lazy: pydantic schema 0.2 s (python -X importtime)
 
     model: object = Scene
     field = None
@@ -124,6 +137,7 @@ def render_floor_figure(path: Path, data: dict) -> None:
         ax_f.set_ylim(peak * 1e-8, peak * 3)  # eight decades below the peak: the rest is round-off
         ax_f.legend(fontsize=8)
     ax_f.grid(alpha=0.3, which="both")
+    log_minor_ticks(ax_f)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -167,6 +181,7 @@ def psd_figure(path: Path, scene, resp) -> None:
     for a in (ax, ax3, ax2):
         a.legend(fontsize=8)
         a.grid(alpha=0.3, which="both")
+    log_minor_ticks(ax, ax3, ax2)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -289,6 +304,14 @@ def _warm_up() -> None:
     plt.close(fig)
 
 
+def _job_waiting() -> bool:
+    """Whether a job is on stdin already (then a warm-up would only delay it)."""
+    try:
+        return bool(select.select([sys.stdin.buffer], [], [], 0.0)[0])
+    except (OSError, ValueError):  # not a selectable pipe: warm up as if none had come
+        return False
+
+
 def _serve() -> int:
     """Worker side: import matplotlib, then draw each job read from stdin until EOF."""
 
@@ -301,7 +324,7 @@ def _serve() -> int:
 
     for module in sys.argv[1:]:  # what unpickling the jobs and drawing them imports, also ahead
         importlib.import_module(module)
-    if os.environ.get("MBSRAIL_FIGURE_WARM_UP") == "1":
+    if os.environ.get("MBSRAIL_FIGURE_WARM_UP") == "1" and not _job_waiting():
         _warm_up()
     parent = os.getppid()
     written = []
