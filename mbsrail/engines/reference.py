@@ -24,12 +24,14 @@ from mbsrail.model.linear import LinearModel, second_order_form
 from mbsrail.model.rhs import (
     R_Y,
     System,
+    curve_forces,
+    curve_terms_held,
     frame_kicks,
     make_work,
     reference_table,
     rhs,
-    rhs_arrays,
     rhs_at,
+    rhs_xva,
     system,
     unpacked,
     work,
@@ -57,7 +59,11 @@ def _check(x, tab, zeta, bound):
 
 
 def _rk4_kernel(curved: bool):
-    """The RK4 kernel compiled for straight (``curved`` False) or curved track: :func:`rk4_chunk`."""
+    """The RK4 kernel compiled for straight (``curved`` False) or curved track: :func:`rk4_chunk`.
+    Before each new time of a step (t, t + h/2, the next step's t) it brings the curve terms up to
+    date itself, as :func:`mbsrail.model.rhs.rhs` does: written out here, in the loop's own body,
+    where ``sy`` and ``w`` are its arguments (through an inlined helper it cost curved track 17 %,
+    :func:`mbsrail.model.rhs.rhs_xva` says why)."""
 
     @njit
     def kernel(x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads, out_zeta, out_start):
@@ -72,9 +78,9 @@ def _rk4_kernel(curved: bool):
         w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
         loads_s = np.empty((nw, N_LOAD))
         zeta_s = np.empty(nw)
-        # the arrays every evaluation reads, out of their tuples once (rhs.unpacked says why)
-        law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, _on_route, F, f_other, zetad, zetadd, frame_yaw = \
-            unpacked(sy, w)
+        P = unpacked(sy, w)  # the arrays every evaluation reads, out of their named tuples once
+        tab, law = sy.tab, sy.law
+        bxs, rs, last = P[2][0], P[2][1], P[2][2]  # what the check of the curve terms reads
         row = out_start
         X0 = kinematics(t0, law)[0]  # the distance at the start of each step (the kicks' interval)
         for s in range(n_steps):
@@ -84,9 +90,10 @@ def _rk4_kernel(curved: bool):
             k1 = out_xd[row] if sample else k1s
             loads = out_loads[row] if sample else loads_s
             zeta = out_zeta[row] if sample else zeta_s
-            rhs_arrays(t, x, k1, loads, zeta,
-                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
-                       frame_yaw, sy, w)
+            X, V, A = kinematics(t, law)
+            if curved and not curve_terms_held(X, V, A, bxs, rs, last):
+                curve_forces(X, V, A, sy, w)
+            rhs_xva(X, V, A, x, k1, loads, zeta, P, curved)
             if sample:
                 for i in range(n):
                     out_x[row, i] = x[i]
@@ -96,23 +103,22 @@ def _rk4_kernel(curved: bool):
                 return st, s, row
             for i in range(n):
                 xs[i] = x[i] + 0.5 * h * k1[i]
-            rhs_arrays(t + 0.5 * h, xs, k2, loads_s, zeta_s,
-                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
-                       frame_yaw, sy, w)
+            X, V, A = kinematics(t + 0.5 * h, law)  # the second and third stages' time
+            if curved and not curve_terms_held(X, V, A, bxs, rs, last):
+                curve_forces(X, V, A, sy, w)
+            rhs_xva(X, V, A, xs, k2, loads_s, zeta_s, P, curved)
             for i in range(n):
                 xs[i] = x[i] + 0.5 * h * k2[i]
-            rhs_arrays(t + 0.5 * h, xs, k3, loads_s, zeta_s,
-                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
-                       frame_yaw, sy, w)
+            rhs_xva(X, V, A, xs, k3, loads_s, zeta_s, P, curved)
             for i in range(n):
                 xs[i] = x[i] + h * k3[i]
             # on curved track the last stage is at the next step's own time t0 + (s + 1) h, which t + h
-            # misses by round-off, so that the two share their curve terms (rhs_given keeps those of
-            # the last time); straight track keeps t + h, bit for bit its results of before
-            t4 = t0 + (s + 1) * h if curved else t + h
-            rhs_arrays(t4, xs, k4, loads_s, zeta_s,
-                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
-                       frame_yaw, sy, w)
+            # misses by round-off, so that the two share their curve terms (curve_terms_held keeps those
+            # of the last time); straight track keeps t + h, bit for bit its results of before
+            X, V, A = kinematics(t0 + (s + 1) * h if curved else t + h, law)
+            if curved and not curve_terms_held(X, V, A, bxs, rs, last):
+                curve_forces(X, V, A, sy, w)
+            rhs_xva(X, V, A, xs, k4, loads_s, zeta_s, P, curved)
             for i in range(n):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             if curved:  # the intervals [X0, X1] of consecutive steps join exactly
@@ -125,7 +131,7 @@ def _rk4_kernel(curved: bool):
 
 
 # ``curved`` a constant of each kernel: the curve terms' code in the loop, even where never run,
-# cost straight track 15 % of the kernel's time (tools/bench_engine_against.py, 2026-12-22)
+# cost straight track 8 % of the kernel's time (an A/B of the kernel in one process, 2026-12-22)
 _RK4 = (_rk4_kernel(False), _rk4_kernel(True))
 
 
@@ -176,7 +182,7 @@ def _jacobian_kernel(curved: bool):
     @njit
     def kernel(t, x, eps, sy, J):
         """The loop of :func:`jacobian` compiled: 76 right-hand sides without 76 Python calls into
-        numba (a linearisation 0.7 -> 0.2 ms; a stability study point makes four)."""
+        numba (a linearisation 0.7 -> 0.2 ms; a stability study point makes four), all at time t."""
         n = x.size
         xp, xm = x.copy(), x.copy()
         fp, fm = np.empty(n), np.empty(n)
@@ -184,18 +190,16 @@ def _jacobian_kernel(curved: bool):
         loads = np.empty((nw, N_LOAD))
         zeta = np.empty(nw)
         w = make_work(n, nw, sy.bodies.xs.size, sy.bodies.linear.row.size)
-        law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, _on_route, F, f_other, zetad, zetadd, frame_yaw = \
-            unpacked(sy, w)
+        P = unpacked(sy, w)
+        X, V, A = kinematics(t, sy.law)
+        if curved:  # one time: the curve terms once
+            curve_forces(X, V, A, sy, w)
         for i in range(n):
             step = eps * max(1.0, abs(x[i]))
             xp[i] = x[i] + step
             xm[i] = x[i] - step
-            rhs_arrays(t, xp, fp, loads, zeta,
-                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
-                       frame_yaw, sy, w)
-            rhs_arrays(t, xm, fm, loads, zeta,
-                       law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd,
-                       frame_yaw, sy, w)
+            rhs_xva(X, V, A, xp, fp, loads, zeta, P, curved)
+            rhs_xva(X, V, A, xm, fm, loads, zeta, P, curved)
             for r in range(n):
                 J[r, i] = (fp[r] - fm[r]) / (2 * step)
             xp[i] = x[i]

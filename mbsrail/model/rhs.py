@@ -557,15 +557,15 @@ def curve_terms_held(X, V, A, xs, rs, last):
 
 
 @njit(inline="always")
-def pivot_alignment(V, A, b, ra, spacing, zeta, zetad, zetadd):
+def pivot_alignment(V, A, wheelset, ra, spacing, zeta, zetad, zetadd):
     """``track.route.cant_pivot: inner_rail``: the centreline under each wheelset moves
     l_r (1 - cos phi_t) towards the curve's centre (l_r = spacing / 2), added to the alignment
-    zeta and its time derivatives; ``b``, ``ra``: the bodies and the route under them
-    (:func:`curve_forces`)."""
+    zeta and its time derivatives; ``wheelset``: each wheelset's body index, ``ra``: the route
+    under the bodies (:func:`curve_forces`)."""
     half = 0.5 * spacing
     V2 = V * V
-    for j in range(b.wheelset.size):
-        i = b.wheelset[j]
+    for j in range(wheelset.size):
+        i = wheelset[j]
         dphi, ddphi, sp, cp = ra[i, 3], ra[i, 4], ra[i, 5], ra[i, 6]
         sg = 1.0 if sp >= 0.0 else -1.0
         d1 = half * sp * dphi  # d/ds of l_r (1 - cos phi)
@@ -605,36 +605,37 @@ def frame_kicks(X0, X1, V, sy, x):
 
 @njit(inline="always")
 def unpacked(sy, w):
-    """What the right-hand side reads at every evaluation, taken out of the tuples ``sy``
-    (:class:`System`) and ``w`` (:class:`Work`) once, for :func:`rhs_arrays`. Each array taken
-    from a tuple costs numba an atomic increment and decrement of its reference count, and a
-    tuple passed to a function that is not inlined one per member: done at each of the RK4
-    kernel's 20 000 evaluations of scenes/ref.yaml that cost 13 % of the kernel's time
-    (tools/bench_engine_against.py against the code before issue 18, 2026-12-22)."""
-    tr = sy.track
-    return (sy.law, sy.s_body, tr.z0, tr.z1, tr.z2, tr.dx, sy.minv, sy.K, sy.C, sy.start, sy.cols, sy.cc,
-            sy.tab, sy.route.curved != 0.0, w.F, w.f_other, w.zetad, w.zetadd, w.frame_yaw)
+    """The arrays the right-hand side reads at every evaluation, taken out of ``sy``
+    (:class:`System`) and ``w`` (:class:`Work`) once per compiled loop: three plain tuples, the
+    track look-up's (along), the straight model's (given) and the curve terms' (curve), which
+    :func:`rhs_xva` unpacks at no cost. Taking each from the named tuples at every evaluation
+    (``sy.bodies.xs``, ``sy.track.z0``, ...) cost the RK4 kernel 7 % on straight track (an A/B of
+    the kernel in one process, 2026-12-22)."""
+    tr, r, b = sy.track, sy.route, sy.bodies
+    along = (sy.law, sy.s_body, tr.z0, tr.z1, tr.z2, tr.dx, w.zetad, w.zetadd)
+    given = (sy.minv, sy.K, sy.C, sy.start, sy.cols, sy.cc, sy.tab, w.F, w.f_other, w.frame_yaw)
+    curve = (b.xs, r.s, w.last, w.fc, w.lval, b.linear.row, b.linear.col, b.pivot, w.route_at, r.spacing, b.wheelset)
+    return along, given, curve
 
 
 @njit(inline="always")
-def given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start, cols, cc, tab, curved,
-                 F, f_other, frame_yaw, sy, w):
+def given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, P, curved):
     """dx/dt with the alignment under each wheelset given (and the vehicle's reference point at
-    the distance X along the route), the arrays it reads given (:func:`unpacked`); fills
-    ``loads`` as a by-product. ``sy`` and ``w`` are read on curved track only."""
-    if curved and not curve_terms_held(X, V, A, sy.bodies.xs, sy.route.s, w.last):
-        curve_forces(X, V, A, sy, w)
+    the distance X along the route), from the arrays ``P`` (:func:`unpacked`); fills ``loads``
+    as a by-product. ``curved``: add the curve terms, which :func:`curve_forces` has left in the
+    work arrays for this time (the caller's part: :func:`rhs`). Compiled loops pass ``curved``
+    as a constant: the curve terms' code, even where it never ran, cost straight track 8 %."""
+    minv, K, C, start, cols, cc, tab, F, f_other, frame_yaw = P[1]
     suspension_forces_into(K, C, x, start, cols, F)
     n = minv.size
-    if curved:  # the curve terms of this time (curve_forces): the state-free ones and those linear in it
-        b, fc, lval = sy.bodies, w.fc, w.lval
-        row, col = b.linear.row, b.linear.col
+    if curved:  # the curve terms of this time: the state-free ones and those linear in it
+        _, _, _, fc, lval, lrow, lcol, pivot, route_at, spacing, wheelset = P[2]
         for i in range(n):
             F[i] += fc[i]
         for e in range(lval.size):
-            F[row[e]] += lval[e] * x[col[e]]
-        if b.pivot != 0.0:
-            pivot_alignment(V, A, b, w.route_at, sy.route.spacing, zeta, zetad, zetadd)
+            F[lrow[e]] += lval[e] * x[lcol[e]]
+        if pivot != 0.0:
+            pivot_alignment(V, A, wheelset, route_at, spacing, zeta, zetad, zetadd)
     for j in range(tab.shape[0]):
         F[tab[j, W_SPIN]] = 0.0
         f_other[j] = F[tab[j, W_FY]]
@@ -647,33 +648,39 @@ def given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start
 
 
 @njit(inline="always")
-def rhs_arrays(t, x, xdot, loads, zeta, law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved,
-               F, f_other, zetad, zetadd, frame_yaw, sy, w):
-    """:func:`rhs` with the arrays it reads given (:func:`unpacked`): the form the compiled
-    loops call (the RK4 kernel, the Jacobian), which unpack once per call rather than per
-    evaluation. Inlined: a call that is not passes ``sy`` and ``w``, some 60 arrays, each counted."""
-    X, V, A = kinematics(t, law)
+def rhs_xva(X, V, A, x, xdot, loads, zeta, P, curved):
+    """dx/dt with the vehicle's reference point at the distance X, at speed V and acceleration A
+    (:func:`mbsrail.physics.speed.kinematics` of the time), from the arrays ``P``
+    (:func:`unpacked`): the track look-up, then :func:`given_arrays`. The form the compiled loops
+    call (the RK4 kernel, the Jacobian): they unpack ``P`` once, compile once for straight and
+    once for curved track, and bring the curve terms up to date themselves, as :func:`rhs` does,
+    in their own body. ``sy`` and ``w`` are not passed here on purpose: handing those named tuples
+    (some 60 arrays) to an inlined function in a loop counted each array's references at each
+    evaluation, which cost curved track 17 % (an A/B of the kernel, 2026-12-22)."""
+    law, s_body, z0, z1, z2, dx, zetad, zetadd = P[0]
     track_at(X, V, A, s_body, z0, z1, z2, dx, zeta, zetad, zetadd)
-    given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start, cols, cc, tab, curved,
-                 F, f_other, frame_yaw, sy, w)
+    given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, P, curved)
 
 
 @njit(inline="always")
 def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
     """dx/dt with the alignment under each wheelset given (:func:`given_arrays`)."""
-    law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, _, _, frame_yaw = unpacked(sy, w)
-    given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, minv, K, C, start, cols, cc, tab, curved,
-                 F, f_other, frame_yaw, sy, w)
+    curved = sy.route.curved != 0.0
+    if curved and not curve_terms_held(X, V, A, sy.bodies.xs, sy.route.s, w.last):
+        curve_forces(X, V, A, sy, w)
+    given_arrays(X, V, A, x, xdot, loads, zeta, zetad, zetadd, unpacked(sy, w), curved)
 
 
 @njit(inline="always")
 def rhs(t, x, sy, xdot, loads, zeta, w):
     """dx/dt at time t; fills ``loads`` (wheelsets, N_LOAD) and ``zeta`` (wheelsets,) as by-products.
-    The one right-hand side (:func:`rhs_arrays`) for a caller that evaluates it now and then."""
-    law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved, F, f_other, zetad, zetadd, frame_yaw = \
-        unpacked(sy, w)
-    rhs_arrays(t, x, xdot, loads, zeta, law, s_body, z0, z1, z2, dx, minv, K, C, start, cols, cc, tab, curved,
-               F, f_other, zetad, zetadd, frame_yaw, sy, w)
+    The one right-hand side (:func:`rhs_xva`) for a caller that evaluates it now and then: the
+    speed law, the curve terms of this time (kept where :func:`curve_terms_held` allows), the rest."""
+    X, V, A = kinematics(t, sy.law)
+    curved = sy.route.curved != 0.0
+    if curved and not curve_terms_held(X, V, A, sy.bodies.xs, sy.route.s, w.last):
+        curve_forces(X, V, A, sy, w)
+    rhs_xva(X, V, A, x, xdot, loads, zeta, unpacked(sy, w), curved)
 
 
 @njit
