@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
 """An engine on scenes/ref.yaml against a baseline checkout, alternating processes.
 
-    python tools/dev.py exec python tools/bench_engine_against.py --against DIR [--engine exudyn]
+    python tools/dev.py exec python tools/bench_engine_against.py --against DIR [--engine exudyn|frequency]
         [--rounds 6] [--repeat 15]
 
 Each round runs one fresh interpreter per checkout (this one and DIR, in turn, the order reversed
 every other round), so that a shared machine's load hits both alike. Each interpreter builds the
 model, runs it once (compile or cache load), then ``repeat`` times, and reports the least wall
-time of the engine's ``simulate`` (its real-time factor is 25 s over it), its least CPU time (the
+time of the engine's ``simulate`` (its real-time factor is 25 s over it; for the frequency engine
+``mbsrail.simulate``, scene to summary), its least CPU time (the
 process's: steadier than wall time where other tenants take the cores) and, for the reference
 engine, the least time spent in ``rk4_chunk`` (the compiled kernel; the rest is the Python around
 it: chunking, failure checks, channels).
@@ -37,8 +38,11 @@ except ImportError:  # checkouts before the layout of issue 18
 from mbsrail.engines import exudyn_engine, reference
 from mbsrail.model import build_model
 
+import mbsrail
+
 engine = sys.argv[2]
-model = build_model(load_scene("scenes/ref.yaml", [f"simulation.engine={engine}"]))
+scene = load_scene("scenes/ref.yaml", [f"simulation.engine={engine}"])
+model = None if engine == "frequency" else build_model(scene)
 kernel = reference.rk4_chunk
 spent = [0.0]
 
@@ -49,7 +53,11 @@ def timed(*args):
     return out
 
 reference.rk4_chunk = timed
-simulate = reference.simulate if engine == "reference" else exudyn_engine.simulate
+if engine == "frequency":  # the whole call, scene to summary, as the issue's goal counts it
+    def simulate(_):
+        return mbsrail.simulate(scene)
+else:
+    simulate = reference.simulate if engine == "reference" else exudyn_engine.simulate
 simulate(model)
 walls, kernels, cpus = [], [], []
 for _ in range(int(sys.argv[1])):
@@ -60,7 +68,7 @@ for _ in range(int(sys.argv[1])):
     cpus.append(time.process_time() - c)
     kernels.append(spent[0])
     assert run.ok, run.message
-print(min(walls), min(kernels), float(run.t[-1]), min(cpus))
+print(min(walls), min(kernels), float(scene.simulation.duration), min(cpus))
 """
 
 
@@ -77,7 +85,8 @@ def measure(root: Path, repeat: int, engine: str) -> tuple[float, float, float, 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--against", type=Path, required=True, help="the baseline checkout")
-    ap.add_argument("--engine", choices=("reference", "exudyn"), default="reference")
+    ap.add_argument("--engine", choices=("reference", "exudyn", "frequency"), default="reference",
+                    help="frequency: one mbsrail.simulate of the scene (issue 18's goal <= 3.7 ms)")
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--repeat", type=int, default=15)
     a = ap.parse_args()
