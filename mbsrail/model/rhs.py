@@ -6,9 +6,12 @@ with the Exudyn engine.
   [q, q', omega] and the coordinates of an Exudyn user function go through the same code.
 - :func:`rhs` is seed eqs 3.1-3.3: M q'' + C q' + K q = contact loads, J_yw omega' = M_spin, at
   time t: the speed law gives (X, V, dV/dt) (:func:`mbsrail.physics.speed.kinematics`), the
-  track look-up the alignment under each wheelset (:func:`mbsrail.physics.track.track_under`).
-  RK4, solve_ivp and every Jacobian of the reference engine call it; :func:`rhs_at` is the same
-  with the alignment under the wheelsets given (linearisation with respect to the track).
+  curve terms are brought up to date (:func:`curve_forces`), the track look-up gives the
+  alignment under each wheelset (:func:`mbsrail.physics.track.track_at`). solve_ivp and the
+  occasional caller use it; the compiled loops (RK4, every Jacobian of the reference engine)
+  call its core :func:`rhs_xva` with the arrays taken out once (:func:`unpacked`), compiled for
+  straight and for curved track. :func:`rhs_at` is the same with the alignment under the
+  wheelsets given (linearisation with respect to the track).
 
 The primary suspension's lateral force on each wheelset (it enters the J_xw phi_w'' term of
 the normal-force equation 3.19) is the wheelset's row of -K q - C q': :func:`primary_rows`
