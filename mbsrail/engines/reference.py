@@ -135,12 +135,17 @@ def _rk4_kernel(curved: bool):
 _RK4 = (_rk4_kernel(False), _rk4_kernel(True))
 
 
+def _on_curves(sy: System) -> int:
+    """Which of a kernel pair (straight, curved) serves the system ``sy``."""
+    return int(sy.route.curved != 0.0)
+
+
 def rk4_chunk(x: np.ndarray, t0: float, h: float, n_steps: int, every: int, sy: System, bound: float,
               out_x: np.ndarray, out_xd: np.ndarray, out_loads: np.ndarray, out_zeta: np.ndarray,
               out_start: int) -> tuple[int, int, int]:
     """Advance ``n_steps`` RK4 steps from (t0, x) in place, writing an output sample every
     ``every`` steps (the first at t0) from row ``out_start``. Returns (status, steps done, rows)."""
-    return _RK4[int(sy.route.curved != 0.0)](x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads,
+    return _RK4[_on_curves(sy)](x, t0, h, n_steps, every, sy, bound, out_x, out_xd, out_loads,
                                              out_zeta, out_start)
 
 
@@ -212,7 +217,7 @@ _JACOBIAN = (_jacobian_kernel(False), _jacobian_kernel(True))
 
 
 def _fd_jacobian(t: float, x: np.ndarray, eps: float, sy: System, J: np.ndarray) -> None:
-    _JACOBIAN[int(sy.route.curved != 0.0)](t, x, eps, sy, J)
+    _JACOBIAN[_on_curves(sy)](t, x, eps, sy, J)
 
 
 def input_matrices(model: Model, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

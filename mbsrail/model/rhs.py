@@ -40,7 +40,7 @@ from mbsrail.physics.route import (
     section_of,
 )
 from mbsrail.physics.speed import SpeedLaw, kinematics
-from mbsrail.physics.track import AlignmentGrid, track_at
+from mbsrail.physics.track import AlignmentGrid, track_at, track_under
 
 # columns of an index table (one row per wheelset): what the kernel reads from q, q' and the
 # spin-rate array, and where it adds F_y, M_z and the spin moment in the force vector
@@ -677,13 +677,12 @@ def rhs_given(X, V, A, x, sy, zeta, zetad, zetadd, xdot, loads, w):
 @njit(inline="always")
 def rhs(t, x, sy, xdot, loads, zeta, w):
     """dx/dt at time t; fills ``loads`` (wheelsets, N_LOAD) and ``zeta`` (wheelsets,) as by-products.
-    The one right-hand side (:func:`rhs_xva`) for a caller that evaluates it now and then: the
-    speed law, the curve terms of this time (kept where :func:`curve_terms_held` allows), the rest."""
+    The one right-hand side for a caller that evaluates it now and then: the speed law, the track
+    look-up, then :func:`rhs_given` (the curve terms of this time, kept where
+    :func:`curve_terms_held` allows, and :func:`given_arrays`), as :func:`rhs_xva` in the loops."""
     X, V, A = kinematics(t, sy.law)
-    curved = sy.route.curved != 0.0
-    if curved and not curve_terms_held(X, V, A, sy.bodies.xs, sy.route.s, w.last):
-        curve_forces(X, V, A, sy, w)
-    rhs_xva(X, V, A, x, xdot, loads, zeta, unpacked(sy, w), curved)
+    track_under(X, V, A, sy.s_body, sy.track, zeta, w.zetad, w.zetadd)
+    rhs_given(X, V, A, x, sy, zeta, w.zetad, w.zetadd, xdot, loads, w)
 
 
 @njit

@@ -169,7 +169,7 @@ def track_under(X, V, A, s_body, trk, zeta, zetad, zetadd):
     length s = X + s_body[j] (X the distance the vehicle's reference point, its leading wheelset,
     has travelled; s_body[j] = -d_j, eqs 2.3/2.4 with E2); at speed V and acceleration A its
     alignment zeta(s) moves by d zeta/dt = V zeta' and d2 zeta/dt2 = V^2 zeta'' + A zeta'.
-    The design geometry is straight here; curvature and cant at s join this function."""
+    The design geometry (curvature, cant) is the route's (:mod:`mbsrail.physics.route`)."""
     track_at(X, V, A, s_body, trk.z0, trk.z1, trk.z2, trk.dx, zeta, zetad, zetadd)
 
 
