@@ -24,6 +24,7 @@ import numpy as np
 
 from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.core.results import RunResult
+from mbsrail.outputs import figure_process
 
 COLOURS = {"centre": "tab:blue", "front": "tab:red", "rear": "tab:green"}
 # (colour, line style) of wheelsets 1-4: the hue tells the axle's place in its bogie (leading
@@ -43,15 +44,39 @@ def pyplot():
     return plt
 
 
-def log_minor_ticks(*axes) -> None:
-    """Minor ticks and grid lines at 2 and 5 of each decade of a log y axis, not 2 to 9: the
-    grid of a six-decade axis stays legible, and fewer ticks take a quarter off psd.png's render,
-    which the frequency run waits for (CPU time 0.49 s against 0.66 s, median of 12, a scratch
-    measurement on 2026-12-22)."""
-    from matplotlib.ticker import LogLocator  # lazy: with matplotlib (pyplot())
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+# matplotlib's log tick label: $\mathdefault{10^{-3}}$ or $\mathdefault{2\times10^{-3}}$
+_MATHTEXT_POWER = re.compile(r"^\$\\mathdefault\{(?:(\d+(?:\.\d+)?)\\times)?(\d+)\^\{(-?\d+)\}\}\$$")
+
+
+def plain_power(label: str) -> str:
+    """A log axis' tick label in plain text: ``$\\mathdefault{2\\times10^{-3}}$`` -> ``2×10⁻³``
+    (Unicode superscripts, in DejaVu Sans); any other label as it is."""
+    m = _MATHTEXT_POWER.match(label)
+    if m is None:
+        return label
+    coefficient, base, exponent = m.groups()
+    return (f"{coefficient}\u00d7" if coefficient else "") + base + exponent.translate(_SUPERSCRIPT)
+
+
+def log_y_axes(*axes) -> None:
+    """Log y axes that render cheaply, without a change of what they say:
+    - the tick labels matplotlib chooses, as plain text (:func:`plain_power`) instead of mathtext:
+      psd.png's render, which the frequency run waits for, took 0.34 s against 0.43 s CPU, median
+      of 10 (a scratch measurement on 2026-12-22);
+    - minor ticks and grid lines at 2 and 5 of each decade, not 2 to 9: the grid of a six-decade
+      axis stays legible, and fewer ticks took a quarter off psd.png's render (CPU time 0.49 s
+      against 0.66 s, median of 12, a scratch measurement on 2026-12-22)."""
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator  # lazy: with matplotlib (pyplot())
+
+    class PlainLogFormatter(LogFormatterSciNotation):
+        def __call__(self, x, pos=None):
+            return plain_power(super().__call__(x, pos))
 
     for ax in axes:
         ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+        ax.yaxis.set_major_formatter(PlainLogFormatter())
+        ax.yaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))
 
 
 def parameter_unit(key: str) -> str | None:
@@ -137,7 +162,7 @@ def render_floor_figure(path: Path, data: dict) -> None:
         ax_f.set_ylim(peak * 1e-8, peak * 3)  # eight decades below the peak: the rest is round-off
         ax_f.legend(fontsize=8)
     ax_f.grid(alpha=0.3, which="both")
-    log_minor_ticks(ax_f)
+    log_y_axes(ax_f)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -181,7 +206,7 @@ def psd_figure(path: Path, scene, resp) -> None:
     for a in (ax, ax3, ax2):
         a.legend(fontsize=8)
         a.grid(alpha=0.3, which="both")
-    log_minor_ticks(ax, ax3, ax2)
+    log_y_axes(ax, ax3, ax2)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -207,12 +232,7 @@ class FigureWorker:
         """``preload``: modules the jobs' functions and data need (imported while waiting);
         ``warm_up``: draw a throw-away figure while waiting (worth it when the worker waits
         longer than 0.1 s for its first job, as the run command's does)."""
-        root = str(Path(__file__).resolve().parent.parent)
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
-        env["MBSRAIL_FIGURE_WARM_UP"] = "1" if warm_up else "0"
-        # its own session: a Ctrl-C at the terminal goes to the command, which decides
-        self.proc = subprocess.Popen([sys.executable, "-m", "mbsrail.outputs.plots", *preload], stdin=subprocess.PIPE,
-                                     env=env, start_new_session=True)
+        self.proc = figure_process.launch(preload, warm_up)  # the run command's was started at its entry point
         self._jobs: list[tuple[Path, str, tuple]] = []
         self._finalizer = weakref.finalize(self, _stop, self.proc)
 
@@ -238,14 +258,7 @@ class FigureWorker:
     def stop(self) -> None:
         """End the worker now, without drawing what it has not drawn yet: a failed or interrupted
         command, or one that draws nothing, does not wait for its imports (nor spend a core on them)."""
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
-        try:
-            if self.proc.stdin is not None:
-                self.proc.stdin.close()
-        except OSError:  # what it had not read yet: nobody reads it now
-            pass
+        figure_process.end(self.proc)
         self._finalizer.detach()
 
     def wait(self, timeout: float = 120.0) -> Path | None:
@@ -297,6 +310,7 @@ def _warm_up() -> None:
     ax_t.legend(fontsize=8)
     ax_f.semilogy(x, 1e-3 + x, label="PSD")
     ax_f.set_ylim(1e-8, 10.0)
+    log_y_axes(ax_f)
     ax_f.legend(fontsize=8)
     for ax in (ax_t, ax_f):
         ax.grid(alpha=0.3, which="both")

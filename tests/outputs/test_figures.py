@@ -402,6 +402,30 @@ def test_spectra_units_and_coinciding_wheelsets(tmp_path, capture):
         for (c, _), line in zip(WHEELSET_STYLES, lines.values())]
 
 
+@pytest.mark.parametrize("limits", [(1e-8, 3.0), (2e-3, 7e-3), (0.05, 40.0)])
+def test_log_axes_say_what_matplotlib_says_in_plain_text(limits):
+    """log_y_axes: the same ticks labelled as matplotlib's own log formatter labels them (over six
+    decades, within one, across a few), written without mathtext (10⁻³, 2×10⁻³)."""
+    from mbsrail.outputs.plots import log_y_axes, plain_power
+
+    assert plain_power(r"$\mathdefault{2\times10^{-3}}$") == "2×10⁻³"
+    assert plain_power(r"$\mathdefault{10^{12}}$") == "10¹²"
+    fig = Figure()
+    ours, theirs = fig.add_subplot(211), fig.add_subplot(212)
+    for ax in (ours, theirs):
+        ax.semilogy([0.0, 1.0], limits)
+        ax.set_ylim(*limits)
+    log_y_axes(ours)
+    theirs.yaxis.set_minor_locator(ours.yaxis.get_minor_locator())
+    fig.canvas.draw()
+    for which in ("major", "minor"):
+        got = [t.get_text() for t in ours.get_yticklabels(which=which)]
+        want = [plain_power(t.get_text()) for t in theirs.get_yticklabels(which=which)]
+        assert got == want
+        assert not any("$" in t for t in got)
+    assert any(t.get_text() for t in ours.get_yticklabels(which="both"))  # something is labelled
+
+
 # ---------------------------------------------------------------------------------------------
 # design
 
