@@ -176,6 +176,13 @@ def first_failure(model, s: Samples) -> tuple[int, Failure | None]:
     """The first sample that is non-finite or has a wheelset beyond the derailment bound."""
     if not len(s):
         return -1, None
+    with np.errstate(all="ignore"):
+        # the common case, every sample fine, in a few reductions (a sum is finite only if every
+        # term is; an overflow to inf only sends it to the row-by-row search below)
+        fine = (math.isfinite(float(s.q.sum()) + float(s.omega.sum()) + sum(float(a.sum()) for a in s.floor.values()))
+                and float(np.max(np.abs(s.q[:, list(model.layout.wheelset_y)] - s.zeta))) <= derail_bound(model))
+    if fine:
+        return -1, None
     bad = ~(np.isfinite(s.q).all(axis=1) & np.isfinite(s.omega).all(axis=1))
     for a in s.floor.values():
         bad |= ~np.isfinite(a)

@@ -130,3 +130,39 @@ def test_auto_step_against_a_known_eigenvalue(lam, rate, rule, n_expect):
     bound = min(rule["max"], rule["safety"] * 2.785293563 / lam)
     assert h <= bound * (1 + 1e-12)
     assert n_expect == 1 or t_out / (n_expect - 1) > bound  # the next larger divisor would not fit
+
+
+def test_first_failure_finds_the_first_bad_sample_and_passes_huge_finite_ones():
+    """The driver's check of every chunk (what catches Exudyn's derailments and non-finite
+    samples): the first row that is non-finite (state, spin or a floor channel) or has a wheelset
+    beyond the derailment bound; none in a chunk whose values are finite but whose sum overflows
+    (the check's quick path sums them)."""
+    from mbsrail.core.results import Status
+    from mbsrail.engines.base import Failure, Samples, first_failure
+
+    model = build_model(_scene())
+    lay = model.layout
+    n, nw = 12, lay.n_wheelsets
+    bound = derail_bound(model)
+
+    def samples():
+        rng = np.random.default_rng(3)
+        return Samples(t=np.arange(n) * 0.01, q=rng.normal(0.0, 1e-3, (n, lay.n_dof)), omega=np.zeros((n, nw)),
+                       floor={"floor/centre/a_y": rng.normal(0.0, 0.1, n)}, loads=np.zeros((n, nw, N_LOAD)),
+                       zeta=np.zeros((n, nw)), layout=lay)
+
+    assert first_failure(model, samples()) == (-1, None)
+    s = samples()
+    s.q[5, 0] = np.nan
+    assert first_failure(model, s) == (5, Failure(Status.DIVERGED, float(s.t[5])))
+    s = samples()
+    s.floor["floor/centre/a_y"][3] = np.inf
+    assert first_failure(model, s)[0] == 3
+    s = samples()
+    s.q[9, 0] = np.nan
+    s.q[7, lay.wheelset_y[2]] = 1.01 * bound  # wheelset 3 first, the non-finite row after it
+    row, failure = first_failure(model, s)
+    assert (row, failure.kind, failure.wheelset) == (7, Status.DERAILED, 3)
+    s = samples()
+    s.omega[:, :] = 1e308  # finite, their sum is not
+    assert first_failure(model, s) == (-1, None)
