@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         if "cold_s" in r:
             goals.append((f"command {name}, cold (compiles)", f"{r['cold_s']:.1f} s", "(reported)", None))
     ratio = cmds["frequency"]["warm_s"] / cmds["reference"]["warm_s"]  # issue 18: no longer than a reference run
-    goals.append(("command frequency / command reference", f"{ratio:.2f}", "<= 1", ratio <= 1.0))
+    goals.append(("command frequency / command reference (issue 18)", f"{ratio:.2f}", "<= 1", ratio <= 1.0))
     ref = bench_reference(args.repeat)
     rows.append(("reference engine (numba RK4)", f"{ref['rtf']:.0f}x real time",
                  f"{ref['duration_s']:g} s in {ref['wall_s'] * 1e3:.0f} ms, step {ref['step_s'] * 1e3:g} ms (ref.yaml)"))
@@ -168,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     fr_wall, fr_cpu = simulate_time(REF, n=60)
     rows.append(("frequency engine, one mbsrail.simulate", f"{fr_cpu * 1e3:.2f} ms CPU",
                  f"least of 60 calls ({fr_wall * 1e3:.2f} ms wall), tangent"))
-    goals.append(("frequency engine, one mbsrail.simulate", f"{fr_cpu * 1e3:.2f} ms", "<= 3.7 ms", fr_cpu <= 3.7e-3))
+    goals.append(("frequency engine, one mbsrail.simulate (issue 18)", f"{fr_cpu * 1e3:.2f} ms", "<= 3.7 ms",
+                  fr_cpu <= 3.7e-3))
     if not args.skip_exudyn:
         ex = bench_exudyn(max(1, min(args.repeat, 3)))
         if ex and "rtf" in ex:
@@ -197,10 +198,14 @@ def main(argv: list[str] | None = None) -> int:
     else:
         study_text = ""
     goals.append(("reference engine, ref.yaml at 5 ms", f"{ref['rtf']:.0f}x", ">= 1000x", ref["rtf"] >= 1000))
+    # issue 18: "the speed unchanged or better", as these figures of the day it was filed; measured
+    # side by side with an older checkout by tools/bench_engine_against.py (the machine is shared)
+    goals.append(("reference engine unchanged (issue 18)", f"{ref['rtf']:.0f}x", ">= 535x", ref["rtf"] >= 535))
     ex_rtf = next((r for r in rows if r[0].startswith("Exudyn engine")), None)
     if ex_rtf is not None and ex_rtf[1] != "-":
         v = float(ex_rtf[1].split("x")[0])
         goals.append(("Exudyn engine, ref.yaml at 5 ms", f"{v:.1f}x", ">= 60x", v >= 60))
+        goals.append(("Exudyn engine unchanged (issue 18)", f"{v:.1f}x", ">= 44x", v >= 44))
     from profile_rhs import profile, report
 
     prof = profile(args.repeat)
@@ -231,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     if study_text:
         print(study_text)
     gw = max(len(g[0]) for g in goals)
-    print("\nGoals (issue 14):")
+    print("\nGoals (issue 14, and issue 18 where named):")
     for what, got, goal, met in goals:
         mark = "" if met is None else ("  met" if met else "  NOT met")
         print(f"  {what:<{gw}}  {got:>10}  goal {goal:<10}{mark}")
