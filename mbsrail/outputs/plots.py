@@ -62,8 +62,8 @@ def plain_power(label: str) -> str:
 def log_y_axes(*axes) -> None:
     """Log y axes that render cheaply, without a change of what they say:
     - the tick labels matplotlib chooses, as plain text (:func:`plain_power`) instead of mathtext:
-      psd.png's render, which the frequency run waits for, took 0.34 s against 0.43 s CPU, median
-      of 10 (a scratch measurement on 2026-12-22);
+      psd.png's render, which the frequency run waits for, 0.89x the CPU time, the floor figure's
+      0.85x (tools/bench_figures.py, 2026-12-22);
     - minor ticks and grid lines at 2 and 5 of each decade, not 2 to 9: the grid of a six-decade
       axis stays legible, and fewer ticks took a quarter off psd.png's render (CPU time 0.49 s
       against 0.66 s, median of 12, a scratch measurement on 2026-12-22)."""
