@@ -5,9 +5,12 @@ of ``--repeat`` renders after a warm-up, the figures taken in turn.
 
     python tools/dev.py exec python tools/bench_figures.py [--repeat 10]
 
-With the log axes as they are drawn (``log_y_axes``: plain-text tick labels) and, beside them,
-with matplotlib's own mathtext labels (the formatter put back), so that the cost of the labels is
-measured in the same process, not quoted.
+As they are drawn, and beside that with one of two choices undone, so that what each saves is
+measured in the same process, not quoted:
+- ``mathtext``: matplotlib's own mathtext tick labels on the log axes (``log_y_axes`` otherwise
+  writes the same labels in plain text);
+- ``auto title``: matplotlib's automatic title placement (``fixed_title_subplots`` otherwise puts
+  each title at its axes' top); the PNG must be the same, byte for byte, and is checked.
 """
 from __future__ import annotations
 
@@ -36,13 +39,19 @@ def _mathtext_labels(*axes) -> None:
     """log_y_axes with matplotlib's default (mathtext) tick formatters put back."""
     from matplotlib.ticker import LogFormatterSciNotation
 
-    _log_y_axes(*axes)
+    _AS_DRAWN["log_y_axes"](*axes)
     for ax in axes:
         ax.yaxis.set_major_formatter(LogFormatterSciNotation())
         ax.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False))
 
 
-_log_y_axes = plots.log_y_axes
+def _auto_title_subplots(plt, *args, **kwargs):
+    return plt.subplots(*args, **kwargs)
+
+
+_AS_DRAWN = {"log_y_axes": plots.log_y_axes, "fixed_title_subplots": plots.fixed_title_subplots}
+VARIANTS = {"as drawn": {}, "mathtext": {"log_y_axes": _mathtext_labels},
+            "auto title": {"fixed_title_subplots": _auto_title_subplots}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,21 +70,35 @@ def main(argv: list[str] | None = None) -> int:
     cases = {"psd.png": lambda p: plots.psd_figure(p, *psd_args),
              "floor_acceleration.png": lambda p: plots.render_floor_figure(p, floor_data)}
     times: dict[tuple[str, str], list[float]] = {}
+    png: dict[tuple[str, str], bytes] = {}
     for _ in range(a.repeat + 1):  # the first round warms up
         for name, draw in cases.items():
-            for labels in ("plain text", "mathtext"):
-                plots.log_y_axes = _log_y_axes if labels == "plain text" else _mathtext_labels
+            for variant, swapped in VARIANTS.items():
+                for attr, fn in {**_AS_DRAWN, **swapped}.items():
+                    setattr(plots, attr, fn)
+                path = out / f"{variant.replace(' ', '_')}_{name}"
                 t = time.process_time()
-                draw(out / name)
-                times.setdefault((name, labels), []).append(time.process_time() - t)
-    plots.log_y_axes = _log_y_axes
+                draw(path)
+                times.setdefault((name, variant), []).append(time.process_time() - t)
+                png[(name, variant)] = path.read_bytes()
+    for attr, fn in _AS_DRAWN.items():
+        setattr(plots, attr, fn)
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"{platform.node()}, {os.cpu_count()} cores, {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC; "
           f"load {load}; CPU time per render, median of {a.repeat}")
+    same = True
     for name in cases:
-        plain, math = (statistics.median(times[(name, k)][1:]) for k in ("plain text", "mathtext"))
-        print(f"  {name:<24} {plain:.3f} s with plain-text log labels, {math:.3f} s with mathtext "
-              f"(ratio {plain / math:.2f})")
+        drawn = statistics.median(times[(name, "as drawn")][1:])
+        others = []
+        for variant in VARIANTS:
+            if variant != "as drawn":
+                other = statistics.median(times[(name, variant)][1:])
+                others.append(f"{other:.3f} s with {variant} (ratio {drawn / other:.2f})")
+        identical = png[(name, "as drawn")] == png[(name, "auto title")]
+        same &= identical
+        print(f"  {name:<24} {drawn:.3f} s as drawn; " + "; ".join(others)
+              + f"; PNG with auto title {'identical' if identical else 'DIFFERENT'}")
+    return 0 if same else 1
     return 0
 
 

@@ -44,6 +44,15 @@ def pyplot():
     return plt
 
 
+def fixed_title_subplots(plt, *args, **kwargs):
+    """``plt.subplots`` with each title at its axes' top (``axes.titley`` = 1). Left to itself,
+    matplotlib measures the axis' tick labels at every draw to see whether a title must move up
+    above them, which never happens here (nothing is drawn above the axes): the same PNG, byte for
+    byte, for less CPU time (tools/bench_figures.py compares both)."""
+    with plt.rc_context({"axes.titley": 1.0}):
+        return plt.subplots(*args, **kwargs)
+
+
 _SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 # matplotlib's log tick label: $\mathdefault{10^{-3}}$ or $\mathdefault{2\times10^{-3}}$
 _MATHTEXT_POWER = re.compile(r"^\$\\mathdefault\{(?:(\d+(?:\.\d+)?)\\times)?(\d+)\^\{(-?\d+)\}\}\$$")
@@ -62,8 +71,8 @@ def plain_power(label: str) -> str:
 def log_y_axes(*axes) -> None:
     """Log y axes that render cheaply, without a change of what they say:
     - the tick labels matplotlib chooses, as plain text (:func:`plain_power`) instead of mathtext:
-      psd.png's render, which the frequency run waits for, 0.89x the CPU time, the floor figure's
-      0.85x (tools/bench_figures.py, 2026-12-22);
+      psd.png's render, which the frequency run waits for, 0.86-0.89x the CPU time, the floor
+      figure's 0.84-0.85x (tools/bench_figures.py, 2026-12-22);
     - minor ticks and grid lines at 2 and 5 of each decade, not 2 to 9: the grid of a six-decade
       axis stays legible, and fewer ticks took a quarter off psd.png's render (CPU time 0.49 s
       against 0.66 s, median of 12, a scratch measurement on 2026-12-22)."""
@@ -140,7 +149,7 @@ def render_floor_figure(path: Path, data: dict) -> None:
     m = t >= transient
     # fixed margins, not constrained_layout: the layout pass measured every tick label again and
     # was half of the render (0.25 s of the run command's wait)
-    fig, (ax_t, ax_f) = plt.subplots(2, 1, figsize=(10, 7.5))
+    fig, (ax_t, ax_f) = fixed_title_subplots(plt, 2, 1, figsize=(10, 7.5))
     fig.subplots_adjust(left=0.075, right=0.985, bottom=0.07, top=0.955, hspace=0.3)
     for p in FLOOR_POINTS:
         a = data["a"][p]
@@ -177,7 +186,7 @@ def psd_figure(path: Path, scene, resp) -> None:
 
     # fixed margins, as the floor figure's: constrained_layout measured every tick label of the
     # three log axes again, 0.45 of 1.05 s CPU of the render (the run command waits for it)
-    fig, (ax, ax3, ax2) = plt.subplots(3, 1, figsize=(10, 11))
+    fig, (ax, ax3, ax2) = fixed_title_subplots(plt, 3, 1, figsize=(10, 11))
     fig.subplots_adjust(left=0.08, right=0.985, bottom=0.05, top=0.965, hspace=0.32)
     for p in FLOOR_POINTS:
         c = resp.comfort[p]
@@ -302,7 +311,7 @@ def _warm_up() -> None:
     which takes 30-50 ms off the first real figure (0.1 s of otherwise idle time)."""
 
     plt = pyplot()
-    fig, (ax_t, ax_f) = plt.subplots(2, 1, figsize=(4, 3))
+    fig, (ax_t, ax_f) = fixed_title_subplots(plt, 2, 1, figsize=(4, 3))
     x = np.linspace(0.0, 1.0, 50)
     ax_t.plot(x, x, lw=0.7, label="warm-up (RMS 0.1 m/s²)")
     ax_t.axvspan(0.0, 0.2, color="0.9")
