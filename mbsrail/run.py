@@ -7,15 +7,7 @@ written). The command itself is :mod:`mbsrail.commands.run`.
 """
 from __future__ import annotations
 
-import sys
-
-if __name__ == "__main__" and not {"-h", "--help"} & set(sys.argv[1:]):
-    # the figure's process before this one's imports (mbsrail/outputs/figure_process.py says why)
-    from mbsrail.outputs.figure_process import start_early
-
-    start_early()
-
-from mbsrail.commands.run import build_parser, main, print_table  # noqa: E402  (after the figure's process)
+from mbsrail.commands.run import build_parser, main, print_table
 
 __all__ = ["build_parser", "main", "print_table"]
 

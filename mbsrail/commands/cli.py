@@ -9,7 +9,6 @@ import sys
 from mbsrail.core.process import prepare_exit
 from mbsrail.core.version import __version__
 from mbsrail.errors import EXIT_INPUT
-from mbsrail.outputs.figure_process import start_early
 
 COMMANDS = {
     "run": ("mbsrail.commands.run", "run one scene and write its run folder"),
@@ -42,8 +41,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\nerror: unknown command '{argv[0]}'", file=sys.stderr)
             return EXIT_INPUT
         return 0
-    if from_command_line and argv[0] == "run" and not {"-h", "--help"} & set(argv):
-        start_early()  # the figure's process before the command's imports (figure_process says why)
     module = importlib.import_module(COMMANDS[argv[0]][0])
     accepts_prog = "prog" in inspect.signature(module.main).parameters
     kwargs = {"prog": f"mbsrail {argv[0]}"} if accepts_prog else {}

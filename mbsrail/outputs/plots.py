@@ -24,7 +24,6 @@ import numpy as np
 
 from mbsrail.core.channels import FLOOR_POINTS
 from mbsrail.core.results import RunResult
-from mbsrail.outputs import figure_process
 
 COLOURS = {"centre": "tab:blue", "front": "tab:red", "rear": "tab:green"}
 # (colour, line style) of wheelsets 1-4: the hue tells the axle's place in its bogie (leading
@@ -241,7 +240,12 @@ class FigureWorker:
         """``preload``: modules the jobs' functions and data need (imported while waiting);
         ``warm_up``: draw a throw-away figure while waiting (worth it when the worker waits
         longer than 0.1 s for its first job, as the run command's does)."""
-        self.proc = figure_process.launch(preload, warm_up)  # the run command's was started at its entry point
+        root = str(Path(__file__).resolve().parent.parent.parent)  # the checkout holding mbsrail/
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
+        env["MBSRAIL_FIGURE_WARM_UP"] = "1" if warm_up else "0"
+        # its own session: a Ctrl-C at the terminal goes to the command, which decides
+        self.proc = subprocess.Popen([sys.executable, "-m", "mbsrail.outputs.plots", *preload], stdin=subprocess.PIPE,
+                                     env=env, start_new_session=True)
         self._jobs: list[tuple[Path, str, tuple]] = []
         self._finalizer = weakref.finalize(self, _stop, self.proc)
 
@@ -267,7 +271,14 @@ class FigureWorker:
     def stop(self) -> None:
         """End the worker now, without drawing what it has not drawn yet: a failed or interrupted
         command, or one that draws nothing, does not wait for its imports (nor spend a core on them)."""
-        figure_process.end(self.proc)
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        try:
+            if self.proc.stdin is not None:
+                self.proc.stdin.close()
+        except OSError:  # what it had not read yet: nobody reads it now
+            pass
         self._finalizer.detach()
 
     def wait(self, timeout: float = 120.0) -> Path | None:

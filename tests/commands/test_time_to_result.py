@@ -3,7 +3,6 @@ and the replacements of scipy on the way (AGM elliptic integrals, numpy Welch), 
 scipy function it replaces; the normal-force iteration's non-convergence reaching the summary."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -109,40 +108,6 @@ def test_figure_worker_draws_several_jobs_and_the_command_draws_what_it_could_no
     killed.submit_job(late, "mbsrail.outputs.plots:render_floor_figure", data)  # the pipe is broken: no error
     assert killed.wait_all() == [late]
     assert late.read_bytes() == paths[0].read_bytes()  # drawn here, the same PNG
-
-
-def test_the_entry_points_figure_process_is_taken_by_the_run_commands_worker_only():
-    """The run command's entry point starts the figure's process first (figure_process.start_early):
-    the command's FigureWorker takes that process over; a worker with other arguments (the study's)
-    starts its own and ends the early one, which is not left running."""
-    from mbsrail.outputs import figure_process
-    from mbsrail.outputs.plots import FigureWorker
-
-    figure_process.start_early()
-    early = figure_process._early
-    assert early is not None
-    worker = FigureWorker()
-    assert worker.proc is early and figure_process._early is None
-    worker.wait()  # no job: it exits by itself
-    assert early.wait(timeout=30) == 0
-
-    figure_process.start_early()
-    early = figure_process._early
-    assert early is not None
-    other = FigureWorker(preload=("mbsrail.studies.figures",), warm_up=False)
-    assert other.proc is not early and early.poll() is not None
-    other.stop()
-
-
-def test_an_early_figure_process_nobody_takes_is_ended_at_exit():
-    """``--help`` or an argument error: the process started at the entry point is killed and
-    reaped when the interpreter exits, not left importing matplotlib (or waiting) on its own."""
-    code = ("import sys; from mbsrail.outputs import figure_process; figure_process.start_early(); "
-            "print(figure_process._early.pid, flush=True); sys.exit(2)")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and r.stderr == ""
-    with pytest.raises(ProcessLookupError):  # reaped by the command itself: no process, no zombie
-        os.kill(int(r.stdout), 0)
 
 
 def test_iteration_cut_at_max_iter_warns(make_scene):
