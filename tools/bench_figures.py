@@ -99,7 +99,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:<24} {drawn:.3f} s as drawn; " + "; ".join(others)
               + f"; PNG with auto title {'identical' if identical else 'DIFFERENT'}")
     return 0 if same else 1
-    return 0
 
 
 if __name__ == "__main__":

@@ -176,18 +176,20 @@ def first_failure(model, s: Samples) -> tuple[int, Failure | None]:
     """The first sample that is non-finite or has a wheelset beyond the derailment bound."""
     if not len(s):
         return -1, None
+    bound = derail_bound(model)
     with np.errstate(all="ignore"):
+        off_rail = np.abs(s.q[:, list(model.layout.wheelset_y)] - s.zeta)
         # the common case, every sample fine, in a few reductions (a sum is finite only if every
         # term is; an overflow to inf only sends it to the row-by-row search below)
         fine = (math.isfinite(float(s.q.sum()) + float(s.omega.sum()) + sum(float(a.sum()) for a in s.floor.values()))
-                and float(np.max(np.abs(s.q[:, list(model.layout.wheelset_y)] - s.zeta))) <= derail_bound(model))
+                and float(np.max(off_rail)) <= bound)
     if fine:
         return -1, None
     bad = ~(np.isfinite(s.q).all(axis=1) & np.isfinite(s.omega).all(axis=1))
     for a in s.floor.values():
         bad |= ~np.isfinite(a)
     with np.errstate(invalid="ignore"):
-        excess = np.abs(s.q[:, list(model.layout.wheelset_y)] - s.zeta) > derail_bound(model)
+        excess = off_rail > bound
     rows = np.flatnonzero(bad | excess.any(axis=1))
     if rows.size == 0:
         return -1, None

@@ -73,8 +73,7 @@ def log_y_axes(*axes) -> None:
       psd.png's render, which the frequency run waits for, 0.86-0.89x the CPU time, the floor
       figure's 0.84-0.85x (tools/bench_figures.py, 2026-12-22);
     - minor ticks and grid lines at 2 and 5 of each decade, not 2 to 9: the grid of a six-decade
-      axis stays legible, and fewer ticks took a quarter off psd.png's render (CPU time 0.49 s
-      against 0.66 s, median of 12, a scratch measurement on 2026-12-22)."""
+      axis stays legible, and each tick is a text and a line to lay out and draw."""
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator  # lazy: with matplotlib (pyplot())
 
     class PlainLogFormatter(LogFormatterSciNotation):
